@@ -1,0 +1,23 @@
+//! Procedural, ray-traced indoor sequences with exact ground truth: RGB, depth along the optical
+//! axis, 4-class labels and camera-to-world poses, deterministic from a seed.
+//!
+//! A [`Synthesizer`] turns a [`SynthConfig`] (one of the presets in `configs/synth/`) into a
+//! room, a camera path and then frames, one at a time. No file I/O happens here.
+
+mod bvh;
+mod furniture;
+mod geometry;
+mod layout;
+mod preset;
+mod render;
+mod scene;
+mod texture;
+mod trajectory;
+
+pub use geometry::{Aabb, Ray, Shape, Vec3};
+pub use layout::{RoomConfig, RoomKind};
+pub use preset::{embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS};
+pub use render::{render, RenderConfig, RenderedFrame};
+pub use scene::{Decal, Light, Object, Scene, ShellSurface};
+pub use texture::Material;
+pub use trajectory::{interpolate, look_at, PathKind, TrajectoryConfig};

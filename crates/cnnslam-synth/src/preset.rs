@@ -1,0 +1,262 @@
+//! Sequence settings (the presets of `configs/synth/`) and the [`Synthesizer`] that turns them
+//! into a room, a camera path and rendered frames.
+
+use cnnslam_core::{Intrinsics, Pose};
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::Vec3;
+use crate::layout::{self, RoomConfig};
+use crate::render::{render, RenderConfig, RenderedFrame};
+use crate::scene::Scene;
+use crate::trajectory::{self, PathKind, TrajectoryConfig};
+
+/// Errors from building a synthetic sequence.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    /// The preset text is not valid.
+    #[error("invalid synthetic-sequence config {source_name}: {message}")]
+    Config { source_name: String, message: String },
+    /// The camera path cannot be built as asked.
+    #[error("camera path: {0}")]
+    Trajectory(String),
+}
+
+/// The camera a sequence is rendered with.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraModel {
+    /// ICL-NUIM: fx 481.2, fy 480.0, cx 319.5, cy 239.5 at 640×480.
+    Icl,
+    /// TUM RGB-D freiburg3: fx 535.4, fy 539.2, cx 320.1, cy 247.6 at 640×480.
+    TumFr3,
+}
+
+impl CameraModel {
+    #[must_use]
+    pub fn intrinsics(self) -> Intrinsics {
+        let (fx, fy, cx, cy) = match self {
+            Self::Icl => (481.2, 480.0, 319.5, 239.5),
+            Self::TumFr3 => (535.4, 539.2, 320.1, 247.6),
+        };
+        Intrinsics { fx, fy, cx, cy, width: 640, height: 480 }
+    }
+}
+
+/// Everything that defines a synthetic sequence; identical configs give identical sequences.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SynthConfig {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Seed of the room, the path and the sensor noise.
+    pub seed: u64,
+    pub frames: usize,
+    #[serde(default = "default_fps")]
+    pub fps: f64,
+    pub camera: CameraModel,
+    /// Explicit intrinsics (from a calibration file); replace `camera` when set.
+    #[serde(default)]
+    pub intrinsics: Option<Intrinsics>,
+    /// Output size; the intrinsics are rescaled to it.
+    #[serde(default)]
+    pub width: Option<u32>,
+    #[serde(default)]
+    pub height: Option<u32>,
+    #[serde(default)]
+    pub room: RoomConfig,
+    #[serde(default)]
+    pub trajectory: TrajectoryConfig,
+    #[serde(default)]
+    pub render: RenderConfig,
+}
+
+fn default_fps() -> f64 {
+    30.0
+}
+
+impl SynthConfig {
+    /// Parses a preset from TOML text; `source_name` is used in error messages.
+    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, SynthError> {
+        let config: Self = toml::from_str(text).map_err(|e| SynthError::Config {
+            source_name: source_name.to_owned(),
+            message: e.to_string(),
+        })?;
+        config.validate(source_name)?;
+        Ok(config)
+    }
+
+    fn validate(&self, source_name: &str) -> Result<(), SynthError> {
+        let fail = |message: String| SynthError::Config { source_name: source_name.to_owned(), message };
+        if self.frames == 0 {
+            return Err(fail("frames must be at least 1".into()));
+        }
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(fail(format!("fps must be positive, got {}", self.fps)));
+        }
+        for (name, v) in [("width", self.width), ("height", self.height)] {
+            if v == Some(0) || v.is_some_and(|v| v > 8192) {
+                return Err(fail(format!("{name} must be between 1 and 8192")));
+            }
+        }
+        if (0..3).any(|i| self.room.size_min[i] < 1.5 || self.room.size_max[i] < self.room.size_min[i]) {
+            return Err(fail("room sizes must be at least 1.5 m and size_max ≥ size_min".into()));
+        }
+        if self.trajectory.kind == PathKind::Replay && self.trajectory.file.is_none() {
+            return Err(fail("a replay trajectory needs `file`".into()));
+        }
+        Ok(())
+    }
+
+    /// The intrinsics of the rendered images.
+    #[must_use]
+    pub fn output_intrinsics(&self) -> Intrinsics {
+        let k = self.intrinsics.unwrap_or_else(|| self.camera.intrinsics());
+        let (w, h) = (self.width.unwrap_or(k.width), self.height.unwrap_or(k.height));
+        if (w, h) == (k.width, k.height) {
+            k
+        } else {
+            k.resized(w, h)
+        }
+    }
+}
+
+/// A generated room and camera path, ready to render frame by frame.
+#[derive(Clone, Debug)]
+pub struct Synthesizer {
+    config: SynthConfig,
+    intrinsics: Intrinsics,
+    scene: Scene,
+    poses: Vec<Pose>,
+}
+
+impl Synthesizer {
+    /// Builds the room and the path. `replay` is the stamped trajectory a `replay` path follows.
+    pub fn new(config: SynthConfig, replay: Option<&[(f64, Pose)]>) -> Result<Self, SynthError> {
+        let mut rng = Pcg64Mcg::seed_from_u64(config.seed);
+        let mut size = layout::random_size(&config.room, &mut rng).map(f64::from);
+        let (frames, fps, t) = (config.frames, config.fps, &config.trajectory);
+        let poses = match t.kind {
+            PathKind::Handheld => trajectory::handheld(&size, frames, fps, t, &mut rng),
+            PathKind::Rotation => trajectory::rotation(&size, frames, fps, t, &mut rng),
+            PathKind::Loop => trajectory::closed_loop(&size, frames, t, &mut rng),
+            PathKind::Replay => {
+                let stamped = replay.ok_or_else(|| SynthError::Trajectory("replay path without a trajectory".into()))?;
+                let relative = trajectory::relative_replay(stamped, frames, fps, t.start_secs).map_err(SynthError::Trajectory)?;
+                let (placed, needed) = trajectory::place_replay(&relative, &size, t.height, 0.9, &mut rng);
+                size = needed;
+                placed
+            }
+        };
+        #[allow(clippy::cast_possible_truncation)]
+        let cameras: Vec<Vec3> = poses.iter().map(|p| p.translation.vector.map(|v| v as f32)).collect();
+        #[allow(clippy::cast_possible_truncation)]
+        let scene = layout::generate(&config.room, size.map(|v| v as f32), &cameras, &mut rng);
+        Ok(Self {
+            intrinsics: config.output_intrinsics(),
+            config,
+            scene,
+            poses,
+        })
+    }
+
+    #[must_use]
+    pub fn config(&self) -> &SynthConfig {
+        &self.config
+    }
+
+    #[must_use]
+    pub fn intrinsics(&self) -> Intrinsics {
+        self.intrinsics
+    }
+
+    #[must_use]
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Ground-truth `world_from_camera` of every frame.
+    #[must_use]
+    pub fn poses(&self) -> &[Pose] {
+        &self.poses
+    }
+
+    /// The timestamp of frame `index`, seconds.
+    #[must_use]
+    pub fn timestamp(&self, index: usize) -> f64 {
+        #[allow(clippy::cast_precision_loss)]
+        let i = index as f64;
+        i / self.config.fps
+    }
+
+    /// Renders frame `index` (with the preset's exposure drift and sensor noise).
+    #[must_use]
+    pub fn render_frame(&self, index: usize) -> RenderedFrame {
+        let r = &self.config.render;
+        #[allow(clippy::cast_possible_truncation)]
+        let t = self.timestamp(index) as f32;
+        let exposure = 1.0 + r.exposure_drift * (std::f32::consts::TAU * t / r.exposure_period_secs.max(0.1)).sin();
+        let noise_seed = self.config.seed ^ (index as u64 + 1).wrapping_mul(0xa076_1d64_78bd_642f);
+        render(&self.scene, &self.intrinsics, &self.poses[index], r, exposure, noise_seed)
+    }
+
+    /// Random camera poses inside the room (clear of furniture, looking at a random direction
+    /// slightly downwards), for network training data.
+    #[must_use]
+    pub fn random_views(&self, count: usize, seed: u64) -> Vec<Pose> {
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let s = self.scene.size.map(f64::from);
+        let mut views = Vec::with_capacity(count);
+        let mut tries = 0;
+        while views.len() < count && tries < count * 100 {
+            tries += 1;
+            let eye = Vector3::new(rng.random_range(0.4..s.x - 0.4), rng.random_range(0.4..s.y - 0.4), rng.random_range(0.6..(s.z - 0.5).max(0.7)));
+            #[allow(clippy::cast_possible_truncation)]
+            if self.scene.inside_object(&eye.map(|v| v as f32), 0.3) {
+                continue;
+            }
+            let (a, e): (f64, f64) = (rng.random_range(0.0..std::f64::consts::TAU), rng.random_range(-0.8..0.2));
+            let dir = Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin());
+            views.push(trajectory::look_at(eye, eye + dir, rng.random_range(-0.1..0.1)));
+        }
+        views
+    }
+}
+
+/// The named suite shipped in `configs/synth/`, embedded so the binary works anywhere.
+pub const PRESETS: [(&str, &str); 10] = [
+    ("office0", include_str!("../../../configs/synth/office0.toml")),
+    ("office1", include_str!("../../../configs/synth/office1.toml")),
+    ("office2", include_str!("../../../configs/synth/office2.toml")),
+    ("living0", include_str!("../../../configs/synth/living0.toml")),
+    ("living1", include_str!("../../../configs/synth/living1.toml")),
+    ("living2", include_str!("../../../configs/synth/living2.toml")),
+    ("tum-xyz", include_str!("../../../configs/synth/tum-xyz.toml")),
+    ("tum-desk", include_str!("../../../configs/synth/tum-desk.toml")),
+    ("rotation", include_str!("../../../configs/synth/rotation.toml")),
+    ("loop", include_str!("../../../configs/synth/loop.toml")),
+];
+
+/// Real TUM ground-truth trajectories (CC BY 4.0) that `replay` presets may name.
+pub const TRAJECTORIES: [(&str, &str); 2] = [
+    ("freiburg1_xyz-groundtruth.txt", include_str!("../../../configs/trajectories/freiburg1_xyz-groundtruth.txt")),
+    ("fr2_desk_groundtruth.txt", include_str!("../../../configs/trajectories/fr2_desk_groundtruth.txt")),
+];
+
+/// A preset of the suite by name.
+pub fn preset(name: &str) -> Result<SynthConfig, SynthError> {
+    let text = PRESETS.iter().find(|(n, _)| *n == name).map(|(_, t)| *t).ok_or_else(|| SynthError::Config {
+        source_name: name.to_owned(),
+        message: format!("no such preset; known: {}", PRESETS.map(|(n, _)| n).join(", ")),
+    })?;
+    SynthConfig::from_toml(text, &format!("configs/synth/{name}.toml"))
+}
+
+/// The text of an embedded trajectory by file name.
+#[must_use]
+pub fn embedded_trajectory(file: &str) -> Option<&'static str> {
+    TRAJECTORIES.iter().find(|(n, _)| *n == file).map(|(_, t)| *t)
+}

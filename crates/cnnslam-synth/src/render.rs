@@ -1,0 +1,221 @@
+//! The ray tracer: Lambertian shading under ambient light and point lights with hard shadows,
+//! 2×2 supersampling, and the sensor effects of a real camera (vignetting, exposure, noise).
+//!
+//! Per pixel, four rays at (±¼, ±¼) give the colour; depth and label are those of the pixel
+//! centre. Where the four land on one flat face, the centre's inverse depth is their mean (exact:
+//! on a plane, inverse depth is affine in pixel coordinates and the samples are symmetric about
+//! the centre), and light visibility is traced once from the centre point and shared by the four
+//! samples (shadow edges are then resolved per pixel, geometry edges and texture per sample).
+//! Elsewhere the centre ray is traced and every sample traces its own shadow rays. This more
+//! than halves the rays per frame.
+
+use cnnslam_core::{DepthImage, Intrinsics, LabelImage, Pose, LABEL_NONE};
+use image::RgbImage;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{Ray, Vec3};
+use crate::scene::{Scene, SurfaceHit};
+
+/// How frames are rendered.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderConfig {
+    /// Average 2×2 samples per pixel for colour (depth and labels are taken at the centre).
+    pub supersample: bool,
+    /// Trace shadow rays to every light.
+    pub shadows: bool,
+    /// Standard deviation of additive Gaussian sensor noise, in 8-bit intensity units.
+    pub noise_sigma: f32,
+    /// Relative brightness loss at the image corners (0 = none).
+    pub vignetting: f32,
+    /// Amplitude of the slow exposure drift, as a fraction of the nominal exposure.
+    pub exposure_drift: f32,
+    /// Period of the exposure drift, seconds.
+    pub exposure_period_secs: f32,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        Self {
+            supersample: true,
+            shadows: true,
+            noise_sigma: 1.0,
+            vignetting: 0.2,
+            exposure_drift: 0.0,
+            exposure_period_secs: 8.0,
+        }
+    }
+}
+
+/// One rendered view with its exact ground truth.
+#[derive(Clone, Debug)]
+pub struct RenderedFrame {
+    pub rgb: RgbImage,
+    /// Depth along the optical axis, metres.
+    pub depth: DepthImage,
+    pub labels: LabelImage,
+}
+
+/// Renders `scene` from `world_from_camera` with intrinsics `k`. `exposure` scales radiance
+/// before the tone curve; `noise_seed` makes the sensor noise reproducible per frame.
+#[must_use]
+pub fn render(
+    scene: &Scene,
+    k: &Intrinsics,
+    world_from_camera: &Pose,
+    config: &RenderConfig,
+    exposure: f32,
+    noise_seed: u64,
+) -> RenderedFrame {
+    let (w, h) = (k.width as usize, k.height as usize);
+    let rotation = world_from_camera.rotation.to_rotation_matrix();
+    #[allow(clippy::cast_possible_truncation)]
+    let r: nalgebra::Matrix3<f32> = rotation.matrix().map(|v| v as f32);
+    #[allow(clippy::cast_possible_truncation)]
+    let origin: Vec3 = world_from_camera.translation.vector.map(|v| v as f32);
+    #[allow(clippy::cast_possible_truncation)]
+    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let ray_through = |u: f32, v: f32| Ray::new(origin, r * Vec3::new((u - cx) / fx, (v - cy) / fy, 1.0));
+    let offsets: &[(f32, f32)] = if config.supersample {
+        &[(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
+    } else {
+        &[(0.0, 0.0)]
+    };
+    #[allow(clippy::cast_precision_loss)]
+    let inv_samples = 1.0 / offsets.len() as f32;
+    let max_r2 = cx * cx + cy * cy;
+
+    let mut rgb = vec![0u8; w * h * 3];
+    let mut depth = vec![0f32; w * h];
+    let mut labels = vec![LABEL_NONE; w * h];
+    rgb.par_chunks_mut(w * 3)
+        .zip(depth.par_chunks_mut(w))
+        .zip(labels.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(row, ((rgb_row, depth_row), label_row))| {
+            let mut rng = Pcg64Mcg::seed_from_u64(noise_seed ^ (row as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            let noise = Normal::new(0.0f32, config.noise_sigma.max(0.0)).ok();
+            let mut blockers = [None; MAX_LIGHTS];
+            #[allow(clippy::cast_precision_loss)]
+            let v = row as f32;
+            for col in 0..w {
+                #[allow(clippy::cast_precision_loss)]
+                let u = col as f32;
+                let mut samples = [None; 4];
+                for (s, &(du, dv)) in samples.iter_mut().zip(offsets) {
+                    let ray = ray_through(u + du, v + dv);
+                    *s = scene.intersect(&ray).map(|h| (h, ray.direction));
+                }
+                let samples = &samples[..offsets.len()];
+                let centre_ray = ray_through(u, v);
+                let first = samples[0].map(|(h, _)| h);
+                let one_flat_face = first.is_some_and(|f| {
+                    f.planar && samples.iter().all(|s| s.is_some_and(|(h, _)| h.surface_id == f.surface_id))
+                });
+                let centre = match first {
+                    Some(f) if one_flat_face && samples.len() > 1 => {
+                        #[allow(clippy::cast_precision_loss)]
+                        let inv_depth = samples.iter().flatten().map(|(h, _)| 1.0 / h.t).sum::<f32>() / samples.len() as f32;
+                        let t = 1.0 / inv_depth;
+                        Some(SurfaceHit { t, point: centre_ray.at(t), ..f })
+                    }
+                    Some(f) if samples.len() == 1 => Some(f),
+                    _ => scene.intersect(&centre_ray),
+                };
+                if let Some(hit) = &centre {
+                    depth_row[col] = hit.t;
+                    label_row[col] = hit.class.id();
+                }
+                let shared = one_flat_face
+                    .then(|| centre.map(|c| lit_by(scene, &c, &centre_ray.direction, config.shadows, &mut blockers)))
+                    .flatten();
+                let mut radiance = [0.0f32; 3];
+                for (hit, direction) in samples.iter().flatten() {
+                    let lights = shared.unwrap_or_else(|| lit_by(scene, hit, direction, config.shadows, &mut blockers));
+                    let sample = shade(scene, hit, direction, &lights);
+                    for c in 0..3 {
+                        radiance[c] += sample[c] * inv_samples;
+                    }
+                }
+                let (du, dv) = (u - cx, v - cy);
+                let gain = exposure * (1.0 - config.vignetting * (du * du + dv * dv) / max_r2);
+                for c in 0..3 {
+                    let mut value = 255.0 * srgb_encode(radiance[c] * gain);
+                    if let Some(n) = &noise {
+                        if config.noise_sigma > 0.0 {
+                            value += n.sample(&mut rng);
+                        }
+                    }
+                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                    {
+                        rgb_row[col * 3 + c] = value.round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+        });
+    let (wu, hu) = (k.width, k.height);
+    RenderedFrame {
+        rgb: RgbImage::from_raw(wu, hu, rgb).unwrap_or_else(|| RgbImage::new(wu, hu)),
+        depth: DepthImage::from_raw(wu, hu, depth).unwrap_or_else(|| DepthImage::new(wu, hu)),
+        labels: LabelImage::from_raw(wu, hu, labels).unwrap_or_else(|| LabelImage::new(wu, hu)),
+    }
+}
+
+/// At most this many lights contribute to a point.
+const MAX_LIGHTS: usize = 8;
+
+/// Which lights a surface point sees: `true` where the light is in front of the surface and,
+/// with `shadows`, not blocked.
+fn lit_by(scene: &Scene, hit: &SurfaceHit, direction: &Vec3, shadows: bool, blockers: &mut [Option<usize>; MAX_LIGHTS]) -> [bool; MAX_LIGHTS] {
+    let normal = facing(hit, direction);
+    let surface = hit.point + normal * 1e-3;
+    let mut lit = [false; MAX_LIGHTS];
+    for ((l, light), blocker) in lit.iter_mut().zip(&scene.lights).zip(blockers) {
+        *l = normal.dot(&(light.position - surface)) > 0.0 && !(shadows && scene.occluded(surface, light.position, blocker));
+    }
+    lit
+}
+
+/// The normal on the side the ray came from.
+fn facing(hit: &SurfaceHit, direction: &Vec3) -> Vec3 {
+    if hit.normal.dot(direction) > 0.0 {
+        -hit.normal
+    } else {
+        hit.normal
+    }
+}
+
+/// Lambertian radiance of a hit: `albedo · (ambient + Σ_lit I · max(0, n·l) / d²)`.
+fn shade(scene: &Scene, hit: &SurfaceHit, direction: &Vec3, lit: &[bool; MAX_LIGHTS]) -> [f32; 3] {
+    let normal = facing(hit, direction);
+    let albedo = scene.materials[usize::from(hit.material)].albedo(hit.uv);
+    let mut irradiance = scene.ambient;
+    for (light, _) in scene.lights.iter().zip(lit).filter(|(_, l)| **l) {
+        let to_light = light.position - hit.point;
+        let d2 = to_light.norm_squared();
+        let cos = (normal.dot(&to_light) / d2.sqrt()).max(0.0);
+        for c in 0..3 {
+            irradiance[c] += light.intensity[c] * cos / d2;
+        }
+    }
+    [
+        albedo[0] * irradiance[0],
+        albedo[1] * irradiance[1],
+        albedo[2] * irradiance[2],
+    ]
+}
+
+/// The sRGB transfer curve (linear light to display value, both in [0, 1]).
+#[inline]
+fn srgb_encode(linear: f32) -> f32 {
+    let x = linear.clamp(0.0, 1.0);
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
