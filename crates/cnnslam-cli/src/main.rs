@@ -1,1 +1,42 @@
-fn main(){}
+//! `cnnslam`: monocular semantic SLAM (CNN-SLAM) from the command line.
+
+mod demo;
+mod info;
+mod synth;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "cnnslam", version, about = "Monocular semantic SLAM (CNN-SLAM): tracking, dense metric mapping, semantic labels")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a synthetic indoor sequence with exact depth, labels and poses.
+    Synth(synth::SynthArgs),
+    /// Describe a dataset folder: format, frames, duration, intrinsics, ground truth.
+    Info(info::InfoArgs),
+    /// The main job on an embedded default: generate a synthetic sequence and read it back.
+    Demo(demo::DemoArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Synth(args) => synth::run(&args),
+        Command::Info(args) => info::run(&args),
+        Command::Demo(args) => demo::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,190 @@
+//! `cnnslam synth`: render a preset of the synthetic suite (or a config file) to disk.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use cnnslam_core::{Calibration, Pose};
+use cnnslam_dataset::{parse_trajectory, read_calibration, Layout, SequenceWriter};
+use cnnslam_synth::{embedded_trajectory, preset, PathKind, RenderedFrame, SynthConfig, Synthesizer, PRESETS};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum LayoutArg {
+    /// TUM RGB-D layout (rgb.txt, depth.txt, groundtruth.txt).
+    Tum,
+    /// ICL-NUIM TUM-compatible layout (associations.txt, *.gt.freiburg, negative fy).
+    Icl,
+}
+
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    /// A preset of the suite (see --list).
+    #[arg(long, conflicts_with = "config")]
+    pub preset: Option<String>,
+    /// A sequence config file in the presets' TOML format.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder (created; must be empty if it exists).
+    #[arg(long, required_unless_present = "list")]
+    pub out: Option<PathBuf>,
+    /// Render a new room and path of the same kind.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Number of frames.
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Image width (intrinsics are rescaled).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height (intrinsics are rescaled).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Intrinsics from a calibration file (YAML or TOML) instead of the preset's camera.
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
+    /// Replay this TUM trajectory file instead of the preset's path.
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+    /// Layout of the written sequence.
+    #[arg(long, value_enum, default_value = "tum")]
+    pub layout: LayoutArg,
+    /// List the presets and exit.
+    #[arg(long)]
+    pub list: bool,
+}
+
+/// The preset or config file with the command line's overrides applied.
+pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
+    let mut config = match (&args.preset, &args.config) {
+        (_, Some(path)) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            SynthConfig::from_toml(&text, &path.display().to_string())?
+        }
+        (Some(name), None) => preset(name)?,
+        (None, None) => bail!("give --preset NAME (see --list) or --config FILE"),
+    };
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    if let Some(frames) = args.frames {
+        if frames == 0 {
+            bail!("--frames must be at least 1");
+        }
+        config.frames = frames;
+    }
+    if let Some(path) = &args.calib {
+        let c = read_calibration(path)?;
+        if !c.distortion.is_none() {
+            eprintln!("warning: {}: distortion is ignored, synthetic images are ideal pinhole images", path.display());
+        }
+        config.intrinsics = Some(c.intrinsics);
+    }
+    config.width = args.width.or(config.width);
+    config.height = args.height.or(config.height);
+    if args.trajectory.is_some() {
+        config.trajectory.kind = PathKind::Replay;
+    }
+    Ok(config)
+}
+
+/// The stamped trajectory a replay path follows: `--trajectory`, or the preset's file (embedded
+/// in the binary, or a path).
+pub fn replay_source(config: &SynthConfig, override_file: Option<&Path>) -> Result<Option<Vec<(f64, Pose)>>> {
+    if config.trajectory.kind != PathKind::Replay {
+        return Ok(None);
+    }
+    let mut warnings = Vec::new();
+    let poses = if let Some(path) = override_file {
+        cnnslam_dataset::read_trajectory(path, &mut warnings)?
+    } else {
+        let file = config.trajectory.file.as_deref().unwrap_or_default();
+        match embedded_trajectory(file) {
+            Some(text) => parse_trajectory(text, Path::new(file), &mut warnings)?,
+            None => cnnslam_dataset::read_trajectory(Path::new(file), &mut warnings)?,
+        }
+    };
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(Some(poses))
+}
+
+/// Renders every frame of `synth` into `out`; frames are encoded on a writer thread while the
+/// next one renders. Returns frames per second of the whole run.
+pub fn write_sequence(synth: &Synthesizer, out: &Path, layout: Layout, quiet: bool) -> Result<f64> {
+    let config = synth.config();
+    let header = format!(
+        "cnnslam synthetic sequence `{}` (seed {}): {}\nframes {} at {} Hz, {}x{}",
+        config.name,
+        config.seed,
+        config.description,
+        config.frames,
+        config.fps,
+        synth.intrinsics().width,
+        synth.intrinsics().height
+    );
+    let calibration = Calibration::pinhole(synth.intrinsics());
+    let mut writer = SequenceWriter::create(out, layout, &config.name, &header, calibration)?;
+    let (tx, rx) = crossbeam_channel::bounded::<(usize, RenderedFrame)>(2);
+    let poses = synth.poses().to_vec();
+    let stamps: Vec<f64> = (0..poses.len()).map(|i| synth.timestamp(i)).collect();
+    let writer_thread = std::thread::Builder::new().name("synth-writer".into()).spawn(move || -> Result<()> {
+        for (i, f) in rx {
+            writer.write_frame(i, stamps[i], &f.rgb, &f.depth, &f.labels, &poses[i])?;
+        }
+        writer.finish()?;
+        Ok(())
+    })?;
+    let start = Instant::now();
+    let n = synth.poses().len();
+    for i in 0..n {
+        if tx.send((i, synth.render_frame(i))).is_err() {
+            break; // the writer failed; its error is reported below
+        }
+        if !quiet && (i + 1) % 30 == 0 {
+            #[allow(clippy::cast_precision_loss)]
+            let fps = (i + 1) as f64 / start.elapsed().as_secs_f64();
+            eprintln!("  rendered {}/{n} frames ({fps:.1} frames/s)", i + 1);
+        }
+    }
+    drop(tx);
+    writer_thread.join().map_err(|_| anyhow::anyhow!("the writer thread panicked"))??;
+    #[allow(clippy::cast_precision_loss)]
+    Ok(n as f64 / start.elapsed().as_secs_f64())
+}
+
+pub fn run(args: &SynthArgs) -> Result<()> {
+    if args.list {
+        for (name, text) in PRESETS {
+            let c = SynthConfig::from_toml(text, name)?;
+            println!("{name:10} {:4} frames  {}", c.frames, c.description);
+        }
+        return Ok(());
+    }
+    let out = args.out.as_deref().context("--out is required")?;
+    let config = build_config(args)?;
+    let replay = replay_source(&config, args.trajectory.as_deref())?;
+    let synth = Synthesizer::new(config, replay.as_deref())?;
+    let layout = match args.layout {
+        LayoutArg::Tum => Layout::Tum,
+        LayoutArg::Icl => Layout::Icl,
+    };
+    let c = synth.config();
+    eprintln!(
+        "rendering `{}` (seed {}): {} frames {}x{}, {} objects, room {:.1}×{:.1}×{:.1} m → {}",
+        c.name,
+        c.seed,
+        c.frames,
+        synth.intrinsics().width,
+        synth.intrinsics().height,
+        synth.scene().objects.len(),
+        synth.scene().size.x,
+        synth.scene().size.y,
+        synth.scene().size.z,
+        out.display()
+    );
+    let fps = write_sequence(&synth, out, layout, false)?;
+    eprintln!("wrote {} frames to {} ({fps:.1} frames/s including PNG encoding)", c.frames, out.display());
+    Ok(())
+}
