@@ -26,7 +26,13 @@ pub struct DemoArgs {
 fn fresh_folder() -> PathBuf {
     let base = Path::new("out");
     (1..)
-        .map(|i| if i == 1 { base.join("demo") } else { base.join(format!("demo-{i}")) })
+        .map(|i| {
+            if i == 1 {
+                base.join("demo")
+            } else {
+                base.join(format!("demo-{i}"))
+            }
+        })
         .find(|p| !p.exists())
         .unwrap_or_else(|| base.join("demo"))
 }
@@ -37,7 +43,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     config.frames = args.frames.max(1);
     let replay = crate::synth::replay_source(&config, None)?;
     let synth = Synthesizer::new(config, replay.as_deref())?;
-    eprintln!("demo: rendering {} frames of `{}` into {}", synth.poses().len(), args.preset, out.display());
+    eprintln!(
+        "demo: rendering {} frames of `{}` into {}",
+        synth.poses().len(),
+        args.preset,
+        out.display()
+    );
     let fps = crate::synth::write_sequence(&synth, &out, Layout::Tum, false)?;
     let mut sequence = open(&out, &OpenOptions::default())?;
     print!("{}", crate::info::describe(sequence.info()));
@@ -46,8 +57,16 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         let frame = frame?;
         let want = synth.poses()[frame.index];
         let got = frame.world_from_camera.unwrap_or_default();
-        ensure!((got.translation.vector - want.translation.vector).norm() < 1e-6, "frame {}: pose read back differs", frame.index);
-        ensure!(frame.depth.is_some() && frame.labels.is_some(), "frame {}: depth or labels missing", frame.index);
+        ensure!(
+            (got.translation.vector - want.translation.vector).norm() < 1e-6,
+            "frame {}: pose read back differs",
+            frame.index
+        );
+        ensure!(
+            frame.depth.is_some() && frame.labels.is_some(),
+            "frame {}: depth or labels missing",
+            frame.index
+        );
         checked += 1;
     }
     println!("demo: rendered at {fps:.1} frames/s; read back {checked} frames with poses, depth and labels from {}", out.display());

@@ -38,9 +38,19 @@ pub struct InfoArgs {
 /// The report `cnnslam info` prints.
 pub fn describe(info: &SequenceInfo) -> String {
     let k = &info.calibration.intrinsics;
-    let yes_no = |has: bool, n: usize| if has { format!("yes ({n} of {} frames)", info.frame_count) } else { "no".into() };
+    let yes_no = |has: bool, n: usize| {
+        if has {
+            format!("yes ({n} of {} frames)", info.frame_count)
+        } else {
+            "no".into()
+        }
+    };
     #[allow(clippy::cast_precision_loss)]
-    let rate = if info.duration_secs > 0.0 { (info.frame_count.saturating_sub(1)) as f64 / info.duration_secs } else { 0.0 };
+    let rate = if info.duration_secs > 0.0 {
+        (info.frame_count.saturating_sub(1)) as f64 / info.duration_secs
+    } else {
+        0.0
+    };
     let mut s = format!(
         "dataset      {}\nformat       {}\nframes       {}\nduration     {:.3} s ({rate:.2} frames/s)\nimage size   {}x{}\nintrinsics   fx {} fy {} cx {} cy {}\ncalibration  {}\nundistortion {}\ndepth scale  {} per metre\nGT depth     {}\nGT poses     {}\nGT labels    {}\n",
         info.root.display(),
@@ -69,7 +79,11 @@ pub fn describe(info: &SequenceInfo) -> String {
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {
-    let options = OpenOptions { format: args.format.map(Format::from), calibration: args.calib.clone(), ..OpenOptions::default() };
+    let options = OpenOptions {
+        format: args.format.map(Format::from),
+        calibration: args.calib.clone(),
+        ..OpenOptions::default()
+    };
     let sequence = open(&args.dataset, &options)?;
     print!("{}", describe(sequence.info()));
     Ok(())

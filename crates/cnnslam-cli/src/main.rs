@@ -2,6 +2,7 @@
 
 mod demo;
 mod info;
+mod preview;
 mod synth;
 
 use std::process::ExitCode;
@@ -9,7 +10,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "cnnslam", version, about = "Monocular semantic SLAM (CNN-SLAM): tracking, dense metric mapping, semantic labels")]
+#[command(
+    name = "cnnslam",
+    version,
+    about = "Monocular semantic SLAM (CNN-SLAM): tracking, dense metric mapping, semantic labels"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

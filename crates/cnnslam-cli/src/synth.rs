@@ -7,7 +7,9 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use cnnslam_core::{Calibration, Pose};
 use cnnslam_dataset::{parse_trajectory, read_calibration, Layout, SequenceWriter};
-use cnnslam_synth::{embedded_trajectory, preset, PathKind, RenderedFrame, SynthConfig, Synthesizer, PRESETS};
+use cnnslam_synth::{
+    embedded_trajectory, preset, PathKind, RenderedFrame, SynthConfig, Synthesizer, PRESETS,
+};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum LayoutArg {
@@ -49,6 +51,9 @@ pub struct SynthArgs {
     /// Layout of the written sequence.
     #[arg(long, value_enum, default_value = "tum")]
     pub layout: LayoutArg,
+    /// Also write frame 0 as colour | depth | labels side by side to this PNG.
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
     /// List the presets and exit.
     #[arg(long)]
     pub list: bool,
@@ -58,7 +63,8 @@ pub struct SynthArgs {
 pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
     let mut config = match (&args.preset, &args.config) {
         (_, Some(path)) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
             SynthConfig::from_toml(&text, &path.display().to_string())?
         }
         (Some(name), None) => preset(name)?,
@@ -76,7 +82,10 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
     if let Some(path) = &args.calib {
         let c = read_calibration(path)?;
         if !c.distortion.is_none() {
-            eprintln!("warning: {}: distortion is ignored, synthetic images are ideal pinhole images", path.display());
+            eprintln!(
+                "warning: {}: distortion is ignored, synthetic images are ideal pinhole images",
+                path.display()
+            );
         }
         config.intrinsics = Some(c.intrinsics);
     }
@@ -90,7 +99,10 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
 
 /// The stamped trajectory a replay path follows: `--trajectory`, or the preset's file (embedded
 /// in the binary, or a path).
-pub fn replay_source(config: &SynthConfig, override_file: Option<&Path>) -> Result<Option<Vec<(f64, Pose)>>> {
+pub fn replay_source(
+    config: &SynthConfig,
+    override_file: Option<&Path>,
+) -> Result<Option<Vec<(f64, Pose)>>> {
     if config.trajectory.kind != PathKind::Replay {
         return Ok(None);
     }
@@ -129,13 +141,15 @@ pub fn write_sequence(synth: &Synthesizer, out: &Path, layout: Layout, quiet: bo
     let (tx, rx) = crossbeam_channel::bounded::<(usize, RenderedFrame)>(2);
     let poses = synth.poses().to_vec();
     let stamps: Vec<f64> = (0..poses.len()).map(|i| synth.timestamp(i)).collect();
-    let writer_thread = std::thread::Builder::new().name("synth-writer".into()).spawn(move || -> Result<()> {
-        for (i, f) in rx {
-            writer.write_frame(i, stamps[i], &f.rgb, &f.depth, &f.labels, &poses[i])?;
-        }
-        writer.finish()?;
-        Ok(())
-    })?;
+    let writer_thread = std::thread::Builder::new()
+        .name("synth-writer".into())
+        .spawn(move || -> Result<()> {
+            for (i, f) in rx {
+                writer.write_frame(i, stamps[i], &f.rgb, &f.depth, &f.labels, &poses[i])?;
+            }
+            writer.finish()?;
+            Ok(())
+        })?;
     let start = Instant::now();
     let n = synth.poses().len();
     for i in 0..n {
@@ -149,7 +163,9 @@ pub fn write_sequence(synth: &Synthesizer, out: &Path, layout: Layout, quiet: bo
         }
     }
     drop(tx);
-    writer_thread.join().map_err(|_| anyhow::anyhow!("the writer thread panicked"))??;
+    writer_thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the writer thread panicked"))??;
     #[allow(clippy::cast_precision_loss)]
     Ok(n as f64 / start.elapsed().as_secs_f64())
 }
@@ -184,7 +200,22 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         synth.scene().size.z,
         out.display()
     );
+    if let Some(path) = &args.preview {
+        if path.exists() {
+            bail!(
+                "{} exists; choose another --preview file (nothing was overwritten)",
+                path.display()
+            );
+        }
+        crate::preview::side_by_side(&synth.render_frame(0))
+            .save(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
     let fps = write_sequence(&synth, out, layout, false)?;
-    eprintln!("wrote {} frames to {} ({fps:.1} frames/s including PNG encoding)", c.frames, out.display());
+    eprintln!(
+        "wrote {} frames to {} ({fps:.1} frames/s including PNG encoding)",
+        c.frames,
+        out.display()
+    );
     Ok(())
 }

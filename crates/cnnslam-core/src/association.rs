@@ -73,13 +73,21 @@ mod tests {
         let m = associate(&[1.0], &[1.02], 0.02, 0.0);
         assert!(m.is_empty(), "|Δt| = max_dt is not a match");
         let m = associate(&[1.0], &[0.5], 0.02, 0.49);
-        assert_eq!(m, vec![Match { first: 0, second: 0 }]);
+        assert_eq!(
+            m,
+            vec![Match {
+                first: 0,
+                second: 0
+            }]
+        );
     }
 
     #[test]
     fn agrees_with_the_quadratic_definition() {
         // A brute-force version of associate.py on irregular stamps.
-        let first: Vec<f64> = (0..200).map(|i| f64::from(i) * 0.0333 + (f64::from(i) * 0.7).sin() * 0.01).collect();
+        let first: Vec<f64> = (0..200)
+            .map(|i| f64::from(i) * 0.0333 + (f64::from(i) * 0.7).sin() * 0.01)
+            .collect();
         let second: Vec<f64> = (0..150).map(|i| f64::from(i) * 0.045 + 0.003).collect();
         let mut cands = Vec::new();
         for (i, a) in first.iter().enumerate() {
@@ -95,7 +103,10 @@ mod tests {
             if !uf[i] && !us[j] {
                 uf[i] = true;
                 us[j] = true;
-                want.push(Match { first: i, second: j });
+                want.push(Match {
+                    first: i,
+                    second: j,
+                });
             }
         }
         want.sort_by_key(|m| m.first);

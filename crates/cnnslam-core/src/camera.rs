@@ -64,7 +64,9 @@ impl Intrinsics {
     /// Whether all values are finite, focal lengths non-zero and the size non-empty.
     #[must_use]
     pub fn is_valid(&self) -> bool {
-        [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite())
+        [self.fx, self.fy, self.cx, self.cy]
+            .iter()
+            .all(|v| v.is_finite())
             && self.fx != 0.0
             && self.fy != 0.0
             && self.width > 0
@@ -200,7 +202,10 @@ mod tests {
         for &(x, y) in &[(0.0, 0.0), (0.3, -0.2), (-0.55, 0.45), (0.6, 0.48)] {
             let (xd, yd) = d.distort(x, y);
             let (xu, yu) = d.undistort(xd, yd);
-            assert!((xu - x).abs() < 1e-9 && (yu - y).abs() < 1e-9, "{x} {y} -> {xu} {yu}");
+            assert!(
+                (xu - x).abs() < 1e-9 && (yu - y).abs() < 1e-9,
+                "{x} {y} -> {xu} {yu}"
+            );
         }
         assert!(!d.is_none());
         assert!(Distortion::default().is_none());

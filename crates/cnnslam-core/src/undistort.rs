@@ -157,7 +157,11 @@ mod tests {
         let (ur, vr) = (k.fx * xd + k.cx, k.fy * yd + k.cy);
         let mut raw = RgbImage::new(640, 480);
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        raw.put_pixel(ur.round() as u32, vr.round() as u32, image::Rgb([255, 255, 255]));
+        raw.put_pixel(
+            ur.round() as u32,
+            vr.round() as u32,
+            image::Rgb([255, 255, 255]),
+        );
         let out = UndistortMap::new(&c).apply_nearest(&raw, image::Rgb([0, 0, 0]));
         let (mut best, mut at) = (0u8, (0, 0));
         for (x, y, p) in out.enumerate_pixels() {
@@ -167,7 +171,9 @@ mod tests {
             }
         }
         assert_eq!(best, 255);
-        assert!((f64::from(at.0) - u_ideal).abs() <= 1.0 && (f64::from(at.1) - v_ideal).abs() <= 1.0);
+        assert!(
+            (f64::from(at.0) - u_ideal).abs() <= 1.0 && (f64::from(at.1) - v_ideal).abs() <= 1.0
+        );
     }
 
     #[test]

@@ -18,16 +18,41 @@ use crate::text::read_text;
 
 const fn camera(fx: f64, fy: f64, cx: f64, cy: f64, d: [f64; 5]) -> Calibration {
     Calibration {
-        intrinsics: Intrinsics { fx, fy, cx, cy, width: 640, height: 480 },
-        distortion: Distortion { k1: d[0], k2: d[1], p1: d[2], p2: d[3], k3: d[4] },
+        intrinsics: Intrinsics {
+            fx,
+            fy,
+            cx,
+            cy,
+            width: 640,
+            height: 480,
+        },
+        distortion: Distortion {
+            k1: d[0],
+            k2: d[1],
+            p1: d[2],
+            p2: d[3],
+            k3: d[4],
+        },
         depth_scale: 5000.0,
     }
 }
 
 /// TUM RGB-D freiburg1 (ALGORITHM.md §9).
-pub const TUM_FR1: Calibration = camera(517.306408, 516.469215, 318.643040, 255.313989, [0.262383, -0.953104, -0.005358, 0.002628, 1.163314]);
+pub const TUM_FR1: Calibration = camera(
+    517.306408,
+    516.469215,
+    318.643040,
+    255.313989,
+    [0.262383, -0.953104, -0.005358, 0.002628, 1.163314],
+);
 /// TUM RGB-D freiburg2.
-pub const TUM_FR2: Calibration = camera(520.908620, 521.007327, 325.141442, 249.701764, [0.231222, -0.784899, -0.003257, -0.000105, 0.917205]);
+pub const TUM_FR2: Calibration = camera(
+    520.908620,
+    521.007327,
+    325.141442,
+    249.701764,
+    [0.231222, -0.784899, -0.003257, -0.000105, 0.917205],
+);
 /// TUM RGB-D freiburg3 (images are already undistorted).
 pub const TUM_FR3: Calibration = camera(535.4, 539.2, 320.1, 247.6, [0.0; 5]);
 /// TUM's default when the camera is unknown.
@@ -39,19 +64,34 @@ pub const ICL_NUIM: Calibration = camera(481.20, -480.0, 319.5, 239.5, [0.0; 5])
 #[must_use]
 pub fn tum_camera_from_name(folder: &Path) -> Option<(&'static str, Calibration)> {
     let name = folder.file_name()?.to_string_lossy().to_lowercase();
-    [("freiburg1", "fr1", TUM_FR1), ("freiburg2", "fr2", TUM_FR2), ("freiburg3", "fr3", TUM_FR3)]
-        .into_iter()
-        .find(|(long, short, _)| name.contains(long) || name.split(|c: char| !c.is_ascii_alphanumeric()).any(|t| t == *short))
-        .map(|(long, _, c)| (long, c))
+    [
+        ("freiburg1", "fr1", TUM_FR1),
+        ("freiburg2", "fr2", TUM_FR2),
+        ("freiburg3", "fr3", TUM_FR3),
+    ]
+    .into_iter()
+    .find(|(long, short, _)| {
+        name.contains(long)
+            || name
+                .split(|c: char| !c.is_ascii_alphanumeric())
+                .any(|t| t == *short)
+    })
+    .map(|(long, _, c)| (long, c))
 }
 
 /// The calibration file a sequence folder carries, if any.
 #[must_use]
 pub fn find_calibration_file(dir: &Path) -> Option<PathBuf> {
-    ["calibration.yaml", "calibration.yml", "calibration.toml", "camera.yaml", "camera.toml"]
-        .iter()
-        .map(|n| dir.join(n))
-        .find(|p| p.is_file())
+    [
+        "calibration.yaml",
+        "calibration.yml",
+        "calibration.toml",
+        "camera.yaml",
+        "camera.toml",
+    ]
+    .iter()
+    .map(|n| dir.join(n))
+    .find(|p| p.is_file())
 }
 
 /// A scalar or list value of a calibration file, keyed by its dotted path.
@@ -69,15 +109,25 @@ fn flatten_yaml(prefix: &str, v: &serde_yaml::Value, out: &mut BTreeMap<String, 
             for (k, v) in m {
                 let key = match k {
                     Y::String(s) => s.clone(),
-                    other => serde_yaml::to_string(other).unwrap_or_default().trim().to_owned(),
+                    other => serde_yaml::to_string(other)
+                        .unwrap_or_default()
+                        .trim()
+                        .to_owned(),
                 };
-                let full = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                let full = if prefix.is_empty() {
+                    key
+                } else {
+                    format!("{prefix}.{key}")
+                };
                 flatten_yaml(&full, v, out);
             }
         }
         Y::Tagged(t) => flatten_yaml(prefix, &t.value, out),
         Y::Number(n) => {
-            out.insert(prefix.to_owned(), n.as_f64().map_or(Value::Other, Value::Number));
+            out.insert(
+                prefix.to_owned(),
+                n.as_f64().map_or(Value::Other, Value::Number),
+            );
         }
         Y::Sequence(s) => {
             let nums: Option<Vec<f64>> = s.iter().map(serde_yaml::Value::as_f64).collect();
@@ -93,7 +143,11 @@ fn flatten_toml(prefix: &str, v: &toml::Value, out: &mut BTreeMap<String, Value>
     match v {
         toml::Value::Table(t) => {
             for (k, v) in t {
-                let full = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let full = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 flatten_toml(&full, v, out);
             }
         }
@@ -125,7 +179,10 @@ struct Keys<'a> {
 
 impl Keys<'_> {
     fn error(&self, message: String) -> DatasetError {
-        DatasetError::Calibration { path: self.path.to_owned(), message }
+        DatasetError::Calibration {
+            path: self.path.to_owned(),
+            message,
+        }
     }
 
     /// The first of `names` present, as a number.
@@ -143,8 +200,12 @@ impl Keys<'_> {
     fn list(&self, names: &[&str]) -> Result<Option<Vec<f64>>> {
         for name in names {
             match self.map.get(*name) {
-                Some(Value::List(v)) if v.iter().all(|x| x.is_finite()) => return Ok(Some(v.clone())),
-                Some(_) => return Err(self.error(format!("`{name}` must be a list of finite numbers"))),
+                Some(Value::List(v)) if v.iter().all(|x| x.is_finite()) => {
+                    return Ok(Some(v.clone()))
+                }
+                Some(_) => {
+                    return Err(self.error(format!("`{name}` must be a list of finite numbers")))
+                }
                 None => {}
             }
         }
@@ -153,14 +214,19 @@ impl Keys<'_> {
 
     fn required(&self, what: &str, names: &[&str], from_matrix: Option<f64>) -> Result<f64> {
         self.number(names)?.or(from_matrix).ok_or_else(|| {
-            self.error(format!("missing `{what}` (expected one of {}; see docs/datasets.md)", names.join(", ")))
+            self.error(format!(
+                "missing `{what}` (expected one of {}; see docs/datasets.md)",
+                names.join(", ")
+            ))
         })
     }
 
     fn size(&self, what: &str, names: &[&str]) -> Result<u32> {
         let v = self.required(what, names, None)?;
         if v < 1.0 || v > 65535.0 || v.fract() != 0.0 {
-            return Err(self.error(format!("`{what}` must be a whole number of pixels, got {v}")));
+            return Err(self.error(format!(
+                "`{what}` must be a whole number of pixels, got {v}"
+            )));
         }
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         Ok(v as u32)
@@ -171,14 +237,27 @@ impl Keys<'_> {
 pub fn read_calibration(path: &Path) -> Result<Calibration> {
     let text = read_text(path)?;
     let mut map = BTreeMap::new();
-    let is_toml = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
     if is_toml {
-        let value: toml::Value = toml::from_str(&text).map_err(|e| DatasetError::Calibration { path: path.to_owned(), message: e.to_string() })?;
+        let value: toml::Value = toml::from_str(&text).map_err(|e| DatasetError::Calibration {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
         flatten_toml("", &value, &mut map);
     } else {
         // OpenCV writes a `%YAML:1.0` directive that YAML parsers reject.
-        let cleaned: String = text.lines().map(|l| if l.starts_with('%') { "" } else { l }).collect::<Vec<_>>().join("\n");
-        let value: serde_yaml::Value = serde_yaml::from_str(&cleaned).map_err(|e| DatasetError::Calibration { path: path.to_owned(), message: e.to_string() })?;
+        let cleaned: String = text
+            .lines()
+            .map(|l| if l.starts_with('%') { "" } else { l })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let value: serde_yaml::Value =
+            serde_yaml::from_str(&cleaned).map_err(|e| DatasetError::Calibration {
+                path: path.to_owned(),
+                message: e.to_string(),
+            })?;
         flatten_yaml("", &value, &mut map);
     }
     parse_keys(&Keys { path, map })
@@ -195,33 +274,53 @@ fn parse_keys(keys: &Keys) -> Result<Calibration> {
         fy: keys.required("fy", &["fy", "Camera.fy", "Camera1.fy"], m(4))?,
         cx: keys.required("cx", &["cx", "Camera.cx", "Camera1.cx"], m(2))?,
         cy: keys.required("cy", &["cy", "Camera.cy", "Camera1.cy"], m(5))?,
-        width: keys.size("width", &["width", "image_width", "Camera.width", "Camera1.width"])?,
-        height: keys.size("height", &["height", "image_height", "Camera.height", "Camera1.height"])?,
+        width: keys.size(
+            "width",
+            &["width", "image_width", "Camera.width", "Camera1.width"],
+        )?,
+        height: keys.size(
+            "height",
+            &["height", "image_height", "Camera.height", "Camera1.height"],
+        )?,
     };
     if intrinsics.fx == 0.0 || intrinsics.fy == 0.0 {
         return Err(keys.error("focal lengths must be non-zero".into()));
     }
-    let distortion = if let Some(list) = keys.list(&["distortion", "distortion_coefficients.data", "D"])? {
-        if list.len() > 5 || list.len() < 4 {
-            return Err(keys.error(format!("distortion needs 4 or 5 coefficients `[k1, k2, p1, p2, k3]`, got {}", list.len())));
-        }
-        let mut c = [0.0; 5];
-        c[..list.len()].copy_from_slice(&list);
-        Distortion::from_opencv(c)
-    } else {
-        let mut c = [0.0; 5];
-        for (slot, name) in c.iter_mut().zip(["k1", "k2", "p1", "p2", "k3"]) {
-            let names = [name.to_owned(), format!("Camera.{name}"), format!("Camera1.{name}")];
-            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-            *slot = keys.number(&refs)?.unwrap_or(0.0);
-        }
-        Distortion::from_opencv(c)
-    };
-    let depth_scale = keys.number(&["depth_scale", "DepthMapFactor"])?.unwrap_or(5000.0);
+    let distortion =
+        if let Some(list) = keys.list(&["distortion", "distortion_coefficients.data", "D"])? {
+            if list.len() > 5 || list.len() < 4 {
+                return Err(keys.error(format!(
+                    "distortion needs 4 or 5 coefficients `[k1, k2, p1, p2, k3]`, got {}",
+                    list.len()
+                )));
+            }
+            let mut c = [0.0; 5];
+            c[..list.len()].copy_from_slice(&list);
+            Distortion::from_opencv(c)
+        } else {
+            let mut c = [0.0; 5];
+            for (slot, name) in c.iter_mut().zip(["k1", "k2", "p1", "p2", "k3"]) {
+                let names = [
+                    name.to_owned(),
+                    format!("Camera.{name}"),
+                    format!("Camera1.{name}"),
+                ];
+                let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+                *slot = keys.number(&refs)?.unwrap_or(0.0);
+            }
+            Distortion::from_opencv(c)
+        };
+    let depth_scale = keys
+        .number(&["depth_scale", "DepthMapFactor"])?
+        .unwrap_or(5000.0);
     if depth_scale <= 0.0 {
         return Err(keys.error(format!("`depth_scale` must be positive, got {depth_scale}")));
     }
-    Ok(Calibration { intrinsics, distortion, depth_scale })
+    Ok(Calibration {
+        intrinsics,
+        distortion,
+        depth_scale,
+    })
 }
 
 /// The YAML text cnnslam writes for a calibration.
@@ -265,26 +364,53 @@ mod tests {
     fn ros_camera_info_and_toml() {
         let dir = tempfile::tempdir().expect("tmp");
         let ros = "image_width: 640\nimage_height: 480\ncamera_name: rgb\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [535.4, 0, 320.1, 0, 539.2, 247.6, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n";
-        assert_eq!(read_calibration(&write(dir.path(), "ros.yaml", ros)).expect("ros"), TUM_FR3);
+        assert_eq!(
+            read_calibration(&write(dir.path(), "ros.yaml", ros)).expect("ros"),
+            TUM_FR3
+        );
         let toml = "fx = 535.4\nfy = 539.2\ncx = 320.1\ncy = 247.6\nwidth = 640\nheight = 480\ndistortion = [0, 0, 0, 0, 0]\ndepth_scale = 5000\n";
-        assert_eq!(read_calibration(&write(dir.path(), "c.toml", toml)).expect("toml"), TUM_FR3);
+        assert_eq!(
+            read_calibration(&write(dir.path(), "c.toml", toml)).expect("toml"),
+            TUM_FR3
+        );
     }
 
     #[test]
     fn bad_files_say_what_is_wrong() {
         let dir = tempfile::tempdir().expect("tmp");
-        let p = write(dir.path(), "a.yaml", "fx: 500\nfy: 500\ncx: 320\nwidth: 640\nheight: 480\n");
+        let p = write(
+            dir.path(),
+            "a.yaml",
+            "fx: 500\nfy: 500\ncx: 320\nwidth: 640\nheight: 480\n",
+        );
         let e = read_calibration(&p).expect_err("no cy").to_string();
         assert!(e.contains("a.yaml") && e.contains("missing `cy`"), "{e}");
         let p = write(dir.path(), "b.yaml", "fx: 500\nfy: [1]\n");
-        assert!(read_calibration(&p).expect_err("list").to_string().contains("`fy` must be a finite number"));
+        assert!(read_calibration(&p)
+            .expect_err("list")
+            .to_string()
+            .contains("`fy` must be a finite number"));
         let p = write(dir.path(), "c.yaml", "fx: 500\n  fy: : 3\n");
         let e = read_calibration(&p).expect_err("syntax").to_string();
         assert!(e.contains("c.yaml") && e.contains("line"), "{e}");
-        let p = write(dir.path(), "d.toml", "fx = 500\nfy = 500\ncx = 1\ncy = 1\nwidth = 640.5\nheight = 480\n");
-        assert!(read_calibration(&p).expect_err("width").to_string().contains("whole number"));
-        let p = write(dir.path(), "e.yaml", "fx: 1\nfy: 1\ncx: 1\ncy: 1\nwidth: 2\nheight: 2\ndistortion: [1, 2]\n");
-        assert!(read_calibration(&p).expect_err("d").to_string().contains("4 or 5 coefficients"));
+        let p = write(
+            dir.path(),
+            "d.toml",
+            "fx = 500\nfy = 500\ncx = 1\ncy = 1\nwidth = 640.5\nheight = 480\n",
+        );
+        assert!(read_calibration(&p)
+            .expect_err("width")
+            .to_string()
+            .contains("whole number"));
+        let p = write(
+            dir.path(),
+            "e.yaml",
+            "fx: 1\nfy: 1\ncx: 1\ncy: 1\nwidth: 2\nheight: 2\ndistortion: [1, 2]\n",
+        );
+        assert!(read_calibration(&p)
+            .expect_err("d")
+            .to_string()
+            .contains("4 or 5 coefficients"));
         assert!(read_calibration(&dir.path().join("missing.yaml")).is_err());
     }
 
@@ -293,7 +419,10 @@ mod tests {
         let name = |s: &str| tum_camera_from_name(Path::new(s)).map(|(n, _)| n);
         assert_eq!(name("/data/rgbd_dataset_freiburg1_xyz"), Some("freiburg1"));
         assert_eq!(name("/data/fr2-desk"), Some("freiburg2"));
-        assert_eq!(name("/data/rgbd_dataset_freiburg3_long_office_household"), Some("freiburg3"));
+        assert_eq!(
+            name("/data/rgbd_dataset_freiburg3_long_office_household"),
+            Some("freiburg3")
+        );
         assert_eq!(name("/data/office0"), None);
         assert_eq!(name("/data/frame_fr10"), None);
     }

@@ -35,15 +35,25 @@ pub enum DatasetError {
 
 impl DatasetError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { path: path.into(), source }
+        Self::Io {
+            path: path.into(),
+            source,
+        }
     }
 
     pub(crate) fn line(path: impl Into<PathBuf>, line: usize, message: impl Into<String>) -> Self {
-        Self::Line { path: path.into(), line, message: message.into() }
+        Self::Line {
+            path: path.into(),
+            line,
+            message: message.into(),
+        }
     }
 
     pub(crate) fn sequence(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        Self::Sequence { path: path.into(), message: message.into() }
+        Self::Sequence {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 }
 

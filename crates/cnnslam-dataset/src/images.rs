@@ -9,13 +9,22 @@ use crate::error::{DatasetError, Result};
 
 fn open(path: &Path) -> Result<DynamicImage> {
     if !path.is_file() {
-        return Err(DatasetError::Image { path: path.to_owned(), message: "no such image file".into() });
+        return Err(DatasetError::Image {
+            path: path.to_owned(),
+            message: "no such image file".into(),
+        });
     }
-    image::open(path).map_err(|e| DatasetError::Image { path: path.to_owned(), message: format!("unreadable image: {e}") })
+    image::open(path).map_err(|e| DatasetError::Image {
+        path: path.to_owned(),
+        message: format!("unreadable image: {e}"),
+    })
 }
 
 fn wrong_kind(path: &Path, expected: &str, found: image::ColorType) -> DatasetError {
-    DatasetError::Image { path: path.to_owned(), message: format!("expected {expected}, found {found:?}") }
+    DatasetError::Image {
+        path: path.to_owned(),
+        message: format!("expected {expected}, found {found:?}"),
+    }
 }
 
 /// A colour image as 8-bit RGB (grey and RGBA images are converted).
@@ -23,8 +32,14 @@ pub fn load_rgb(path: &Path) -> Result<RgbImage> {
     let img = open(path)?;
     match img {
         DynamicImage::ImageRgb8(rgb) => Ok(rgb),
-        DynamicImage::ImageRgba8(_) | DynamicImage::ImageLuma8(_) | DynamicImage::ImageLumaA8(_) => Ok(img.to_rgb8()),
-        other => Err(wrong_kind(path, "an 8-bit colour or grey image", other.color())),
+        DynamicImage::ImageRgba8(_)
+        | DynamicImage::ImageLuma8(_)
+        | DynamicImage::ImageLumaA8(_) => Ok(img.to_rgb8()),
+        other => Err(wrong_kind(
+            path,
+            "an 8-bit colour or grey image",
+            other.color(),
+        )),
     }
 }
 
@@ -32,7 +47,11 @@ pub fn load_rgb(path: &Path) -> Result<RgbImage> {
 pub fn load_depth_raw(path: &Path) -> Result<ImageBuffer<Luma<u16>, Vec<u16>>> {
     match open(path)? {
         DynamicImage::ImageLuma16(d) => Ok(d),
-        other => Err(wrong_kind(path, "a 16-bit single-channel depth PNG (TUM convention)", other.color())),
+        other => Err(wrong_kind(
+            path,
+            "a 16-bit single-channel depth PNG (TUM convention)",
+            other.color(),
+        )),
     }
 }
 
@@ -41,7 +60,9 @@ pub fn load_depth_raw(path: &Path) -> Result<ImageBuffer<Luma<u16>, Vec<u16>>> {
 pub fn depth_to_metres(raw: &ImageBuffer<Luma<u16>, Vec<u16>>, depth_scale: f64) -> DepthImage {
     #[allow(clippy::cast_possible_truncation)]
     let inv = (1.0 / depth_scale) as f32;
-    DepthImage::from_fn(raw.width(), raw.height(), |x, y| Luma([f32::from(raw.get_pixel(x, y).0[0]) * inv]))
+    DepthImage::from_fn(raw.width(), raw.height(), |x, y| {
+        Luma([f32::from(raw.get_pixel(x, y).0[0]) * inv])
+    })
 }
 
 /// Converts metres to raw depth units, rounding; unknown, non-positive or out-of-range depth
@@ -51,7 +72,11 @@ pub fn depth_from_metres(depth: &DepthImage, depth_scale: f64) -> ImageBuffer<Lu
     ImageBuffer::from_fn(depth.width(), depth.height(), |x, y| {
         let units = f64::from(depth.get_pixel(x, y).0[0]) * depth_scale;
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let v = if units.is_finite() && units >= 0.5 && units <= f64::from(u16::MAX) { units.round() as u16 } else { 0 };
+        let v = if units.is_finite() && units >= 0.5 && units <= f64::from(u16::MAX) {
+            units.round() as u16
+        } else {
+            0
+        };
         Luma([v])
     })
 }
@@ -60,7 +85,11 @@ pub fn depth_from_metres(depth: &DepthImage, depth_scale: f64) -> ImageBuffer<Lu
 pub fn load_labels(path: &Path) -> Result<LabelImage> {
     match open(path)? {
         DynamicImage::ImageLuma8(l) => Ok(l),
-        other => Err(wrong_kind(path, "an 8-bit single-channel label PNG", other.color())),
+        other => Err(wrong_kind(
+            path,
+            "an 8-bit single-channel label PNG",
+            other.color(),
+        )),
     }
 }
 
@@ -70,5 +99,8 @@ where
     P: image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,
 {
-    image.save(path).map_err(|e| DatasetError::Image { path: path.to_owned(), message: format!("cannot write: {e}") })
+    image.save(path).map_err(|e| DatasetError::Image {
+        path: path.to_owned(),
+        message: format!("cannot write: {e}"),
+    })
 }

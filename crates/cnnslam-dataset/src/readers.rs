@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use cnnslam_core::{associate, Calibration, Pose};
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 
-use crate::calibration::{find_calibration_file, read_calibration, tum_camera_from_name, ICL_NUIM, TUM_DEFAULT};
+use crate::calibration::{
+    find_calibration_file, read_calibration, tum_camera_from_name, ICL_NUIM, TUM_DEFAULT,
+};
 use crate::error::{DatasetError, Result};
 use crate::sequence::{FileSequence, Format, FrameFiles, SequenceInfo};
 use crate::text::{read_list, read_text, read_trajectory, ListEntry};
@@ -26,7 +28,12 @@ pub struct OpenOptions {
 
 impl Default for OpenOptions {
     fn default() -> Self {
-        Self { format: None, calibration: None, max_dt: 0.02, folder_fps: 30.0 }
+        Self {
+            format: None,
+            calibration: None,
+            max_dt: 0.02,
+            folder_fps: 30.0,
+        }
     }
 }
 
@@ -60,7 +67,11 @@ pub fn open(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
 }
 
 /// The calibration: an explicit file, else the folder's own file, else `fallback`.
-fn resolve_calibration(root: &Path, options: &OpenOptions, fallback: Option<(String, Calibration)>) -> Result<(Calibration, String)> {
+fn resolve_calibration(
+    root: &Path,
+    options: &OpenOptions,
+    fallback: Option<(String, Calibration)>,
+) -> Result<(Calibration, String)> {
     if let Some(p) = &options.calibration {
         return Ok((read_calibration(p)?, format!("file {}", p.display())));
     }
@@ -100,7 +111,11 @@ fn entry_paths(root: &Path, list: &Path, entries: &[ListEntry]) -> Result<Vec<Pa
             if p.is_file() {
                 Ok(p)
             } else {
-                Err(DatasetError::line(list, e.line, format!("{} does not exist", p.display())))
+                Err(DatasetError::line(
+                    list,
+                    e.line,
+                    format!("{} does not exist", p.display()),
+                ))
             }
         })
         .collect()
@@ -118,11 +133,19 @@ fn associated(stamps: &[f64], other: &[f64], max_dt: f64) -> Vec<Option<usize>> 
 fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
     let rgb_list = root.join("rgb.txt");
     if !rgb_list.is_file() {
-        return Err(DatasetError::sequence(root, "not a TUM RGB-D folder: rgb.txt is missing"));
+        return Err(DatasetError::sequence(
+            root,
+            "not a TUM RGB-D folder: rgb.txt is missing",
+        ));
     }
     let fallback = tum_camera_from_name(root)
         .map(|(name, c)| (format!("TUM {name} (from the folder name)"), c))
-        .unwrap_or_else(|| ("TUM default 525/525/319.5/239.5 (camera unknown)".into(), TUM_DEFAULT));
+        .unwrap_or_else(|| {
+            (
+                "TUM default 525/525/319.5/239.5 (camera unknown)".into(),
+                TUM_DEFAULT,
+            )
+        });
     let (raw, source) = resolve_calibration(root, options, Some(fallback))?;
     let rgb = read_list(&rgb_list)?;
     let rgb_paths = entry_paths(root, &rgb_list, &rgb)?;
@@ -135,14 +158,24 @@ fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         }
         let entries = read_list(&list)?;
         let paths = entry_paths(root, &list, &entries)?;
-        let matched = associated(&stamps, &entries.iter().map(|e| e.timestamp).collect::<Vec<_>>(), options.max_dt);
+        let matched = associated(
+            &stamps,
+            &entries.iter().map(|e| e.timestamp).collect::<Vec<_>>(),
+            options.max_dt,
+        );
         if !entries.is_empty() && matched.iter().all(Option::is_none) {
             return Err(DatasetError::sequence(
                 &list,
                 format!("no entry matches any frame of rgb.txt within {} s (RGB–{} association by timestamp)", options.max_dt, name.trim_end_matches(".txt")),
             ));
         }
-        Ok(Some((stamps.clone(), matched.into_iter().map(|m| m.map_or_else(PathBuf::new, |j| paths[j].clone())).collect())))
+        Ok(Some((
+            stamps.clone(),
+            matched
+                .into_iter()
+                .map(|m| m.map_or_else(PathBuf::new, |j| paths[j].clone()))
+                .collect(),
+        )))
     };
     let depth = optional_list("depth.txt")?;
     let labels = optional_list("labels.txt")?;
@@ -152,13 +185,25 @@ fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
     let poses: Vec<Option<Pose>> = if gt_path.is_file() {
         let gt = read_trajectory(&gt_path, &mut warnings)?;
         let gt_stamps: Vec<f64> = gt.iter().map(|p| p.0).collect();
-        associated(&stamps, &gt_stamps, options.max_dt).into_iter().map(|m| m.map(|j| gt[j].1)).collect()
+        associated(&stamps, &gt_stamps, options.max_dt)
+            .into_iter()
+            .map(|m| m.map(|j| gt[j].1))
+            .collect()
     } else {
         vec![None; stamps.len()]
     };
-    let pick = |list: &Option<(Vec<f64>, Vec<PathBuf>)>, i: usize| list.as_ref().and_then(|(_, p)| Some(p[i].clone()).filter(|p| !p.as_os_str().is_empty()));
+    let pick = |list: &Option<(Vec<f64>, Vec<PathBuf>)>, i: usize| {
+        list.as_ref()
+            .and_then(|(_, p)| Some(p[i].clone()).filter(|p| !p.as_os_str().is_empty()))
+    };
     let frames = (0..stamps.len())
-        .map(|i| FrameFiles { timestamp: stamps[i], rgb: rgb_paths[i].clone(), depth: pick(&depth, i), labels: pick(&labels, i), pose: poses[i] })
+        .map(|i| FrameFiles {
+            timestamp: stamps[i],
+            rgb: rgb_paths[i].clone(),
+            depth: pick(&depth, i),
+            labels: pick(&labels, i),
+            pose: poses[i],
+        })
         .collect();
     let mut info = info(Format::Tum, root, raw, source);
     info.notes = warnings;
@@ -173,7 +218,10 @@ pub fn flip_y_convention(pose: &Pose) -> Pose {
     let f = Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, 1.0));
     let r = f * pose.rotation.to_rotation_matrix().matrix() * f;
     let t = f * pose.translation.vector;
-    Pose::from_parts(Translation3::from(t), UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)))
+    Pose::from_parts(
+        Translation3::from(t),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
+    )
 }
 
 fn open_icl(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
@@ -188,28 +236,57 @@ fn open_icl(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         }
         let tokens: Vec<&str> = content.split_whitespace().collect();
         if tokens.len() != 4 {
-            return Err(DatasetError::line(&list, n, format!("expected `timestamp depth/N.png timestamp rgb/N.png`, found `{content}`")));
+            return Err(DatasetError::line(
+                &list,
+                n,
+                format!("expected `timestamp depth/N.png timestamp rgb/N.png`, found `{content}`"),
+            ));
         }
-        let (depth_at, rgb_at) = if tokens[1].contains("depth") { (1, 3) } else { (3, 1) };
+        let (depth_at, rgb_at) = if tokens[1].contains("depth") {
+            (1, 3)
+        } else {
+            (3, 1)
+        };
         let t: f64 = tokens[rgb_at - 1]
             .parse()
             .ok()
             .filter(|t: &f64| t.is_finite())
-            .ok_or_else(|| DatasetError::line(&list, n, format!("expected a timestamp, found `{}`", tokens[rgb_at - 1])))?;
+            .ok_or_else(|| {
+                DatasetError::line(
+                    &list,
+                    n,
+                    format!("expected a timestamp, found `{}`", tokens[rgb_at - 1]),
+                )
+            })?;
         if previous.is_some_and(|p| t <= p) {
-            return Err(DatasetError::line(&list, n, format!("timestamps out of order: {t} after {}", previous.unwrap_or(t))));
+            return Err(DatasetError::line(
+                &list,
+                n,
+                format!(
+                    "timestamps out of order: {t} after {}",
+                    previous.unwrap_or(t)
+                ),
+            ));
         }
         previous = Some(t);
         for (at, out) in [(rgb_at, &mut rgb), (depth_at, &mut depth)] {
             let p = root.join(tokens[at]);
             if !p.is_file() {
-                return Err(DatasetError::line(&list, n, format!("{} does not exist", p.display())));
+                return Err(DatasetError::line(
+                    &list,
+                    n,
+                    format!("{} does not exist", p.display()),
+                ));
             }
             out.push(p);
         }
         stamps.push(t);
     }
-    let (raw, source) = resolve_calibration(root, options, Some(("ICL-NUIM default 481.2/−480.0/319.5/239.5".into(), ICL_NUIM)))?;
+    let (raw, source) = resolve_calibration(
+        root,
+        options,
+        Some(("ICL-NUIM default 481.2/−480.0/319.5/239.5".into(), ICL_NUIM)),
+    )?;
     let flip = raw.intrinsics.fy < 0.0;
     let mut calibration = raw;
     calibration.intrinsics.fy = calibration.intrinsics.fy.abs();
@@ -225,15 +302,32 @@ fn open_icl(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
             let gt_stamps: Vec<f64> = gt.iter().map(|g| g.0).collect();
             associated(&stamps, &gt_stamps, options.max_dt)
                 .into_iter()
-                .map(|m| m.map(|j| if flip { flip_y_convention(&gt[j].1) } else { gt[j].1 }))
+                .map(|m| {
+                    m.map(|j| {
+                        if flip {
+                            flip_y_convention(&gt[j].1)
+                        } else {
+                            gt[j].1
+                        }
+                    })
+                })
                 .collect()
         }
         None => vec![None; stamps.len()],
     };
     let frames = (0..stamps.len())
         .map(|i| {
-            let labels = rgb[i].file_name().map(|n| root.join("labels").join(n)).filter(|p| p.is_file());
-            FrameFiles { timestamp: stamps[i], rgb: rgb[i].clone(), depth: Some(depth[i].clone()), labels, pose: poses[i] }
+            let labels = rgb[i]
+                .file_name()
+                .map(|n| root.join("labels").join(n))
+                .filter(|p| p.is_file());
+            FrameFiles {
+                timestamp: stamps[i],
+                rgb: rgb[i].clone(),
+                depth: Some(depth[i].clone()),
+                labels,
+                pose: poses[i],
+            }
         })
         .collect();
     let mut info = info(Format::Icl, root, calibration, source);
@@ -241,19 +335,39 @@ fn open_icl(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         info.notes.push("negative fy: poses converted from ICL-NUIM's y-up frame to the right-handed y-down camera frame (F·T·F, F = diag(1,−1,1)); fy made positive".into());
     }
     info.notes.extend(warnings);
-    FileSequence::new(info, frames, Calibration { intrinsics: calibration.intrinsics, ..raw })
+    FileSequence::new(
+        info,
+        frames,
+        Calibration {
+            intrinsics: calibration.intrinsics,
+            ..raw
+        },
+    )
 }
 
 /// Image files of a folder (or of its `rgb/` subfolder), in natural order.
 fn image_files(root: &Path) -> Result<Vec<PathBuf>> {
-    let dir = if root.join("rgb").is_dir() { root.join("rgb") } else { root.to_owned() };
+    let dir = if root.join("rgb").is_dir() {
+        root.join("rgb")
+    } else {
+        root.to_owned()
+    };
     let mut files: Vec<PathBuf> = fs::read_dir(&dir)
         .map_err(|e| DatasetError::io(&dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| ["png", "jpg", "jpeg"].iter().any(|x| e.eq_ignore_ascii_case(x))))
+        .filter(|p| {
+            p.extension().is_some_and(|e| {
+                ["png", "jpg", "jpeg"]
+                    .iter()
+                    .any(|x| e.eq_ignore_ascii_case(x))
+            })
+        })
         .collect();
     let key = |p: &PathBuf| {
-        let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let stem = p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         (stem.parse::<f64>().ok(), stem)
     };
     files.sort_by(|a, b| {
@@ -272,20 +386,39 @@ fn open_folder(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         return Err(DatasetError::sequence(root, "no .png or .jpg images"));
     }
     let (raw, source) = resolve_calibration(root, options, None)?;
-    let stems: Vec<Option<f64>> = files.iter().map(|p| p.file_stem().and_then(|s| s.to_string_lossy().parse::<f64>().ok())).collect();
+    let stems: Vec<Option<f64>> = files
+        .iter()
+        .map(|p| {
+            p.file_stem()
+                .and_then(|s| s.to_string_lossy().parse::<f64>().ok())
+        })
+        .collect();
     let named_by_time = stems.iter().all(Option::is_some) && stems.windows(2).all(|w| w[0] < w[1]);
     let frames = files
         .iter()
         .enumerate()
         .map(|(i, p)| {
             #[allow(clippy::cast_precision_loss)]
-            let t = if named_by_time { stems[i].unwrap_or(0.0) } else { i as f64 / options.folder_fps };
-            FrameFiles { timestamp: t, rgb: p.clone(), depth: None, labels: None, pose: None }
+            let t = if named_by_time {
+                stems[i].unwrap_or(0.0)
+            } else {
+                i as f64 / options.folder_fps
+            };
+            FrameFiles {
+                timestamp: t,
+                rgb: p.clone(),
+                depth: None,
+                labels: None,
+                pose: None,
+            }
         })
         .collect();
     let mut info = info(Format::Folder, root, raw, source);
     if !named_by_time {
-        info.notes.push(format!("file names are not timestamps: frames are stamped at {} Hz", options.folder_fps));
+        info.notes.push(format!(
+            "file names are not timestamps: frames are stamped at {} Hz",
+            options.folder_fps
+        ));
     }
     FileSequence::new(info, frames, raw)
 }

@@ -82,9 +82,16 @@ pub struct FileSequence {
 }
 
 impl FileSequence {
-    pub(crate) fn new(mut info: SequenceInfo, frames: Vec<FrameFiles>, raw: Calibration) -> Result<Self> {
+    pub(crate) fn new(
+        mut info: SequenceInfo,
+        frames: Vec<FrameFiles>,
+        raw: Calibration,
+    ) -> Result<Self> {
         if frames.is_empty() {
-            return Err(DatasetError::sequence(&info.root, "the sequence has no frames"));
+            return Err(DatasetError::sequence(
+                &info.root,
+                "the sequence has no frames",
+            ));
         }
         info.frame_count = frames.len();
         info.duration_secs = frames[frames.len() - 1].timestamp - frames[0].timestamp;
@@ -96,8 +103,16 @@ impl FileSequence {
         info.has_labels = info.label_frames > 0;
         let undistort = (!raw.distortion.is_none()).then(|| UndistortMap::new(&raw));
         info.undistorting = undistort.is_some();
-        info.calibration = Calibration { distortion: cnnslam_core::Distortion::default(), ..info.calibration };
-        Ok(Self { info, frames, undistort, cursor: 0 })
+        info.calibration = Calibration {
+            distortion: cnnslam_core::Distortion::default(),
+            ..info.calibration
+        };
+        Ok(Self {
+            info,
+            frames,
+            undistort,
+            cursor: 0,
+        })
     }
 
     #[must_use]
@@ -119,12 +134,21 @@ impl FileSequence {
     /// The ground-truth poses associated with frames, with their frames' stamps.
     #[must_use]
     pub fn ground_truth(&self) -> Vec<(f64, Pose)> {
-        self.frames.iter().filter_map(|f| f.pose.map(|p| (f.timestamp, p))).collect()
+        self.frames
+            .iter()
+            .filter_map(|f| f.pose.map(|p| (f.timestamp, p)))
+            .collect()
     }
 
     /// Loads frame `index` from disk.
     pub fn frame(&self, index: usize) -> Result<Frame> {
-        let files = self.frames.get(index).ok_or(DatasetError::FrameOutOfRange { index, len: self.frames.len() })?;
+        let files = self
+            .frames
+            .get(index)
+            .ok_or(DatasetError::FrameOutOfRange {
+                index,
+                len: self.frames.len(),
+            })?;
         let k = &self.info.calibration.intrinsics;
         let rgb = load_rgb(&files.rgb)?;
         check_size(&files.rgb, rgb.dimensions(), (k.width, k.height))?;
@@ -155,7 +179,14 @@ impl FileSequence {
             Some(map) => map.apply_bilinear(&rgb),
             None => rgb,
         };
-        Ok(Frame { index, timestamp: files.timestamp, rgb, depth, labels, world_from_camera: files.pose })
+        Ok(Frame {
+            index,
+            timestamp: files.timestamp,
+            rgb,
+            depth,
+            labels,
+            world_from_camera: files.pose,
+        })
     }
 }
 
@@ -165,7 +196,10 @@ fn check_size(path: &Path, found: (u32, u32), expected: (u32, u32)) -> Result<()
     } else {
         Err(DatasetError::Image {
             path: path.to_owned(),
-            message: format!("image is {}×{}, but the calibration says {}×{}", found.0, found.1, expected.0, expected.1),
+            message: format!(
+                "image is {}×{}, but the calibration says {}×{}",
+                found.0, found.1, expected.0, expected.1
+            ),
         })
     }
 }

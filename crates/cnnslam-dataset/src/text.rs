@@ -33,17 +33,28 @@ fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
 fn parse_stamp(token: &str, path: &Path, line: usize) -> Result<f64> {
     match token.parse::<f64>() {
         Ok(t) if t.is_finite() => Ok(t),
-        _ => Err(DatasetError::line(path, line, format!("expected a timestamp in seconds, found `{token}`"))),
+        _ => Err(DatasetError::line(
+            path,
+            line,
+            format!("expected a timestamp in seconds, found `{token}`"),
+        )),
     }
 }
 
 /// Checks that stamps strictly increase, naming the first line where they do not.
-fn check_increasing<'a>(path: &Path, stamps: impl Iterator<Item = (f64, usize)> + 'a) -> Result<()> {
+fn check_increasing<'a>(
+    path: &Path,
+    stamps: impl Iterator<Item = (f64, usize)> + 'a,
+) -> Result<()> {
     let mut previous: Option<(f64, usize)> = None;
     for (t, line) in stamps {
         if let Some((p, pl)) = previous {
             if t <= p {
-                return Err(DatasetError::line(path, line, format!("timestamps out of order: {t} does not come after {p} (line {pl})")));
+                return Err(DatasetError::line(
+                    path,
+                    line,
+                    format!("timestamps out of order: {t} does not come after {p} (line {pl})"),
+                ));
             }
         }
         previous = Some((t, line));
@@ -58,9 +69,17 @@ pub fn read_list(path: &Path) -> Result<Vec<ListEntry>> {
     for (line, content) in data_lines(&text) {
         let mut tokens = content.split_whitespace();
         let (Some(stamp), Some(file), None) = (tokens.next(), tokens.next(), tokens.next()) else {
-            return Err(DatasetError::line(path, line, format!("expected `timestamp path`, found `{content}`")));
+            return Err(DatasetError::line(
+                path,
+                line,
+                format!("expected `timestamp path`, found `{content}`"),
+            ));
         };
-        entries.push(ListEntry { timestamp: parse_stamp(stamp, path, line)?, path: file.to_owned(), line });
+        entries.push(ListEntry {
+            timestamp: parse_stamp(stamp, path, line)?,
+            path: file.to_owned(),
+            line,
+        });
     }
     check_increasing(path, entries.iter().map(|e| (e.timestamp, e.line)))?;
     Ok(entries)
@@ -68,19 +87,41 @@ pub fn read_list(path: &Path) -> Result<Vec<ListEntry>> {
 
 /// Parses a TUM trajectory (`timestamp tx ty tz qx qy qz qw`, camera-to-world). Quaternions are
 /// normalised; one whose norm is far from 1 is reported in `warnings` with its line.
-pub fn parse_trajectory(text: &str, path: &Path, warnings: &mut Vec<String>) -> Result<Vec<(f64, Pose)>> {
+pub fn parse_trajectory(
+    text: &str,
+    path: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<(f64, Pose)>> {
     let mut poses = Vec::new();
     let mut lines = Vec::new();
     for (line, content) in data_lines(text) {
-        let values: Vec<&str> = content.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()).collect();
+        let values: Vec<&str> = content
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|t| !t.is_empty())
+            .collect();
         if values.len() != 8 {
-            return Err(DatasetError::line(path, line, format!("expected 8 values `timestamp tx ty tz qx qy qz qw`, found {}", values.len())));
+            return Err(DatasetError::line(
+                path,
+                line,
+                format!(
+                    "expected 8 values `timestamp tx ty tz qx qy qz qw`, found {}",
+                    values.len()
+                ),
+            ));
         }
         let mut v = [0.0f64; 8];
         for (slot, token) in v.iter_mut().zip(&values) {
-            *slot = token.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
-                DatasetError::line(path, line, format!("expected a finite number, found `{token}`"))
-            })?;
+            *slot = token
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    DatasetError::line(
+                        path,
+                        line,
+                        format!("expected a finite number, found `{token}`"),
+                    )
+                })?;
         }
         let q = Quaternion::new(v[7], v[4], v[5], v[6]);
         let norm = q.norm();
@@ -88,9 +129,15 @@ pub fn parse_trajectory(text: &str, path: &Path, warnings: &mut Vec<String>) -> 
             return Err(DatasetError::line(path, line, "the quaternion is zero"));
         }
         if (norm - 1.0).abs() > 1e-3 {
-            warnings.push(format!("{}:{line}: quaternion norm {norm:.6}, normalised", path.display()));
+            warnings.push(format!(
+                "{}:{line}: quaternion norm {norm:.6}, normalised",
+                path.display()
+            ));
         }
-        let pose = Pose::from_parts(Translation3::new(v[1], v[2], v[3]), UnitQuaternion::from_quaternion(q));
+        let pose = Pose::from_parts(
+            Translation3::new(v[1], v[2], v[3]),
+            UnitQuaternion::from_quaternion(q),
+        );
         poses.push((v[0], pose));
         lines.push(line);
     }
@@ -108,7 +155,10 @@ pub fn read_trajectory(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<(f
 pub fn trajectory_line(timestamp: f64, pose: &Pose) -> String {
     let t = pose.translation.vector;
     let q = pose.rotation.coords; // (x, y, z, w)
-    format!("{timestamp:.6} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}", t.x, t.y, t.z, q.x, q.y, q.z, q.w)
+    format!(
+        "{timestamp:.6} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}",
+        t.x, t.y, t.z, q.x, q.y, q.z, q.w
+    )
 }
 
 /// Writes a TUM trajectory file with a header comment.
@@ -125,7 +175,8 @@ pub fn write_trajectory(path: &Path, poses: &[(f64, Pose)], header: &str) -> Res
         out.push('\n');
     }
     let mut file = fs::File::create(path).map_err(|e| DatasetError::io(path, e))?;
-    file.write_all(out.as_bytes()).map_err(|e| DatasetError::io(path, e))
+    file.write_all(out.as_bytes())
+        .map_err(|e| DatasetError::io(path, e))
 }
 
 #[cfg(test)]
@@ -138,7 +189,10 @@ mod tests {
 
     #[test]
     fn trajectory_lines_round_trip() {
-        let pose = Pose::from_parts(Translation3::new(1.0, -2.0, 0.5), UnitQuaternion::from_euler_angles(0.1, -0.4, 2.0));
+        let pose = Pose::from_parts(
+            Translation3::new(1.0, -2.0, 0.5),
+            UnitQuaternion::from_euler_angles(0.1, -0.4, 2.0),
+        );
         let line = trajectory_line(12.5, &pose);
         let mut w = Vec::new();
         let back = parse_trajectory(&format!("# header\n{line}\n"), p(), &mut w).expect("parses");
@@ -151,12 +205,25 @@ mod tests {
     #[test]
     fn bad_trajectory_lines_name_their_line() {
         let mut w = Vec::new();
-        let e = parse_trajectory("# c\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", p(), &mut w).expect_err("7 values");
-        assert_eq!(e.to_string(), "groundtruth.txt:3: expected 8 values `timestamp tx ty tz qx qy qz qw`, found 7");
+        let e = parse_trajectory("# c\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", p(), &mut w)
+            .expect_err("7 values");
+        assert_eq!(
+            e.to_string(),
+            "groundtruth.txt:3: expected 8 values `timestamp tx ty tz qx qy qz qw`, found 7"
+        );
         let e = parse_trajectory("1 0 0 nan 0 0 0 1\n", p(), &mut w).expect_err("nan");
-        assert!(e.to_string().starts_with("groundtruth.txt:1: expected a finite number"), "{e}");
-        let e = parse_trajectory("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", p(), &mut w).expect_err("order");
-        assert!(e.to_string().starts_with("groundtruth.txt:2: timestamps out of order"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("groundtruth.txt:1: expected a finite number"),
+            "{e}"
+        );
+        let e =
+            parse_trajectory("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", p(), &mut w).expect_err("order");
+        assert!(
+            e.to_string()
+                .starts_with("groundtruth.txt:2: timestamps out of order"),
+            "{e}"
+        );
         let e = parse_trajectory("1 0 0 0 0 0 0 0\n", p(), &mut w).expect_err("zero q");
         assert!(e.to_string().contains("zero"), "{e}");
         let ok = parse_trajectory("1 0 0 0 0 0 0 2\n", p(), &mut w).expect("normalised");

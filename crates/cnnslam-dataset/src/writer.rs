@@ -49,11 +49,20 @@ fn write_text(p: &Path, text: &str) -> Result<()> {
 
 impl SequenceWriter {
     /// Prepares `root` (created if missing; it must be empty if it exists).
-    pub fn create(root: &Path, layout: Layout, name: &str, header: &str, calibration: Calibration) -> Result<Self> {
+    pub fn create(
+        root: &Path,
+        layout: Layout,
+        name: &str,
+        header: &str,
+        calibration: Calibration,
+    ) -> Result<Self> {
         if root.exists() {
             let mut entries = fs::read_dir(root).map_err(|e| DatasetError::io(root, e))?;
             if entries.next().is_some() {
-                return Err(DatasetError::sequence(root, "the output folder is not empty; choose a new folder (nothing was overwritten)"));
+                return Err(DatasetError::sequence(
+                    root,
+                    "the output folder is not empty; choose a new folder (nothing was overwritten)",
+                ));
             }
         }
         for sub in ["rgb", "depth", "labels"] {
@@ -73,14 +82,25 @@ impl SequenceWriter {
     }
 
     /// Writes one frame's images and records its stamp and pose.
-    pub fn write_frame(&mut self, index: usize, timestamp: f64, rgb: &RgbImage, depth: &DepthImage, labels: &LabelImage, pose: &Pose) -> Result<()> {
+    pub fn write_frame(
+        &mut self,
+        index: usize,
+        timestamp: f64,
+        rgb: &RgbImage,
+        depth: &DepthImage,
+        labels: &LabelImage,
+        pose: &Pose,
+    ) -> Result<()> {
         let stem = match self.layout {
             Layout::Tum => format!("{timestamp:.6}"),
             Layout::Icl => index.to_string(),
         };
         let file = format!("{stem}.png");
         save(rgb, &self.root.join("rgb").join(&file))?;
-        save(&depth_from_metres(depth, self.calibration.depth_scale), &self.root.join("depth").join(&file))?;
+        save(
+            &depth_from_metres(depth, self.calibration.depth_scale),
+            &self.root.join("depth").join(&file),
+        )?;
         save(labels, &self.root.join("labels").join(&file))?;
         match self.layout {
             Layout::Tum => {
@@ -104,19 +124,48 @@ impl SequenceWriter {
         let header: String = self.header.lines().map(|l| format!("# {l}\n")).collect();
         match self.layout {
             Layout::Tum => {
-                write_text(&r.join("rgb.txt"), &format!("{header}# color images\n# timestamp filename\n{}", self.rgb))?;
-                write_text(&r.join("depth.txt"), &format!("{header}# depth maps (16-bit, {} = 1 m)\n# timestamp filename\n{}", self.calibration.depth_scale, self.depth))?;
+                write_text(
+                    &r.join("rgb.txt"),
+                    &format!("{header}# color images\n# timestamp filename\n{}", self.rgb),
+                )?;
+                write_text(
+                    &r.join("depth.txt"),
+                    &format!(
+                        "{header}# depth maps (16-bit, {} = 1 m)\n# timestamp filename\n{}",
+                        self.calibration.depth_scale, self.depth
+                    ),
+                )?;
                 write_text(&r.join("labels.txt"), &format!("{header}# semantic labels (0 floor, 1 wall, 2 large structure, 3 small structure, 255 none)\n# timestamp filename\n{}", self.labels))?;
-                write_trajectory(&r.join("groundtruth.txt"), &self.poses, &format!("{}\nground truth trajectory (camera-to-world)", self.header))?;
-                write_text(&r.join("calibration.yaml"), &calibration_yaml(&self.calibration, &self.name))?;
+                write_trajectory(
+                    &r.join("groundtruth.txt"),
+                    &self.poses,
+                    &format!("{}\nground truth trajectory (camera-to-world)", self.header),
+                )?;
+                write_text(
+                    &r.join("calibration.yaml"),
+                    &calibration_yaml(&self.calibration, &self.name),
+                )?;
             }
             Layout::Icl => {
                 write_text(&r.join("associations.txt"), &self.rgb)?;
-                let gt: String = self.poses.iter().map(|(t, p)| trajectory_line(*t, p).replacen(&format!("{t:.6}"), &format!("{t}"), 1) + "\n").collect();
+                let gt: String = self
+                    .poses
+                    .iter()
+                    .map(|(t, p)| {
+                        trajectory_line(*t, p).replacen(&format!("{t:.6}"), &format!("{t}"), 1)
+                            + "\n"
+                    })
+                    .collect();
                 write_text(&r.join(format!("{}.gt.freiburg", self.name)), &gt)?;
                 let mut icl = self.calibration;
                 icl.intrinsics.fy = -icl.intrinsics.fy.abs();
-                write_text(&r.join("calibration.yaml"), &calibration_yaml(&icl, &format!("{} (ICL-NUIM convention: negative fy)", self.name)))?;
+                write_text(
+                    &r.join("calibration.yaml"),
+                    &calibration_yaml(
+                        &icl,
+                        &format!("{} (ICL-NUIM convention: negative fy)", self.name),
+                    ),
+                )?;
             }
         }
         Ok(())

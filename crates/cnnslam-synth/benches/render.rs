@@ -8,14 +8,21 @@ use std::time::Instant;
 use cnnslam_synth::{preset, Synthesizer};
 
 fn main() {
-    let frames = std::env::var("CNNSLAM_BENCH_FRAMES").ok().and_then(|v| v.parse().ok()).unwrap_or(10usize);
+    let frames = std::env::var("CNNSLAM_BENCH_FRAMES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10usize);
     let png_dir = std::env::var("CNNSLAM_BENCH_PNG").ok();
     println!("threads: {}", rayon::current_num_threads());
     for name in ["office0", "living0", "rotation"] {
         let mut config = preset(name).expect("embedded preset");
         config.frames = frames.max(1);
-        if std::env::var("CNNSLAM_BENCH_NOSHADOW").is_ok() { config.render.shadows = false; }
-        if std::env::var("CNNSLAM_BENCH_NOSS").is_ok() { config.render.supersample = false; }
+        if std::env::var("CNNSLAM_BENCH_NOSHADOW").is_ok() {
+            config.render.shadows = false;
+        }
+        if std::env::var("CNNSLAM_BENCH_NOSS").is_ok() {
+            config.render.supersample = false;
+        }
         let build = Instant::now();
         let synth = Synthesizer::new(config, None).expect("synthesizer");
         let build_secs = build.elapsed().as_secs_f64();
@@ -24,7 +31,9 @@ fn main() {
             let f = synth.render_frame(i);
             if i == 0 {
                 if let Some(dir) = &png_dir {
-                    f.rgb.save(format!("{dir}/{name}_rgb.png")).expect("write png");
+                    f.rgb
+                        .save(format!("{dir}/{name}_rgb.png"))
+                        .expect("write png");
                 }
             }
         }

@@ -134,7 +134,12 @@ impl Bvh {
     /// Children are tested at their parent, so only boxes the ray meets are pushed, nearer one
     /// on top; a popped entry whose entry distance is beyond the current `t_max` is skipped.
     #[inline]
-    pub fn traverse(&self, ray: &Ray, mut t_max: f32, mut visit: impl FnMut(usize, f32) -> Option<f32>) {
+    pub fn traverse(
+        &self,
+        ray: &Ray,
+        mut t_max: f32,
+        mut visit: impl FnMut(usize, f32) -> Option<f32>,
+    ) {
         let Some(root) = self.nodes.first() else {
             return;
         };
@@ -166,7 +171,11 @@ impl Bvh {
             let hit_b = self.nodes[b as usize].bounds.hit(ray, t_max);
             match (hit_a, hit_b) {
                 (Some(ta), Some(tb)) if top + 2 <= stack.len() => {
-                    let (near, far) = if ta <= tb { ((a, ta), (b, tb)) } else { ((b, tb), (a, ta)) };
+                    let (near, far) = if ta <= tb {
+                        ((a, ta), (b, tb))
+                    } else {
+                        ((b, tb), (a, ta))
+                    };
                     stack[top] = far;
                     stack[top + 1] = near;
                     top += 2;

@@ -77,7 +77,10 @@ impl Kind {
 
     /// Whether the piece normally stands with its back to a wall.
     pub fn against_wall(self) -> bool {
-        matches!(self, Self::Shelf | Self::Cabinet | Self::Sofa | Self::Bed | Self::Desk)
+        matches!(
+            self,
+            Self::Shelf | Self::Cabinet | Self::Sofa | Self::Bed | Self::Desk
+        )
     }
 }
 
@@ -107,13 +110,25 @@ pub fn build(
     match kind {
         Kind::Table | Kind::Desk | Kind::CoffeeTable => {
             let top = 0.035;
-            b.cuboid(Vec3::new(0.0, 0.0, h - top / 2.0), Vec3::new(w, d, top), m.main);
+            b.cuboid(
+                Vec3::new(0.0, 0.0, h - top / 2.0),
+                Vec3::new(w, d, top),
+                m.main,
+            );
             if kind == Kind::Desk {
                 // Two side panels and a drawer block.
                 for sx in [-1.0, 1.0] {
-                    b.cuboid(Vec3::new(sx * (w / 2.0 - 0.015), 0.0, (h - top) / 2.0), Vec3::new(0.03, d * 0.95, h - top), m.main);
+                    b.cuboid(
+                        Vec3::new(sx * (w / 2.0 - 0.015), 0.0, (h - top) / 2.0),
+                        Vec3::new(0.03, d * 0.95, h - top),
+                        m.main,
+                    );
                 }
-                b.cuboid(Vec3::new(w / 2.0 - 0.25, 0.0, (h - top) / 2.0 + 0.1), Vec3::new(0.4, d * 0.9, h - top - 0.2), m.accent);
+                b.cuboid(
+                    Vec3::new(w / 2.0 - 0.25, 0.0, (h - top) / 2.0 + 0.1),
+                    Vec3::new(0.4, d * 0.9, h - top - 0.2),
+                    m.accent,
+                );
             } else {
                 let leg = 0.05;
                 for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
@@ -121,56 +136,144 @@ pub fn build(
                     b.cylinder(p, leg / 2.0, h - top, m.accent);
                 }
             }
-            b.support(Vec3::new(0.0, 0.0, h), Vector2::new(w / 2.0, d / 2.0), 0.6, false);
+            b.support(
+                Vec3::new(0.0, 0.0, h),
+                Vector2::new(w / 2.0, d / 2.0),
+                0.6,
+                false,
+            );
         }
         Kind::Chair => {
             let seat = 0.45;
-            b.cuboid(Vec3::new(0.0, 0.0, seat - 0.02), Vec3::new(w, d, 0.04), m.main);
-            b.cuboid(Vec3::new(0.0, d / 2.0 - 0.02, (seat + h) / 2.0), Vec3::new(w, 0.04, h - seat), m.main);
+            b.cuboid(
+                Vec3::new(0.0, 0.0, seat - 0.02),
+                Vec3::new(w, d, 0.04),
+                m.main,
+            );
+            b.cuboid(
+                Vec3::new(0.0, d / 2.0 - 0.02, (seat + h) / 2.0),
+                Vec3::new(w, 0.04, h - seat),
+                m.main,
+            );
             for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
-                b.cuboid(Vec3::new(sx * (w / 2.0 - 0.02), sy * (d / 2.0 - 0.02), (seat - 0.04) / 2.0), Vec3::new(0.035, 0.035, seat - 0.04), m.accent);
+                b.cuboid(
+                    Vec3::new(
+                        sx * (w / 2.0 - 0.02),
+                        sy * (d / 2.0 - 0.02),
+                        (seat - 0.04) / 2.0,
+                    ),
+                    Vec3::new(0.035, 0.035, seat - 0.04),
+                    m.accent,
+                );
             }
         }
         Kind::Shelf => {
             let t = 0.025;
             for sx in [-1.0, 1.0] {
-                b.cuboid(Vec3::new(sx * (w / 2.0 - t / 2.0), 0.0, h / 2.0), Vec3::new(t, d, h), m.main);
+                b.cuboid(
+                    Vec3::new(sx * (w / 2.0 - t / 2.0), 0.0, h / 2.0),
+                    Vec3::new(t, d, h),
+                    m.main,
+                );
             }
-            b.cuboid(Vec3::new(0.0, d / 2.0 - 0.005, h / 2.0), Vec3::new(w, 0.01, h), m.accent);
+            b.cuboid(
+                Vec3::new(0.0, d / 2.0 - 0.005, h / 2.0),
+                Vec3::new(w, 0.01, h),
+                m.accent,
+            );
             let boards = 4;
             #[allow(clippy::cast_precision_loss)]
             let gap = (h - t) / boards as f32;
             for i in 0..=boards {
                 #[allow(clippy::cast_precision_loss)]
                 let z = i as f32 * gap + t / 2.0;
-                b.cuboid(Vec3::new(0.0, 0.0, z), Vec3::new(w - 2.0 * t, d - 0.01, t), m.main);
+                b.cuboid(
+                    Vec3::new(0.0, 0.0, z),
+                    Vec3::new(w - 2.0 * t, d - 0.01, t),
+                    m.main,
+                );
                 if i < boards {
-                    b.support(Vec3::new(0.0, -0.005, z + t / 2.0), Vector2::new(w / 2.0 - t - 0.01, d / 2.0 - 0.02), gap - t, true);
+                    b.support(
+                        Vec3::new(0.0, -0.005, z + t / 2.0),
+                        Vector2::new(w / 2.0 - t - 0.01, d / 2.0 - 0.02),
+                        gap - t,
+                        true,
+                    );
                 }
             }
         }
         Kind::Cabinet => {
-            b.cuboid(Vec3::new(0.0, 0.0, h / 2.0 + 0.03), Vec3::new(w, d, h - 0.06), m.main);
-            b.cuboid(Vec3::new(0.0, 0.0, 0.015), Vec3::new(w - 0.04, d - 0.04, 0.03), m.accent);
-            b.cuboid(Vec3::new(0.0, -d / 2.0 - 0.01, h * 0.75), Vec3::new(w * 0.3, 0.02, 0.02), m.accent);
-            b.support(Vec3::new(0.0, 0.0, h), Vector2::new(w / 2.0, d / 2.0), 0.5, false);
+            b.cuboid(
+                Vec3::new(0.0, 0.0, h / 2.0 + 0.03),
+                Vec3::new(w, d, h - 0.06),
+                m.main,
+            );
+            b.cuboid(
+                Vec3::new(0.0, 0.0, 0.015),
+                Vec3::new(w - 0.04, d - 0.04, 0.03),
+                m.accent,
+            );
+            b.cuboid(
+                Vec3::new(0.0, -d / 2.0 - 0.01, h * 0.75),
+                Vec3::new(w * 0.3, 0.02, 0.02),
+                m.accent,
+            );
+            b.support(
+                Vec3::new(0.0, 0.0, h),
+                Vector2::new(w / 2.0, d / 2.0),
+                0.5,
+                false,
+            );
         }
         Kind::Sofa => {
             let seat = 0.42;
-            b.cuboid(Vec3::new(0.0, 0.0, seat / 2.0), Vec3::new(w, d, seat), m.main);
-            b.cuboid(Vec3::new(0.0, d / 2.0 - 0.1, (seat + h) / 2.0), Vec3::new(w, 0.2, h - seat), m.main);
+            b.cuboid(
+                Vec3::new(0.0, 0.0, seat / 2.0),
+                Vec3::new(w, d, seat),
+                m.main,
+            );
+            b.cuboid(
+                Vec3::new(0.0, d / 2.0 - 0.1, (seat + h) / 2.0),
+                Vec3::new(w, 0.2, h - seat),
+                m.main,
+            );
             for sx in [-1.0, 1.0] {
-                b.cuboid(Vec3::new(sx * (w / 2.0 - 0.09), 0.0, seat + 0.1), Vec3::new(0.18, d, 0.2), m.main);
+                b.cuboid(
+                    Vec3::new(sx * (w / 2.0 - 0.09), 0.0, seat + 0.1),
+                    Vec3::new(0.18, d, 0.2),
+                    m.main,
+                );
             }
-            b.cuboid(Vec3::new(0.0, 0.0, 0.03), Vec3::new(w - 0.1, d - 0.1, 0.06), m.accent);
-            b.support(Vec3::new(0.0, -0.1, seat), Vector2::new(w / 2.0 - 0.25, d / 2.0 - 0.3), 0.4, false);
+            b.cuboid(
+                Vec3::new(0.0, 0.0, 0.03),
+                Vec3::new(w - 0.1, d - 0.1, 0.06),
+                m.accent,
+            );
+            b.support(
+                Vec3::new(0.0, -0.1, seat),
+                Vector2::new(w / 2.0 - 0.25, d / 2.0 - 0.3),
+                0.4,
+                false,
+            );
         }
         Kind::Bed => {
             b.cuboid(Vec3::new(0.0, 0.0, 0.15), Vec3::new(w, d, 0.3), m.accent);
-            b.cuboid(Vec3::new(0.0, -0.02, 0.3 + (h - 0.3) / 2.0), Vec3::new(w - 0.06, d - 0.08, h - 0.3), m.main);
-            b.cuboid(Vec3::new(0.0, d / 2.0 - 0.03, 0.5), Vec3::new(w, 0.06, 1.0), m.accent);
+            b.cuboid(
+                Vec3::new(0.0, -0.02, 0.3 + (h - 0.3) / 2.0),
+                Vec3::new(w - 0.06, d - 0.08, h - 0.3),
+                m.main,
+            );
+            b.cuboid(
+                Vec3::new(0.0, d / 2.0 - 0.03, 0.5),
+                Vec3::new(w, 0.06, 1.0),
+                m.accent,
+            );
             for sx in [-1.0, 1.0] {
-                b.cuboid(Vec3::new(sx * w / 4.0, d / 2.0 - 0.3, h + 0.06), Vec3::new(w * 0.4, 0.35, 0.12), m.main);
+                b.cuboid(
+                    Vec3::new(sx * w / 4.0, d / 2.0 - 0.3, h + 0.06),
+                    Vec3::new(w * 0.4, 0.35, 0.12),
+                    m.main,
+                );
             }
         }
     }

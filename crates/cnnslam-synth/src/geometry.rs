@@ -338,7 +338,11 @@ mod tests {
         assert!((h.t - 4.0).abs() < 1e-5);
         assert!((h.normal - Vec3::new(0.0, -1.0, 0.0)).norm() < 1e-6);
         // Rotated by 45°, the nearest corner is at distance 5 − √2.
-        let s = Shape::cuboid(Vec3::new(0.0, 5.0, 0.0), Vec3::new(2.0, 2.0, 2.0), 0.785_398_2);
+        let s = Shape::cuboid(
+            Vec3::new(0.0, 5.0, 0.0),
+            Vec3::new(2.0, 2.0, 2.0),
+            0.785_398_2,
+        );
         let h = s.intersect(&r, 100.0).expect("hit");
         assert!((h.t - (5.0 - 2f32.sqrt())).abs() < 1e-4);
         let b = s.bounds();
@@ -353,11 +357,17 @@ mod tests {
             height: 1.0,
         };
         let side = c
-            .intersect(&Ray::new(Vec3::new(0.0, 0.0, 0.5), Vec3::new(1.0, 0.0, 0.0)), 10.0)
+            .intersect(
+                &Ray::new(Vec3::new(0.0, 0.0, 0.5), Vec3::new(1.0, 0.0, 0.0)),
+                10.0,
+            )
             .expect("side");
         assert!((side.t - 2.5).abs() < 1e-5 && side.face == 0);
         let cap = c
-            .intersect(&Ray::new(Vec3::new(3.0, 0.0, 3.0), Vec3::new(0.0, 0.0, -1.0)), 10.0)
+            .intersect(
+                &Ray::new(Vec3::new(3.0, 0.0, 3.0), Vec3::new(0.0, 0.0, -1.0)),
+                10.0,
+            )
             .expect("cap");
         assert!((cap.t - 2.0).abs() < 1e-5 && cap.face == 1 && cap.normal.z > 0.99);
     }

@@ -54,14 +54,22 @@ const CAMERA_CLEARANCE: f32 = 0.45;
 pub fn random_size(config: &RoomConfig, rng: &mut impl Rng) -> Vec3 {
     let mut s = Vec3::zeros();
     for i in 0..3 {
-        let (lo, hi) = (config.size_min[i], config.size_max[i].max(config.size_min[i] + 1e-3));
+        let (lo, hi) = (
+            config.size_min[i],
+            config.size_max[i].max(config.size_min[i] + 1e-3),
+        );
         s[i] = rng.random_range(lo..hi);
     }
     s
 }
 
 /// Furnishes a room of `size`, keeping furniture away from `camera_positions`.
-pub fn generate(config: &RoomConfig, size: Vec3, camera_positions: &[Vec3], rng: &mut impl Rng) -> Scene {
+pub fn generate(
+    config: &RoomConfig,
+    size: Vec3,
+    camera_positions: &[Vec3],
+    rng: &mut impl Rng,
+) -> Scene {
     let mut g = Generator {
         materials: Vec::new(),
         objects: Vec::new(),
@@ -75,7 +83,15 @@ pub fn generate(config: &RoomConfig, size: Vec3, camera_positions: &[Vec3], rng:
     g.furnish(config.kind, &decals, rng);
     g.props(config.props, rng);
     let lights = lights(config.lights, size, rng);
-    Scene::new(size, g.materials, shell, decals, g.objects, lights, [0.16, 0.16, 0.17])
+    Scene::new(
+        size,
+        g.materials,
+        shell,
+        decals,
+        g.objects,
+        lights,
+        [0.16, 0.16, 0.17],
+    )
 }
 
 struct Generator<'a> {
@@ -124,7 +140,12 @@ impl Generator<'_> {
         let dark = light.map(|c| c * rng.random_range(0.35..0.6));
         let plank_width = rng.random_range(0.08..0.2);
         let seed = Self::seed(rng);
-        self.add(Material::Wood { light, dark, plank_width, seed })
+        self.add(Material::Wood {
+            light,
+            dark,
+            plank_width,
+            seed,
+        })
     }
 
     fn shell_materials(&mut self, rng: &mut impl Rng) -> [MaterialId; 6] {
@@ -133,19 +154,30 @@ impl Generator<'_> {
             1 => {
                 let (c, s) = (color(rng, [0.7, 0.68, 0.62], 0.15), Self::seed(rng));
                 let size = rng.random_range(0.3..0.6);
-                self.add(Material::Tiles { color: c, grout: [0.35, 0.34, 0.32], size, seed: s })
+                self.add(Material::Tiles {
+                    color: c,
+                    grout: [0.35, 0.34, 0.32],
+                    size,
+                    seed: s,
+                })
             }
             _ => {
                 let (c, s) = (color(rng, [0.45, 0.35, 0.3], 0.15), Self::seed(rng));
                 self.add(Material::Carpet { color: c, seed: s })
             }
         };
-        let ceiling = self.add(Material::Paint { color: [0.88, 0.88, 0.86] });
+        let ceiling = self.add(Material::Paint {
+            color: [0.88, 0.88, 0.86],
+        });
         let paint = color(rng, [0.78, 0.76, 0.7], 0.12);
         let walls = self.add(Material::Paint { color: paint });
         let accent = if rng.random_bool(0.5) {
             let (c, s) = (color(rng, [0.6, 0.3, 0.22], 0.1), Self::seed(rng));
-            self.add(Material::Brick { color: c, mortar: [0.7, 0.68, 0.64], seed: s })
+            self.add(Material::Brick {
+                color: c,
+                mortar: [0.7, 0.68, 0.64],
+                seed: s,
+            })
         } else {
             let c = color(rng, [0.55, 0.6, 0.65], 0.2);
             self.add(Material::Paint { color: c })
@@ -193,10 +225,19 @@ impl Generator<'_> {
                 let min = Vector2::new(u, bottom);
                 let max = Vector2::new(u + size[0], (bottom + size[1]).min(self.size.z - 0.05));
                 let clear = decals.iter().all(|d| {
-                    d.wall != wall || max.x + 0.1 < d.min.x || d.max.x + 0.1 < min.x || max.y < d.min.y || d.max.y < min.y
+                    d.wall != wall
+                        || max.x + 0.1 < d.min.x
+                        || d.max.x + 0.1 < min.x
+                        || max.y < d.min.y
+                        || d.max.y < min.y
                 });
                 if clear {
-                    decals.push(Decal { wall, min, max, material });
+                    decals.push(Decal {
+                        wall,
+                        min,
+                        max,
+                        material,
+                    });
                     break;
                 }
             }
@@ -219,7 +260,10 @@ impl Generator<'_> {
                         let (x, y): (f32, f32) = (rng.random(), rng.random());
                         PosterShape::Rect {
                             min: [x, y],
-                            max: [x + rng.random_range(0.05..0.5), y + rng.random_range(0.05..0.5)],
+                            max: [
+                                x + rng.random_range(0.05..0.5),
+                                y + rng.random_range(0.05..0.5),
+                            ],
                             color: c,
                         }
                     }
@@ -232,7 +276,11 @@ impl Generator<'_> {
                 }
             })
             .collect();
-        self.add(Material::Poster { background, size, shapes })
+        self.add(Material::Poster {
+            background,
+            size,
+            shapes,
+        })
     }
 
     fn furnish(&mut self, kind: RoomKind, decals: &[Decal], rng: &mut impl Rng) {
@@ -280,7 +328,10 @@ impl Generator<'_> {
                 && footprint.min.y >= 0.0
                 && footprint.max.x <= self.size.x
                 && footprint.max.y <= self.size.y;
-            let free = self.footprints.iter().all(|f| !f.expanded(0.05).overlaps(&footprint));
+            let free = self
+                .footprints
+                .iter()
+                .all(|f| !f.expanded(0.05).overlaps(&footprint));
             let clear_of_cameras = self.cameras.iter().all(|c| {
                 !footprint
                     .expanded(CAMERA_CLEARANCE)
@@ -293,7 +344,14 @@ impl Generator<'_> {
             if in_room && free && clear_of_cameras && clear_of_door {
                 let materials = self.furniture_materials(kind, rng);
                 self.footprints.push(footprint);
-                furniture::build(kind, size, &at, materials, &mut self.objects, &mut self.supports);
+                furniture::build(
+                    kind,
+                    size,
+                    &at,
+                    materials,
+                    &mut self.objects,
+                    &mut self.supports,
+                );
                 return;
             }
         }
@@ -335,7 +393,10 @@ impl Generator<'_> {
             Kind::Chair | Kind::Desk if rng.random_bool(0.5) => {
                 let (c, s) = (palette_color(rng), Self::seed(rng));
                 let main = self.add(Material::Plain { color: c, seed: s });
-                let accent = self.add(Material::Plain { color: [0.2, 0.2, 0.22], seed: s ^ 1 });
+                let accent = self.add(Material::Plain {
+                    color: [0.2, 0.2, 0.22],
+                    seed: s ^ 1,
+                });
                 Materials { main, accent }
             }
             _ => {
@@ -344,7 +405,10 @@ impl Generator<'_> {
                     main
                 } else {
                     let s = Self::seed(rng);
-                    self.add(Material::Plain { color: [0.25, 0.25, 0.27], seed: s })
+                    self.add(Material::Plain {
+                        color: [0.25, 0.25, 0.27],
+                        seed: s,
+                    })
                 };
                 Materials { main, accent }
             }
@@ -367,10 +431,18 @@ impl Generator<'_> {
                 let x = rng.random_range(-s.half.x..s.half.x) * 0.85;
                 let y = rng.random_range(-s.half.y..s.half.y) * 0.85;
                 let (sn, cs) = s.yaw.sin_cos();
-                let p = Vec3::new(s.centre.x + cs * x - sn * y, s.centre.y + sn * x + cs * y, s.centre.z);
+                let p = Vec3::new(
+                    s.centre.x + cs * x - sn * y,
+                    s.centre.y + sn * x + cs * y,
+                    s.centre.z,
+                );
                 self.prop(p, s.clearance, rng);
             } else {
-                let p = Vec3::new(rng.random_range(0.2..self.size.x - 0.2), rng.random_range(0.2..self.size.y - 0.2), 0.0);
+                let p = Vec3::new(
+                    rng.random_range(0.2..self.size.x - 0.2),
+                    rng.random_range(0.2..self.size.y - 0.2),
+                    0.0,
+                );
                 self.prop(p, 0.5, rng);
             }
         }
@@ -386,7 +458,10 @@ impl Generator<'_> {
             }
             let run_colors: Vec<Rgb> = (0..3).map(|_| palette_color(rng)).collect();
             let width = rng.random_range(0.02..0.05);
-            let material = self.add(Material::Bands { colors: run_colors, width: 0.013 });
+            let material = self.add(Material::Bands {
+                colors: run_colors,
+                width: 0.013,
+            });
             let height = rng.random_range(0.15..0.3f32).min(s.clearance - 0.02);
             let depth = rng.random_range(0.14..0.22f32).min(2.0 * s.half.y);
             let lx = x + width / 2.0;
@@ -397,7 +472,10 @@ impl Generator<'_> {
                 s.centre.z + height / 2.0,
             );
             if height > 0.05 {
-                self.push_prop(Shape::cuboid(centre, Vec3::new(width, depth, height), s.yaw), material);
+                self.push_prop(
+                    Shape::cuboid(centre, Vec3::new(width, depth, height), s.yaw),
+                    material,
+                );
             }
             x += width + 0.002;
         }
@@ -408,22 +486,49 @@ impl Generator<'_> {
         let c = palette_color(rng);
         let (shape, material) = match rng.random_range(0..5) {
             0 | 1 => {
-                let size = Vec3::new(rng.random_range(0.08..0.35), rng.random_range(0.08..0.3), rng.random_range(0.05..0.3));
+                let size = Vec3::new(
+                    rng.random_range(0.08..0.35),
+                    rng.random_range(0.08..0.3),
+                    rng.random_range(0.05..0.3),
+                );
                 let m = if rng.random_bool(0.5) {
-                    Material::Bands { colors: vec![c, palette_color(rng)], width: size.x / 3.0 }
+                    Material::Bands {
+                        colors: vec![c, palette_color(rng)],
+                        width: size.x / 3.0,
+                    }
                 } else {
                     Material::Plain { color: c, seed }
                 };
-                (Shape::cuboid(base + Vec3::new(0.0, 0.0, size.z / 2.0), size, rng.random_range(0.0..3.2)), m)
+                (
+                    Shape::cuboid(
+                        base + Vec3::new(0.0, 0.0, size.z / 2.0),
+                        size,
+                        rng.random_range(0.0..3.2),
+                    ),
+                    m,
+                )
             }
             2 | 3 => {
                 let radius = rng.random_range(0.03..0.08);
                 let height = rng.random_range(0.08..0.3);
-                (Shape::Cylinder { base, radius, height }, Material::Plain { color: c, seed })
+                (
+                    Shape::Cylinder {
+                        base,
+                        radius,
+                        height,
+                    },
+                    Material::Plain { color: c, seed },
+                )
             }
             _ => {
                 let radius = rng.random_range(0.04..0.12);
-                (Shape::Sphere { centre: base + Vec3::new(0.0, 0.0, radius), radius }, Material::Plain { color: c, seed })
+                (
+                    Shape::Sphere {
+                        centre: base + Vec3::new(0.0, 0.0, radius),
+                        radius,
+                    },
+                    Material::Plain { color: c, seed },
+                )
             }
         };
         let b = shape.bounds();
@@ -445,15 +550,26 @@ impl Generator<'_> {
     }
 
     fn push_prop(&mut self, shape: Shape, material: MaterialId) {
-        self.objects.push(Object { shape, material, class: SemanticClass::SmallStructure });
+        self.objects.push(Object {
+            shape,
+            material,
+            class: SemanticClass::SmallStructure,
+        });
     }
 }
 
 /// The floor rectangle a piece covers.
 fn footprint(at: &Placement, size: Vec3) -> Aabb {
-    let shape = Shape::cuboid(Vec3::new(at.position.x, at.position.y, 0.5), Vec3::new(size.x, size.y, 1.0), at.yaw);
+    let shape = Shape::cuboid(
+        Vec3::new(at.position.x, at.position.y, 0.5),
+        Vec3::new(size.x, size.y, 1.0),
+        at.yaw,
+    );
     let b = shape.bounds();
-    Aabb { min: Vec3::new(b.min.x, b.min.y, 0.0), max: Vec3::new(b.max.x, b.max.y, 0.0) }
+    Aabb {
+        min: Vec3::new(b.min.x, b.min.y, 0.0),
+        max: Vec3::new(b.max.x, b.max.y, 0.0),
+    }
 }
 
 /// The floor area in front of a door, kept free.
@@ -462,9 +578,15 @@ fn door_footprint(door: &Decal, room: Vec3) -> Aabb {
     let reach = 1.0;
     let (min, max) = match door.wall {
         ShellSurface::WallWest => (Vec3::new(0.0, u0, 0.0), Vec3::new(reach, u1, 0.0)),
-        ShellSurface::WallEast => (Vec3::new(room.x - reach, u0, 0.0), Vec3::new(room.x, u1, 0.0)),
+        ShellSurface::WallEast => (
+            Vec3::new(room.x - reach, u0, 0.0),
+            Vec3::new(room.x, u1, 0.0),
+        ),
         ShellSurface::WallSouth => (Vec3::new(u0, 0.0, 0.0), Vec3::new(u1, reach, 0.0)),
-        _ => (Vec3::new(u0, room.y - reach, 0.0), Vec3::new(u1, room.y, 0.0)),
+        _ => (
+            Vec3::new(u0, room.y - reach, 0.0),
+            Vec3::new(u1, room.y, 0.0),
+        ),
     };
     Aabb { min, max }
 }

@@ -16,7 +16,9 @@ mod trajectory;
 
 pub use geometry::{Aabb, Ray, Shape, Vec3};
 pub use layout::{RoomConfig, RoomKind};
-pub use preset::{embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS};
+pub use preset::{
+    embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS,
+};
 pub use render::{render, RenderConfig, RenderedFrame};
 pub use scene::{Decal, Light, Object, Scene, ShellSurface};
 pub use texture::Material;

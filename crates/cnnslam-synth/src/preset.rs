@@ -18,7 +18,10 @@ use crate::trajectory::{self, PathKind, TrajectoryConfig};
 pub enum SynthError {
     /// The preset text is not valid.
     #[error("invalid synthetic-sequence config {source_name}: {message}")]
-    Config { source_name: String, message: String },
+    Config {
+        source_name: String,
+        message: String,
+    },
     /// The camera path cannot be built as asked.
     #[error("camera path: {0}")]
     Trajectory(String),
@@ -41,7 +44,14 @@ impl CameraModel {
             Self::Icl => (481.2, 480.0, 319.5, 239.5),
             Self::TumFr3 => (535.4, 539.2, 320.1, 247.6),
         };
-        Intrinsics { fx, fy, cx, cy, width: 640, height: 480 }
+        Intrinsics {
+            fx,
+            fy,
+            cx,
+            cy,
+            width: 640,
+            height: 480,
+        }
     }
 }
 
@@ -90,7 +100,10 @@ impl SynthConfig {
     }
 
     fn validate(&self, source_name: &str) -> Result<(), SynthError> {
-        let fail = |message: String| SynthError::Config { source_name: source_name.to_owned(), message };
+        let fail = |message: String| SynthError::Config {
+            source_name: source_name.to_owned(),
+            message,
+        };
         if self.frames == 0 {
             return Err(fail("frames must be at least 1".into()));
         }
@@ -102,8 +115,12 @@ impl SynthConfig {
                 return Err(fail(format!("{name} must be between 1 and 8192")));
             }
         }
-        if (0..3).any(|i| self.room.size_min[i] < 1.5 || self.room.size_max[i] < self.room.size_min[i]) {
-            return Err(fail("room sizes must be at least 1.5 m and size_max ≥ size_min".into()));
+        if (0..3)
+            .any(|i| self.room.size_min[i] < 1.5 || self.room.size_max[i] < self.room.size_min[i])
+        {
+            return Err(fail(
+                "room sizes must be at least 1.5 m and size_max ≥ size_min".into(),
+            ));
         }
         if self.trajectory.kind == PathKind::Replay && self.trajectory.file.is_none() {
             return Err(fail("a replay trajectory needs `file`".into()));
@@ -115,7 +132,10 @@ impl SynthConfig {
     #[must_use]
     pub fn output_intrinsics(&self) -> Intrinsics {
         let k = self.intrinsics.unwrap_or_else(|| self.camera.intrinsics());
-        let (w, h) = (self.width.unwrap_or(k.width), self.height.unwrap_or(k.height));
+        let (w, h) = (
+            self.width.unwrap_or(k.width),
+            self.height.unwrap_or(k.height),
+        );
         if (w, h) == (k.width, k.height) {
             k
         } else {
@@ -144,15 +164,22 @@ impl Synthesizer {
             PathKind::Rotation => trajectory::rotation(&size, frames, fps, t, &mut rng),
             PathKind::Loop => trajectory::closed_loop(&size, frames, t, &mut rng),
             PathKind::Replay => {
-                let stamped = replay.ok_or_else(|| SynthError::Trajectory("replay path without a trajectory".into()))?;
-                let relative = trajectory::relative_replay(stamped, frames, fps, t.start_secs).map_err(SynthError::Trajectory)?;
-                let (placed, needed) = trajectory::place_replay(&relative, &size, t.height, 0.9, &mut rng);
+                let stamped = replay.ok_or_else(|| {
+                    SynthError::Trajectory("replay path without a trajectory".into())
+                })?;
+                let relative = trajectory::relative_replay(stamped, frames, fps, t.start_secs)
+                    .map_err(SynthError::Trajectory)?;
+                let (placed, needed) =
+                    trajectory::place_replay(&relative, &size, t.height, 0.9, &mut rng);
                 size = needed;
                 placed
             }
         };
         #[allow(clippy::cast_possible_truncation)]
-        let cameras: Vec<Vec3> = poses.iter().map(|p| p.translation.vector.map(|v| v as f32)).collect();
+        let cameras: Vec<Vec3> = poses
+            .iter()
+            .map(|p| p.translation.vector.map(|v| v as f32))
+            .collect();
         #[allow(clippy::cast_possible_truncation)]
         let scene = layout::generate(&config.room, size.map(|v| v as f32), &cameras, &mut rng);
         Ok(Self {
@@ -198,9 +225,18 @@ impl Synthesizer {
         let r = &self.config.render;
         #[allow(clippy::cast_possible_truncation)]
         let t = self.timestamp(index) as f32;
-        let exposure = 1.0 + r.exposure_drift * (std::f32::consts::TAU * t / r.exposure_period_secs.max(0.1)).sin();
+        let exposure = 1.0
+            + r.exposure_drift
+                * (std::f32::consts::TAU * t / r.exposure_period_secs.max(0.1)).sin();
         let noise_seed = self.config.seed ^ (index as u64 + 1).wrapping_mul(0xa076_1d64_78bd_642f);
-        render(&self.scene, &self.intrinsics, &self.poses[index], r, exposure, noise_seed)
+        render(
+            &self.scene,
+            &self.intrinsics,
+            &self.poses[index],
+            r,
+            exposure,
+            noise_seed,
+        )
     }
 
     /// Random camera poses inside the room (clear of furniture, looking at a random direction
@@ -213,14 +249,25 @@ impl Synthesizer {
         let mut tries = 0;
         while views.len() < count && tries < count * 100 {
             tries += 1;
-            let eye = Vector3::new(rng.random_range(0.4..s.x - 0.4), rng.random_range(0.4..s.y - 0.4), rng.random_range(0.6..(s.z - 0.5).max(0.7)));
+            let eye = Vector3::new(
+                rng.random_range(0.4..s.x - 0.4),
+                rng.random_range(0.4..s.y - 0.4),
+                rng.random_range(0.6..(s.z - 0.5).max(0.7)),
+            );
             #[allow(clippy::cast_possible_truncation)]
             if self.scene.inside_object(&eye.map(|v| v as f32), 0.3) {
                 continue;
             }
-            let (a, e): (f64, f64) = (rng.random_range(0.0..std::f64::consts::TAU), rng.random_range(-0.8..0.2));
+            let (a, e): (f64, f64) = (
+                rng.random_range(0.0..std::f64::consts::TAU),
+                rng.random_range(-0.8..0.2),
+            );
             let dir = Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin());
-            views.push(trajectory::look_at(eye, eye + dir, rng.random_range(-0.1..0.1)));
+            views.push(trajectory::look_at(
+                eye,
+                eye + dir,
+                rng.random_range(-0.1..0.1),
+            ));
         }
         views
     }
@@ -228,35 +275,78 @@ impl Synthesizer {
 
 /// The named suite shipped in `configs/synth/`, embedded so the binary works anywhere.
 pub const PRESETS: [(&str, &str); 10] = [
-    ("office0", include_str!("../../../configs/synth/office0.toml")),
-    ("office1", include_str!("../../../configs/synth/office1.toml")),
-    ("office2", include_str!("../../../configs/synth/office2.toml")),
-    ("living0", include_str!("../../../configs/synth/living0.toml")),
-    ("living1", include_str!("../../../configs/synth/living1.toml")),
-    ("living2", include_str!("../../../configs/synth/living2.toml")),
-    ("tum-xyz", include_str!("../../../configs/synth/tum-xyz.toml")),
-    ("tum-desk", include_str!("../../../configs/synth/tum-desk.toml")),
-    ("rotation", include_str!("../../../configs/synth/rotation.toml")),
+    (
+        "office0",
+        include_str!("../../../configs/synth/office0.toml"),
+    ),
+    (
+        "office1",
+        include_str!("../../../configs/synth/office1.toml"),
+    ),
+    (
+        "office2",
+        include_str!("../../../configs/synth/office2.toml"),
+    ),
+    (
+        "living0",
+        include_str!("../../../configs/synth/living0.toml"),
+    ),
+    (
+        "living1",
+        include_str!("../../../configs/synth/living1.toml"),
+    ),
+    (
+        "living2",
+        include_str!("../../../configs/synth/living2.toml"),
+    ),
+    (
+        "tum-xyz",
+        include_str!("../../../configs/synth/tum-xyz.toml"),
+    ),
+    (
+        "tum-desk",
+        include_str!("../../../configs/synth/tum-desk.toml"),
+    ),
+    (
+        "rotation",
+        include_str!("../../../configs/synth/rotation.toml"),
+    ),
     ("loop", include_str!("../../../configs/synth/loop.toml")),
 ];
 
 /// Real TUM ground-truth trajectories (CC BY 4.0) that `replay` presets may name.
 pub const TRAJECTORIES: [(&str, &str); 2] = [
-    ("freiburg1_xyz-groundtruth.txt", include_str!("../../../configs/trajectories/freiburg1_xyz-groundtruth.txt")),
-    ("fr2_desk_groundtruth.txt", include_str!("../../../configs/trajectories/fr2_desk_groundtruth.txt")),
+    (
+        "freiburg1_xyz-groundtruth.txt",
+        include_str!("../../../configs/trajectories/freiburg1_xyz-groundtruth.txt"),
+    ),
+    (
+        "fr2_desk_groundtruth.txt",
+        include_str!("../../../configs/trajectories/fr2_desk_groundtruth.txt"),
+    ),
 ];
 
 /// A preset of the suite by name.
 pub fn preset(name: &str) -> Result<SynthConfig, SynthError> {
-    let text = PRESETS.iter().find(|(n, _)| *n == name).map(|(_, t)| *t).ok_or_else(|| SynthError::Config {
-        source_name: name.to_owned(),
-        message: format!("no such preset; known: {}", PRESETS.map(|(n, _)| n).join(", ")),
-    })?;
+    let text = PRESETS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| SynthError::Config {
+            source_name: name.to_owned(),
+            message: format!(
+                "no such preset; known: {}",
+                PRESETS.map(|(n, _)| n).join(", ")
+            ),
+        })?;
     SynthConfig::from_toml(text, &format!("configs/synth/{name}.toml"))
 }
 
 /// The text of an embedded trajectory by file name.
 #[must_use]
 pub fn embedded_trajectory(file: &str) -> Option<&'static str> {
-    TRAJECTORIES.iter().find(|(n, _)| *n == file).map(|(_, t)| *t)
+    TRAJECTORIES
+        .iter()
+        .find(|(n, _)| *n == file)
+        .map(|(_, t)| *t)
 }

@@ -79,7 +79,8 @@ pub fn render(
     let origin: Vec3 = world_from_camera.translation.vector.map(|v| v as f32);
     #[allow(clippy::cast_possible_truncation)]
     let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
-    let ray_through = |u: f32, v: f32| Ray::new(origin, r * Vec3::new((u - cx) / fx, (v - cy) / fy, 1.0));
+    let ray_through =
+        |u: f32, v: f32| Ray::new(origin, r * Vec3::new((u - cx) / fx, (v - cy) / fy, 1.0));
     let offsets: &[(f32, f32)] = if config.supersample {
         &[(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
     } else {
@@ -97,7 +98,9 @@ pub fn render(
         .zip(labels.par_chunks_mut(w))
         .enumerate()
         .for_each(|(row, ((rgb_row, depth_row), label_row))| {
-            let mut rng = Pcg64Mcg::seed_from_u64(noise_seed ^ (row as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            let mut rng = Pcg64Mcg::seed_from_u64(
+                noise_seed ^ (row as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            );
             let noise = Normal::new(0.0f32, config.noise_sigma.max(0.0)).ok();
             let mut blockers = [None; MAX_LIGHTS];
             #[allow(clippy::cast_precision_loss)]
@@ -114,14 +117,26 @@ pub fn render(
                 let centre_ray = ray_through(u, v);
                 let first = samples[0].map(|(h, _)| h);
                 let one_flat_face = first.is_some_and(|f| {
-                    f.planar && samples.iter().all(|s| s.is_some_and(|(h, _)| h.surface_id == f.surface_id))
+                    f.planar
+                        && samples
+                            .iter()
+                            .all(|s| s.is_some_and(|(h, _)| h.surface_id == f.surface_id))
                 });
                 let centre = match first {
                     Some(f) if one_flat_face && samples.len() > 1 => {
                         #[allow(clippy::cast_precision_loss)]
-                        let inv_depth = samples.iter().flatten().map(|(h, _)| 1.0 / h.t).sum::<f32>() / samples.len() as f32;
+                        let inv_depth = samples
+                            .iter()
+                            .flatten()
+                            .map(|(h, _)| 1.0 / h.t)
+                            .sum::<f32>()
+                            / samples.len() as f32;
                         let t = 1.0 / inv_depth;
-                        Some(SurfaceHit { t, point: centre_ray.at(t), ..f })
+                        Some(SurfaceHit {
+                            t,
+                            point: centre_ray.at(t),
+                            ..f
+                        })
                     }
                     Some(f) if samples.len() == 1 => Some(f),
                     _ => scene.intersect(&centre_ray),
@@ -131,11 +146,23 @@ pub fn render(
                     label_row[col] = hit.class.id();
                 }
                 let shared = one_flat_face
-                    .then(|| centre.map(|c| lit_by(scene, &c, &centre_ray.direction, config.shadows, &mut blockers)))
+                    .then(|| {
+                        centre.map(|c| {
+                            lit_by(
+                                scene,
+                                &c,
+                                &centre_ray.direction,
+                                config.shadows,
+                                &mut blockers,
+                            )
+                        })
+                    })
                     .flatten();
                 let mut radiance = [0.0f32; 3];
                 for (hit, direction) in samples.iter().flatten() {
-                    let lights = shared.unwrap_or_else(|| lit_by(scene, hit, direction, config.shadows, &mut blockers));
+                    let lights = shared.unwrap_or_else(|| {
+                        lit_by(scene, hit, direction, config.shadows, &mut blockers)
+                    });
                     let sample = shade(scene, hit, direction, &lights);
                     for c in 0..3 {
                         radiance[c] += sample[c] * inv_samples;
@@ -170,12 +197,19 @@ const MAX_LIGHTS: usize = 8;
 
 /// Which lights a surface point sees: `true` where the light is in front of the surface and,
 /// with `shadows`, not blocked.
-fn lit_by(scene: &Scene, hit: &SurfaceHit, direction: &Vec3, shadows: bool, blockers: &mut [Option<usize>; MAX_LIGHTS]) -> [bool; MAX_LIGHTS] {
+fn lit_by(
+    scene: &Scene,
+    hit: &SurfaceHit,
+    direction: &Vec3,
+    shadows: bool,
+    blockers: &mut [Option<usize>; MAX_LIGHTS],
+) -> [bool; MAX_LIGHTS] {
     let normal = facing(hit, direction);
     let surface = hit.point + normal * 1e-3;
     let mut lit = [false; MAX_LIGHTS];
     for ((l, light), blocker) in lit.iter_mut().zip(&scene.lights).zip(blockers) {
-        *l = normal.dot(&(light.position - surface)) > 0.0 && !(shadows && scene.occluded(surface, light.position, blocker));
+        *l = normal.dot(&(light.position - surface)) > 0.0
+            && !(shadows && scene.occluded(surface, light.position, blocker));
     }
     lit
 }

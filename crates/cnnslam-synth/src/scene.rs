@@ -191,9 +191,24 @@ impl Scene {
     fn shell_exit(&self, ray: &Ray) -> Option<(f32, ShellSurface)> {
         let mut best = (f32::INFINITY, ShellSurface::Floor);
         let candidates = [
-            (ray.direction.x, 0, ShellSurface::WallWest, ShellSurface::WallEast),
-            (ray.direction.y, 1, ShellSurface::WallSouth, ShellSurface::WallNorth),
-            (ray.direction.z, 2, ShellSurface::Floor, ShellSurface::Ceiling),
+            (
+                ray.direction.x,
+                0,
+                ShellSurface::WallWest,
+                ShellSurface::WallEast,
+            ),
+            (
+                ray.direction.y,
+                1,
+                ShellSurface::WallSouth,
+                ShellSurface::WallNorth,
+            ),
+            (
+                ray.direction.z,
+                2,
+                ShellSurface::Floor,
+                ShellSurface::Ceiling,
+            ),
         ];
         for (d, axis, low, high) in candidates {
             if d == 0.0 {
@@ -226,7 +241,11 @@ impl Scene {
         let mut material = self.shell_materials[shell_index];
         let mut decal_uv = uv;
         for decal in self.decals.iter().filter(|d| d.wall == surface) {
-            if uv.x >= decal.min.x && uv.x <= decal.max.x && uv.y >= decal.min.y && uv.y <= decal.max.y {
+            if uv.x >= decal.min.x
+                && uv.x <= decal.max.x
+                && uv.y >= decal.min.y
+                && uv.y <= decal.max.y
+            {
                 material = decal.material;
                 decal_uv = uv - decal.min;
             }

@@ -12,9 +12,22 @@ pub type Rgb = [f32; 3];
 /// A shape drawn on a poster, in poster coordinates (0..1 across its width and height).
 #[derive(Clone, Copy, Debug)]
 pub enum PosterShape {
-    Disc { centre: [f32; 2], radius: f32, color: Rgb },
-    Rect { min: [f32; 2], max: [f32; 2], color: Rgb },
-    Stripe { offset: f32, width: f32, slope: f32, color: Rgb },
+    Disc {
+        centre: [f32; 2],
+        radius: f32,
+        color: Rgb,
+    },
+    Rect {
+        min: [f32; 2],
+        max: [f32; 2],
+        color: Rgb,
+    },
+    Stripe {
+        offset: f32,
+        width: f32,
+        slope: f32,
+        color: Rgb,
+    },
 }
 
 /// The appearance of a surface.
@@ -23,9 +36,19 @@ pub enum Material {
     /// Flat paint with a faint low-frequency unevenness.
     Paint { color: Rgb },
     /// Wood: planks along u with ring grain and fine fibres.
-    Wood { light: Rgb, dark: Rgb, plank_width: f32, seed: u32 },
+    Wood {
+        light: Rgb,
+        dark: Rgb,
+        plank_width: f32,
+        seed: u32,
+    },
     /// Square tiles with grout lines and a per-tile shade.
-    Tiles { color: Rgb, grout: Rgb, size: f32, seed: u32 },
+    Tiles {
+        color: Rgb,
+        grout: Rgb,
+        size: f32,
+        seed: u32,
+    },
     /// Carpet: multi-octave speckle.
     Carpet { color: Rgb, seed: u32 },
     /// Running-bond brick with mortar.
@@ -33,7 +56,11 @@ pub enum Material {
     /// Woven fabric (sofas, beds).
     Fabric { color: Rgb, seed: u32 },
     /// A poster or picture: a background with random shapes, `size` metres across.
-    Poster { background: Rgb, size: [f32; 2], shapes: Vec<PosterShape> },
+    Poster {
+        background: Rgb,
+        size: [f32; 2],
+        shapes: Vec<PosterShape>,
+    },
     /// Book spines or box labels: bands of colour along u.
     Bands { colors: Vec<Rgb>, width: f32 },
     /// Plastic or metal with slight mottling.
@@ -106,9 +133,10 @@ impl Material {
     #[must_use]
     pub fn albedo(&self, uv: Vector2<f32>) -> Rgb {
         match self {
-            Self::Paint { color } => {
-                scale(*color, 0.97 + 0.06 * value_noise(uv.x * 1.5, uv.y * 1.5, 11))
-            }
+            Self::Paint { color } => scale(
+                *color,
+                0.97 + 0.06 * value_noise(uv.x * 1.5, uv.y * 1.5, 11),
+            ),
             Self::Wood {
                 light,
                 dark,
@@ -182,11 +210,18 @@ fn tiles(color: Rgb, grout: Rgb, size: f32, seed: u32, uv: Vector2<f32>) -> Rgb 
 fn brick(color: Rgb, mortar: Rgb, seed: u32, uv: Vector2<f32>) -> Rgb {
     let (bw, bh) = (0.24, 0.075);
     let row = (uv.y / bh).floor();
-    let shift = if row.rem_euclid(2.0) == 0.0 { 0.0 } else { bw * 0.5 };
+    let shift = if row.rem_euclid(2.0) == 0.0 {
+        0.0
+    } else {
+        bw * 0.5
+    };
     let col = ((uv.x + shift) / bw).floor();
     let (fx, fy) = ((uv.x + shift) / bw - col, uv.y / bh - row);
     if fx < 0.04 || fy < 0.12 {
-        return scale(mortar, 0.9 + 0.2 * value_noise(uv.x * 80.0, uv.y * 80.0, seed));
+        return scale(
+            mortar,
+            0.9 + 0.2 * value_noise(uv.x * 80.0, uv.y * 80.0, seed),
+        );
     }
     #[allow(clippy::cast_possible_truncation)]
     let shade = 0.75 + 0.45 * hash(col as i32, row as i32, seed);
@@ -234,8 +269,11 @@ fn poster(background: Rgb, size: [f32; 2], shapes: &[PosterShape], uv: Vector2<f
 fn window(size: [f32; 2], uv: Vector2<f32>) -> Rgb {
     let (x, y) = (uv.x / size[0], uv.y / size[1]);
     let frame = 0.04;
-    let on_frame =
-        x < frame || x > 1.0 - frame || y < frame || y > 1.0 - frame || (x - 0.5).abs() < frame * 0.5;
+    let on_frame = x < frame
+        || x > 1.0 - frame
+        || y < frame
+        || y > 1.0 - frame
+        || (x - 0.5).abs() < frame * 0.5;
     if on_frame {
         [0.8, 0.8, 0.78]
     } else {
@@ -267,16 +305,27 @@ mod tests {
             let vals: Vec<f32> = (0..400)
                 .map(|i| {
                     #[allow(clippy::cast_precision_loss)]
-                    let uv = Vector2::new(1.0 + (i % 20) as f32 * 0.004, 1.0 + (i / 20) as f32 * 0.004);
+                    let uv =
+                        Vector2::new(1.0 + (i % 20) as f32 * 0.004, 1.0 + (i / 20) as f32 * 0.004);
                     m.albedo(uv).iter().sum::<f32>()
                 })
                 .collect();
             let mean = vals.iter().sum::<f32>() / 400.0;
             (vals.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / 400.0).sqrt() / mean
         };
-        let paint = Material::Paint { color: [0.8, 0.8, 0.75] };
-        let carpet = Material::Carpet { color: [0.4, 0.3, 0.3], seed: 1 };
-        let wood = Material::Wood { light: [0.6, 0.4, 0.2], dark: [0.3, 0.15, 0.05], plank_width: 0.15, seed: 2 };
+        let paint = Material::Paint {
+            color: [0.8, 0.8, 0.75],
+        };
+        let carpet = Material::Carpet {
+            color: [0.4, 0.3, 0.3],
+            seed: 1,
+        };
+        let wood = Material::Wood {
+            light: [0.6, 0.4, 0.2],
+            dark: [0.3, 0.15, 0.05],
+            plank_width: 0.15,
+            seed: 2,
+        };
         assert!(spread(&paint) < 0.01, "paint {}", spread(&paint));
         assert!(spread(&carpet) > 0.05, "carpet {}", spread(&carpet));
         assert!(spread(&wood) > 0.05, "wood {}", spread(&wood));

@@ -58,7 +58,10 @@ pub fn look_at(eye: Vector3<f64>, target: Vector3<f64>, roll: f64) -> Pose {
     let down = forward.cross(&right);
     let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[right, down, forward]));
     let rolled = r * Rotation3::from_axis_angle(&Vector3::z_axis(), roll);
-    Pose::from_parts(Translation3::from(eye), UnitQuaternion::from_rotation_matrix(&rolled))
+    Pose::from_parts(
+        Translation3::from(eye),
+        UnitQuaternion::from_rotation_matrix(&rolled),
+    )
 }
 
 /// A sum of a few slow sinusoids with random phases: smooth, bounded by `amplitude`.
@@ -84,7 +87,10 @@ impl Wobble {
     }
 
     fn at(&self, t: f64) -> f64 {
-        self.terms.iter().map(|(a, w, p)| a * (w * t + p).sin()).sum()
+        self.terms
+            .iter()
+            .map(|(a, w, p)| a * (w * t + p).sin())
+            .sum()
     }
 }
 
@@ -103,8 +109,16 @@ impl Tremor {
     }
 
     fn apply(&self, pose: &Pose, t: f64) -> Pose {
-        let dp = Vector3::new(self.position[0].at(t), self.position[1].at(t), self.position[2].at(t));
-        let da = Vector3::new(self.angle[0].at(t), self.angle[1].at(t), self.angle[2].at(t));
+        let dp = Vector3::new(
+            self.position[0].at(t),
+            self.position[1].at(t),
+            self.position[2].at(t),
+        );
+        let da = Vector3::new(
+            self.angle[0].at(t),
+            self.angle[1].at(t),
+            self.angle[2].at(t),
+        );
         let jitter = Pose::from_parts(Translation3::from(dp), UnitQuaternion::from_scaled_axis(da));
         // Jitter in the camera frame, as a hand shakes the camera itself.
         pose * jitter
@@ -120,7 +134,13 @@ fn free_region(room: &Vector3<f64>, margin: f64) -> (Vector3<f64>, Vector3<f64>)
 
 /// A smooth hand-held path inside `room`: the camera drifts about the room's middle and pans
 /// across the walls and the furniture along them.
-pub fn handheld(room: &Vector3<f64>, frames: usize, fps: f64, config: &TrajectoryConfig, rng: &mut impl Rng) -> Vec<Pose> {
+pub fn handheld(
+    room: &Vector3<f64>,
+    frames: usize,
+    fps: f64,
+    config: &TrajectoryConfig,
+    rng: &mut impl Rng,
+) -> Vec<Pose> {
     let (centre, half) = free_region(room, 1.1);
     let s = config.speed;
     let px = Wobble::new(rng, half.x * 0.8, 0.03 * s, 0.09 * s);
@@ -135,7 +155,11 @@ pub fn handheld(room: &Vector3<f64>, frames: usize, fps: f64, config: &Trajector
         .map(|i| {
             #[allow(clippy::cast_precision_loss)]
             let t = i as f64 / fps;
-            let eye = Vector3::new(centre.x + px.at(t), centre.y + py.at(t), config.height + pz.at(t));
+            let eye = Vector3::new(
+                centre.x + px.at(t),
+                centre.y + py.at(t),
+                config.height + pz.at(t),
+            );
             let (a, e) = (yaw0 + yaw.at(t), -0.25 + pitch.at(t));
             let dir = Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin());
             tremor.apply(&look_at(eye, eye + dir, roll.at(t)), t)
@@ -144,7 +168,13 @@ pub fn handheld(room: &Vector3<f64>, frames: usize, fps: f64, config: &Trajector
 }
 
 /// Pure rotation about a fixed centre: a slow pan of about ±55° with some tilt.
-pub fn rotation(room: &Vector3<f64>, frames: usize, fps: f64, config: &TrajectoryConfig, rng: &mut impl Rng) -> Vec<Pose> {
+pub fn rotation(
+    room: &Vector3<f64>,
+    frames: usize,
+    fps: f64,
+    config: &TrajectoryConfig,
+    rng: &mut impl Rng,
+) -> Vec<Pose> {
     let eye = Vector3::new(room.x * 0.5, room.y * 0.5, config.height);
     let yaw0 = rng.random_range(0.0..TAU);
     #[allow(clippy::cast_precision_loss)]
@@ -164,7 +194,12 @@ pub fn rotation(room: &Vector3<f64>, frames: usize, fps: f64, config: &Trajector
 
 /// One lap of an ellipse about the room's middle, looking outwards at the walls; the last frame
 /// has exactly the pose of the first.
-pub fn closed_loop(room: &Vector3<f64>, frames: usize, config: &TrajectoryConfig, rng: &mut impl Rng) -> Vec<Pose> {
+pub fn closed_loop(
+    room: &Vector3<f64>,
+    frames: usize,
+    config: &TrajectoryConfig,
+    rng: &mut impl Rng,
+) -> Vec<Pose> {
     let (centre, half) = free_region(room, 1.1);
     let phase0 = rng.random_range(0.0..TAU);
     let look_offset = rng.random_range(-0.5..0.5);
@@ -176,7 +211,11 @@ pub fn closed_loop(room: &Vector3<f64>, frames: usize, config: &TrajectoryConfig
             let a = phase0 + TAU * f;
             // Height wobble that is periodic over the lap, so that the loop closes exactly.
             let z = config.height + 0.05 * (TAU * f * 2.0).sin();
-            let eye = Vector3::new(centre.x + half.x * 0.7 * a.cos(), centre.y + half.y * 0.7 * a.sin(), z);
+            let eye = Vector3::new(
+                centre.x + half.x * 0.7 * a.cos(),
+                centre.y + half.y * 0.7 * a.sin(),
+                z,
+            );
             let view = a + look_offset;
             let dir = Vector3::new(view.cos(), view.sin(), -0.3);
             look_at(eye, eye + dir, 0.0)
@@ -204,7 +243,12 @@ pub fn interpolate(stamped: &[(f64, Pose)], t: f64) -> Option<Pose> {
 
 /// Samples a real trajectory at `fps` from `start_secs` and re-expresses it relative to its
 /// first pose. Fails if the file does not cover `frames` frames.
-pub fn relative_replay(stamped: &[(f64, Pose)], frames: usize, fps: f64, start_secs: f64) -> Result<Vec<Pose>, String> {
+pub fn relative_replay(
+    stamped: &[(f64, Pose)],
+    frames: usize,
+    fps: f64,
+    start_secs: f64,
+) -> Result<Vec<Pose>, String> {
     let Some(&(t_first, _)) = stamped.first() else {
         return Err("the trajectory is empty".into());
     };
@@ -228,7 +272,13 @@ pub fn relative_replay(stamped: &[(f64, Pose)], frames: usize, fps: f64, start_s
 /// looks level-ish at yaw `yaw`, slightly down, and the path's bounding box is centred in the
 /// room at `height`. Returns the poses and the room size needed to keep `margin` to the walls.
 #[must_use]
-pub fn place_replay(relative: &[Pose], room: &Vector3<f64>, height: f64, margin: f64, rng: &mut impl Rng) -> (Vec<Pose>, Vector3<f64>) {
+pub fn place_replay(
+    relative: &[Pose],
+    room: &Vector3<f64>,
+    height: f64,
+    margin: f64,
+    rng: &mut impl Rng,
+) -> (Vec<Pose>, Vector3<f64>) {
     let mut best: Option<(f64, Vec<Pose>, Vector3<f64>)> = None;
     let yaw_offset = rng.random_range(0.0..TAU);
     for k in 0..8 {
@@ -237,7 +287,10 @@ pub fn place_replay(relative: &[Pose], room: &Vector3<f64>, height: f64, margin:
         let dir = Vector3::new(yaw.cos(), yaw.sin(), -0.35);
         let start = look_at(Vector3::zeros(), dir, 0.0);
         let poses: Vec<Pose> = relative.iter().map(|p| start * p).collect();
-        let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
         for p in &poses {
             lo = lo.inf(&p.translation.vector);
             hi = hi.sup(&p.translation.vector);
@@ -250,10 +303,17 @@ pub fn place_replay(relative: &[Pose], room: &Vector3<f64>, height: f64, margin:
         );
         let growth = (needed - room).sum();
         if best.as_ref().is_none_or(|b| growth < b.0) {
-            let shift = Vector3::new(needed.x * 0.5, needed.y * 0.5, height) - Vector3::new((lo.x + hi.x) * 0.5, (lo.y + hi.y) * 0.5, (lo.z + hi.z) * 0.5);
+            let shift = Vector3::new(needed.x * 0.5, needed.y * 0.5, height)
+                - Vector3::new(
+                    (lo.x + hi.x) * 0.5,
+                    (lo.y + hi.y) * 0.5,
+                    (lo.z + hi.z) * 0.5,
+                );
             let placed = poses
                 .iter()
-                .map(|p| Pose::from_parts(Translation3::from(p.translation.vector + shift), p.rotation))
+                .map(|p| {
+                    Pose::from_parts(Translation3::from(p.translation.vector + shift), p.rotation)
+                })
                 .collect();
             best = Some((growth, placed, needed));
         }
@@ -291,9 +351,17 @@ mod tests {
         assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
         assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
         let rot = rotation(&room, 300, 30.0, &cfg, &mut rng);
-        assert!(rot.iter().all(|p| (p.translation.vector - rot[0].translation.vector).norm() < 1e-12));
-        let angle = rot.iter().map(|p| p.rotation.angle_to(&rot[0].rotation)).fold(0.0, f64::max);
-        assert!(angle > 0.5, "the rotation preset must actually rotate ({angle} rad)");
+        assert!(rot
+            .iter()
+            .all(|p| (p.translation.vector - rot[0].translation.vector).norm() < 1e-12));
+        let angle = rot
+            .iter()
+            .map(|p| p.rotation.angle_to(&rot[0].rotation))
+            .fold(0.0, f64::max);
+        assert!(
+            angle > 0.5,
+            "the rotation preset must actually rotate ({angle} rad)"
+        );
     }
 
     #[test]
@@ -303,12 +371,28 @@ mod tests {
         let path = handheld(&room, 300, 30.0, &TrajectoryConfig::default(), &mut rng);
         for p in &path {
             let t = p.translation.vector;
-            assert!(t.x > 0.5 && t.y > 0.5 && t.x < room.x - 0.5 && t.y < room.y - 0.5 && t.z > 1.0 && t.z < 1.8);
+            assert!(
+                t.x > 0.5
+                    && t.y > 0.5
+                    && t.x < room.x - 0.5
+                    && t.y < room.y - 0.5
+                    && t.z > 1.0
+                    && t.z < 1.8
+            );
         }
-        let max_step = path.windows(2).map(|w| (w[1].translation.vector - w[0].translation.vector).norm()).fold(0.0, f64::max);
-        let max_turn = path.windows(2).map(|w| w[1].rotation.angle_to(&w[0].rotation)).fold(0.0, f64::max);
+        let max_step = path
+            .windows(2)
+            .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
+            .fold(0.0, f64::max);
+        let max_turn = path
+            .windows(2)
+            .map(|w| w[1].rotation.angle_to(&w[0].rotation))
+            .fold(0.0, f64::max);
         // At 30 Hz: below 3 cm and 2° per frame, like a hand-held sensor.
-        assert!(max_step < 0.03 && max_turn < 2f64.to_radians(), "{max_step} {max_turn}");
+        assert!(
+            max_step < 0.03 && max_turn < 2f64.to_radians(),
+            "{max_step} {max_turn}"
+        );
     }
 
     #[test]
@@ -316,7 +400,13 @@ mod tests {
         let stamped: Vec<(f64, Pose)> = (0..200)
             .map(|i| {
                 let t = f64::from(i) * 0.01;
-                (100.0 + t, Pose::from_parts(Translation3::new(t, 0.5 * t, 0.0), UnitQuaternion::from_euler_angles(0.1, 0.2 * t, 0.3)))
+                (
+                    100.0 + t,
+                    Pose::from_parts(
+                        Translation3::new(t, 0.5 * t, 0.0),
+                        UnitQuaternion::from_euler_angles(0.1, 0.2 * t, 0.3),
+                    ),
+                )
             })
             .collect();
         let rel = relative_replay(&stamped, 30, 30.0, 0.5).expect("covered");

@@ -1,0 +1,271 @@
+//! Renderer geometry against analytic answers, the TUM pose convention, determinism, and the
+//! properties every preset of the suite promises.
+
+use cnnslam_core::{Intrinsics, SemanticClass};
+use cnnslam_synth::{
+    look_at, preset, render, Material, Object, RenderConfig, Scene, Shape, Synthesizer, Vec3,
+    PRESETS,
+};
+use nalgebra::Vector3;
+
+const K: Intrinsics = Intrinsics {
+    fx: 120.0,
+    fy: 118.0,
+    cx: 79.5,
+    cy: 59.5,
+    width: 160,
+    height: 120,
+};
+
+/// A 4 × 3 × 2.5 m room with one box of 0.2 × 0.5 × 0.5 m whose front face is at x = 2.9.
+fn test_scene() -> Scene {
+    let materials = vec![
+        Material::Paint {
+            color: [0.8, 0.8, 0.8],
+        },
+        Material::Plain {
+            color: [0.5, 0.2, 0.2],
+            seed: 1,
+        },
+    ];
+    let object = Object {
+        shape: Shape::cuboid(Vec3::new(3.0, 1.5, 1.25), Vec3::new(0.2, 0.5, 0.5), 0.0),
+        material: 1,
+        class: SemanticClass::SmallStructure,
+    };
+    let light = cnnslam_synth::Light {
+        position: Vec3::new(1.0, 1.0, 2.3),
+        intensity: [3.0, 3.0, 3.0],
+    };
+    Scene::new(
+        Vec3::new(4.0, 3.0, 2.5),
+        materials,
+        [0; 6],
+        Vec::new(),
+        vec![object],
+        vec![light],
+        [0.2, 0.2, 0.2],
+    )
+}
+
+fn quiet() -> RenderConfig {
+    RenderConfig {
+        noise_sigma: 0.0,
+        vignetting: 0.0,
+        ..RenderConfig::default()
+    }
+}
+
+#[test]
+fn depth_is_the_analytic_ray_plane_distance_and_labels_are_the_surface_class() {
+    let scene = test_scene();
+    let eye = Vector3::new(2.0, 1.5, 1.25);
+    // Tilted down a little so that floor, box, wall and ceiling are all in view.
+    let pose = look_at(eye, Vector3::new(4.0, 1.5, 0.85), 0.0);
+    let frame = render(&scene, &K, &pose, &quiet(), 1.0, 0);
+    let r = pose.rotation.to_rotation_matrix();
+    let mut checked = [0usize; 3];
+    for v in 0..K.height {
+        for u in 0..K.width {
+            let d = r * K.ray(f64::from(u), f64::from(v)); // z-component 1 in the camera frame
+            let depth = f64::from(frame.depth.get_pixel(u, v).0[0]);
+            let label = frame.labels.get_pixel(u, v).0[0];
+            // Analytic candidates: the box's front face x = 2.9, the wall x = 4, floor z = 0, ceiling z = 2.5.
+            let t_box = (2.9 - eye.x) / d.x;
+            let p_box = eye + d * t_box;
+            let on_box =
+                (p_box.y - 1.5).abs() < 0.25 - 1e-6 && (p_box.z - 1.25).abs() < 0.25 - 1e-6;
+            let t_wall = (4.0 - eye.x) / d.x;
+            let p_wall = eye + d * t_wall;
+            let (want, class) = if on_box {
+                (t_box, SemanticClass::SmallStructure)
+            } else if (0.0..2.5).contains(&p_wall.z) && (0.0..3.0).contains(&p_wall.y) {
+                (t_wall, SemanticClass::Wall)
+            } else if d.z < 0.0 {
+                (-eye.z / d.z, SemanticClass::Floor)
+            } else {
+                ((2.5 - eye.z) / d.z, SemanticClass::Wall)
+            };
+            // Pixels within a hair of an edge may legitimately go either way.
+            let near_edge = ((p_box.y - 1.5).abs() - 0.25).abs() < 0.01
+                || ((p_box.z - 1.25).abs() - 0.25).abs() < 0.01
+                || p_wall.z.abs() < 0.02
+                || (p_wall.z - 2.5).abs() < 0.02;
+            if near_edge {
+                continue;
+            }
+            assert!(
+                (depth - want).abs() < 1e-4 * want,
+                "pixel ({u},{v}): depth {depth}, analytic {want}"
+            );
+            assert_eq!(label, class.id(), "pixel ({u},{v})");
+            checked[usize::from(class.id()).min(2)] += 1;
+        }
+    }
+    assert!(
+        checked.iter().all(|&c| c > 100),
+        "every kind of surface seen: {checked:?}"
+    );
+    // The optical axis meets the box face 0.9 m ahead in x: depth 0.9 / cos(tilt).
+    let want = 0.9 * (2.0f64.powi(2) + 0.4f64.powi(2)).sqrt() / 2.0;
+    let centre = f64::from(frame.depth.get_pixel(80, 60).0[0]);
+    // Pixel (80, 60) is half a pixel off the principal point (79.5, 59.5).
+    assert!((centre - want).abs() < 2e-3, "{centre} vs {want}");
+}
+
+#[test]
+fn poses_are_camera_to_world() {
+    // Back-projecting a pixel with its depth and mapping it with world_from_camera lands on the
+    // surface it shows (here the wall x = 4 or the floor z = 0), for a rotated, raised camera.
+    let scene = test_scene();
+    let eye = Vector3::new(1.2, 0.8, 1.6);
+    let pose = look_at(eye, Vector3::new(4.0, 2.2, 0.7), 0.2);
+    let frame = render(&scene, &K, &pose, &quiet(), 1.0, 0);
+    let mut wall = 0;
+    for v in (0..K.height).step_by(7) {
+        for u in (0..K.width).step_by(7) {
+            let z = f64::from(frame.depth.get_pixel(u, v).0[0]);
+            let world = pose * nalgebra::Point3::from(K.unproject(f64::from(u), f64::from(v), z));
+            match SemanticClass::from_id(frame.labels.get_pixel(u, v).0[0]) {
+                Some(SemanticClass::Floor) => assert!(world.z.abs() < 1e-3, "{world}"),
+                Some(SemanticClass::Wall) => {
+                    let on_a_wall = [
+                        world.x,
+                        4.0 - world.x,
+                        world.y,
+                        3.0 - world.y,
+                        2.5 - world.z,
+                    ]
+                    .iter()
+                    .any(|d| d.abs() < 1e-3);
+                    assert!(on_a_wall, "{world}");
+                    wall += 1;
+                }
+                Some(SemanticClass::SmallStructure) => assert!(
+                    (world.x - 2.9).abs() < 1e-3
+                        || (world.z - 1.5).abs() < 1e-3
+                        || (world.y - 1.25).abs() < 1e-3
+                        || (world.y - 1.75).abs() < 1e-3,
+                    "{world}"
+                ),
+                other => panic!("unexpected label {other:?}"),
+            }
+        }
+    }
+    assert!(wall > 50);
+}
+
+#[test]
+fn shadows_darken_what_the_box_hides_from_the_light() {
+    let scene = test_scene();
+    let eye = Vector3::new(0.5, 1.5, 1.0);
+    // Look at the floor behind the box as seen from the light at (1, 1, 2.3).
+    let pose = look_at(eye, Vector3::new(3.4, 1.6, 0.0), 0.0);
+    let lit = render(&scene, &K, &pose, &quiet(), 1.0, 0);
+    let unlit = render(
+        &scene,
+        &K,
+        &pose,
+        &RenderConfig {
+            shadows: false,
+            ..quiet()
+        },
+        1.0,
+        0,
+    );
+    let sum =
+        |f: &cnnslam_synth::RenderedFrame| f.rgb.pixels().map(|p| u64::from(p.0[0])).sum::<u64>();
+    assert!(sum(&lit) < sum(&unlit), "shadows remove light");
+    assert_eq!(lit.depth, unlit.depth);
+}
+
+#[test]
+fn identical_configs_give_identical_frames_and_seeds_change_them() {
+    let mut config = preset("office0").expect("preset");
+    config.frames = 3;
+    config.width = Some(80);
+    config.height = Some(60);
+    let a = Synthesizer::new(config.clone(), None).expect("synth");
+    let b = Synthesizer::new(config.clone(), None).expect("synth");
+    for i in 0..3 {
+        let (fa, fb) = (a.render_frame(i), b.render_frame(i));
+        assert_eq!(fa.rgb, fb.rgb);
+        assert_eq!(fa.depth, fb.depth);
+        assert_eq!(fa.labels, fb.labels);
+        assert_eq!(a.poses()[i], b.poses()[i]);
+    }
+    config.seed += 1;
+    let c = Synthesizer::new(config, None).expect("synth");
+    assert_ne!(c.render_frame(0).rgb, a.render_frame(0).rgb);
+}
+
+#[test]
+fn every_preset_is_a_full_furnished_sequence_with_clear_camera_paths() {
+    for (name, _) in PRESETS {
+        let config = preset(name).expect("preset");
+        assert!(
+            config.frames >= 300 && (config.fps - 30.0).abs() < 1e-9,
+            "{name}"
+        );
+        let replay = config
+            .trajectory
+            .file
+            .as_deref()
+            .and_then(cnnslam_synth::embedded_trajectory)
+            .map(|text| cnnslam_dataset_free_parse(text));
+        let synth = Synthesizer::new(config, replay.as_deref()).expect("synth");
+        let scene = synth.scene();
+        assert!(
+            scene.objects.len() >= 60,
+            "{name}: {} objects",
+            scene.objects.len()
+        );
+        let props = scene
+            .objects
+            .iter()
+            .filter(|o| o.class == SemanticClass::SmallStructure)
+            .count();
+        assert!(props >= 24, "{name}: {props} props");
+        for p in synth.poses() {
+            let c = p.translation.vector.map(|v| v as f32);
+            assert!(
+                !scene.inside_object(&c, 0.2),
+                "{name}: camera inside furniture at {c}"
+            );
+            assert!(
+                (0..3).all(|i| c[i] > 0.3 && c[i] < scene.size[i] - 0.3),
+                "{name}: camera near the shell at {c}"
+            );
+        }
+        let path: f64 = synth
+            .poses()
+            .windows(2)
+            .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
+            .sum();
+        if name == "rotation" {
+            assert!(path < 1e-9, "rotation must not translate");
+        } else {
+            assert!(path > 0.3, "{name}: the camera moves ({path:.2} m)");
+        }
+    }
+}
+
+/// TUM trajectory lines without the dataset crate (the synth crate does not depend on it).
+fn cnnslam_dataset_free_parse(text: &str) -> Vec<(f64, cnnslam_core::Pose)> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .map(|t| t.parse().expect("number"))
+                .collect();
+            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                v[7], v[4], v[5], v[6],
+            ));
+            (
+                v[0],
+                cnnslam_core::Pose::from_parts(nalgebra::Translation3::new(v[1], v[2], v[3]), q),
+            )
+        })
+        .collect()
+}

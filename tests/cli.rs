@@ -1,0 +1,135 @@
+//! The command line as a user meets it: `info` on each layout, `synth --list`, and clear errors
+//! with a non-zero exit for bad input.
+
+use std::fs;
+use std::process::Command;
+
+fn cnnslam(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
+        .args(args)
+        .output()
+        .expect("runs cnnslam");
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn info_describes_a_synthetic_sequence() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("living");
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--preset",
+        "living2",
+        "--frames",
+        "3",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, stdout, err) = cnnslam(&["info", out.to_str().expect("utf-8")]);
+    assert!(ok, "{err}");
+    for want in [
+        "format       TUM RGB-D",
+        "frames       3",
+        "image size   64x48",
+        "GT depth     yes (3 of 3 frames)",
+        "GT poses     yes (3 of 3 frames)",
+        "GT labels    yes (3 of 3 frames)",
+        "duration     0.067 s",
+    ] {
+        assert!(stdout.contains(want), "missing `{want}` in:\n{stdout}");
+    }
+}
+
+#[test]
+fn synth_lists_the_suite() {
+    let (ok, stdout, _) = cnnslam(&["synth", "--list"]);
+    assert!(ok);
+    for name in [
+        "office0", "office1", "office2", "living0", "living1", "living2", "tum-xyz", "tum-desk",
+        "rotation", "loop",
+    ] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(name)),
+            "{name} not listed:\n{stdout}"
+        );
+    }
+}
+
+#[test]
+fn bad_input_exits_non_zero_with_file_and_line() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path().join("broken");
+    fs::create_dir_all(&d).expect("mkdir");
+    fs::write(
+        d.join("rgb.txt"),
+        "# TUM\n1.0 rgb/1.png\nnot-a-stamp rgb/2.png\n",
+    )
+    .expect("w");
+    let (ok, _, err) = cnnslam(&["info", d.to_str().expect("utf-8")]);
+    assert!(!ok);
+    assert!(
+        err.contains("rgb.txt:3: expected a timestamp in seconds, found `not-a-stamp`"),
+        "{err}"
+    );
+
+    let calib = tmp.path().join("bad.yaml");
+    fs::write(&calib, "fx: 500\n").expect("w");
+    let (ok, _, err) = cnnslam(&[
+        "info",
+        d.to_str().expect("utf-8"),
+        "--calib",
+        calib.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        !ok && err.contains("bad.yaml") && err.contains("missing `fy`"),
+        "{err}"
+    );
+
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--preset",
+        "office9",
+        "--out",
+        tmp.path().join("x").to_str().expect("utf-8"),
+    ]);
+    assert!(!ok && err.contains("no such preset"), "{err}");
+
+    let cfg = tmp.path().join("bad.toml");
+    fs::write(&cfg, "name = \"x\"\nseed = 1\nframes = 10\ncamera = \"icl\"\n[room]\nsize_min = [1.0, 3.0, 2.5]\n").expect("w");
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--config",
+        cfg.to_str().expect("utf-8"),
+        "--out",
+        tmp.path().join("y").to_str().expect("utf-8"),
+    ]);
+    assert!(
+        !ok && err.contains("bad.toml") && err.contains("room sizes"),
+        "{err}"
+    );
+    fs::write(
+        &cfg,
+        "name = \"x\"\nseed = 1\nframes = 10\ncamera = \"icl\"\nlenses = 3\n",
+    )
+    .expect("w");
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--config",
+        cfg.to_str().expect("utf-8"),
+        "--out",
+        tmp.path().join("y").to_str().expect("utf-8"),
+    ]);
+    assert!(
+        !ok && err.contains("unknown field `lenses`") && err.contains("line 5"),
+        "{err}"
+    );
+}
