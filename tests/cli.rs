@@ -133,3 +133,17 @@ fn bad_input_exits_non_zero_with_file_and_line() {
         "{err}"
     );
 }
+
+/// Both replay presets read their real TUM trajectories through the dataset reader (fr2/desk
+/// has a repeated stamp, which must not stop it).
+#[test]
+fn replay_presets_render_from_the_real_trajectories() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for preset in ["tum-xyz", "tum-desk"] {
+        let out = tmp.path().join(preset);
+        let (ok, _, err) = cnnslam(&["synth", "--preset", preset, "--frames", "2", "--width", "32", "--height", "24", "--out", out.to_str().expect("utf-8")]);
+        assert!(ok, "{preset}: {err}");
+        let gt = fs::read_to_string(out.join("groundtruth.txt")).expect("groundtruth");
+        assert_eq!(gt.lines().filter(|l| !l.starts_with('#')).count(), 2);
+    }
+}

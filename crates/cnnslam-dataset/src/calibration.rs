@@ -223,7 +223,7 @@ impl Keys<'_> {
 
     fn size(&self, what: &str, names: &[&str]) -> Result<u32> {
         let v = self.required(what, names, None)?;
-        if v < 1.0 || v > 65535.0 || v.fract() != 0.0 {
+        if !(1.0..=65535.0).contains(&v) || v.fract() != 0.0 {
             return Err(self.error(format!(
                 "`{what}` must be a whole number of pixels, got {v}"
             )));

@@ -272,7 +272,7 @@ fn icl_negative_fy_gives_right_handed_poses() {
     let raw_pose = |i: usize| {
         Pose::from_parts(
             Translation3::new(0.5, 0.1 * i as f64, 2.0),
-            UnitQuaternion::from_euler_angles(0.0, 0.5236, 0.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.6, 0.0),
         )
     };
     for i in 0..3 {

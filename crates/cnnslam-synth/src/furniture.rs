@@ -19,7 +19,7 @@ pub struct Placement {
 }
 
 impl Placement {
-    fn to_world(&self, local: Vec3) -> Vec3 {
+    fn in_room(&self, local: Vec3) -> Vec3 {
         let (s, c) = self.yaw.sin_cos();
         Vec3::new(
             self.position.x + c * local.x - s * local.y,
@@ -288,7 +288,7 @@ struct Builder<'a> {
 impl Builder<'_> {
     fn cuboid(&mut self, centre: Vec3, size: Vec3, material: MaterialId) {
         self.objects.push(Object {
-            shape: Shape::cuboid(self.at.to_world(centre), size, self.at.yaw),
+            shape: Shape::cuboid(self.at.in_room(centre), size, self.at.yaw),
             material,
             class: SemanticClass::LargeStructure,
         });
@@ -297,7 +297,7 @@ impl Builder<'_> {
     fn cylinder(&mut self, base: Vec3, radius: f32, height: f32, material: MaterialId) {
         self.objects.push(Object {
             shape: Shape::Cylinder {
-                base: self.at.to_world(base),
+                base: self.at.in_room(base),
                 radius,
                 height,
             },
@@ -309,7 +309,7 @@ impl Builder<'_> {
     fn support(&mut self, centre: Vec3, half: Vector2<f32>, clearance: f32, is_shelf: bool) {
         if half.x > 0.05 && half.y > 0.05 {
             self.supports.push(Support {
-                centre: self.at.to_world(centre),
+                centre: self.at.in_room(centre),
                 half,
                 yaw: self.at.yaw,
                 clearance,

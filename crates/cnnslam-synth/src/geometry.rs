@@ -341,7 +341,7 @@ mod tests {
         let s = Shape::cuboid(
             Vec3::new(0.0, 5.0, 0.0),
             Vec3::new(2.0, 2.0, 2.0),
-            0.785_398_2,
+            std::f32::consts::FRAC_PI_4,
         );
         let h = s.intersect(&r, 100.0).expect("hit");
         assert!((h.t - (5.0 - 2f32.sqrt())).abs() < 1e-4);

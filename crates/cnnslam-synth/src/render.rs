@@ -232,8 +232,8 @@ fn shade(scene: &Scene, hit: &SurfaceHit, direction: &Vec3, lit: &[bool; MAX_LIG
         let to_light = light.position - hit.point;
         let d2 = to_light.norm_squared();
         let cos = (normal.dot(&to_light) / d2.sqrt()).max(0.0);
-        for c in 0..3 {
-            irradiance[c] += light.intensity[c] * cos / d2;
+        for (e, i) in irradiance.iter_mut().zip(light.intensity) {
+            *e += i * cos / d2;
         }
     }
     [

@@ -212,7 +212,7 @@ fn every_preset_is_a_full_furnished_sequence_with_clear_camera_paths() {
             .file
             .as_deref()
             .and_then(cnnslam_synth::embedded_trajectory)
-            .map(|text| cnnslam_dataset_free_parse(text));
+            .map(cnnslam_dataset_free_parse);
         let synth = Synthesizer::new(config, replay.as_deref()).expect("synth");
         let scene = synth.scene();
         assert!(
