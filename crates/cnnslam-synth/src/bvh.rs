@@ -1,7 +1,7 @@
 //! A bounding volume hierarchy over the scene's objects, built once per scene with the surface
 //! area heuristic, so that a ray tests a handful of boxes instead of every object.
 
-use crate::geometry::{Aabb, Ray};
+use crate::geometry::{Aabb, Ray, Vec3};
 
 const LEAF_SIZE: usize = 2;
 const BINS: usize = 12;
@@ -189,6 +189,38 @@ impl Bvh {
                     top += 1;
                 }
                 _ => {}
+            }
+        }
+    }
+
+    /// Closest-hit walk for four rays sharing `origin` (component-wise inverse directions in
+    /// `inv[axis][lane]`): a node is entered when any lane meets it before its `t_max`.
+    /// `visit(item, t_max)` tests the item on every lane and lowers the lanes' `t_max`.
+    #[inline]
+    pub fn traverse4(&self, origin: &Vec3, inv: &[[f32; 4]; 3], t_max: &mut [f32; 4], mut visit: impl FnMut(usize, &mut [f32; 4])) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let index = stack[top];
+            let node = &self.nodes[index as usize];
+            if !node.bounds.hit4(origin, inv, t_max) {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.offset as usize;
+                for &item in &self.order[first..first + node.count as usize] {
+                    visit(item as usize, t_max);
+                }
+            } else if top + 2 <= stack.len() {
+                let (first, second) = (index + 1, node.offset);
+                let (near, far) = if inv[usize::from(node.axis)][0] >= 0.0 { (first, second) } else { (second, first) };
+                stack[top] = far;
+                stack[top + 1] = near;
+                top += 2;
             }
         }
     }

@@ -78,6 +78,26 @@ impl Aabb {
         (near <= far).then_some(near)
     }
 
+    /// Slab test of four rays from one origin against the box: whether any lane meets it
+    /// within `(0, t_max[lane])`. Lanes are independent, so this vectorises.
+    #[inline]
+    #[must_use]
+    pub fn hit4(&self, origin: &Vec3, inv: &[[f32; 4]; 3], t_max: &[f32; 4]) -> bool {
+        let lo = self.min - origin;
+        let hi = self.max - origin;
+        let mut near = [0.0f32; 4];
+        let mut far = *t_max;
+        for axis in 0..3 {
+            for lane in 0..4 {
+                let a = lo[axis] * inv[axis][lane];
+                let b = hi[axis] * inv[axis][lane];
+                near[lane] = near[lane].max(a.min(b));
+                far[lane] = far[lane].min(a.max(b));
+            }
+        }
+        (0..4).any(|lane| near[lane] <= far[lane])
+    }
+
     /// Whether two boxes overlap (touching counts as overlap).
     #[must_use]
     pub fn overlaps(&self, other: &Self) -> bool {
@@ -149,12 +169,20 @@ pub const T_MIN: f32 = 1e-4;
 impl Shape {
     /// A cuboid given by its centre, full size and yaw angle (radians).
     #[must_use]
+    ///
+    /// A yaw that is a multiple of 90° gives an axis-aligned box (extents swapped as needed),
+    /// which intersects without rotating the ray: most furniture stands square to the walls.
     pub fn cuboid(centre: Vec3, size: Vec3, yaw: f32) -> Self {
-        Self::Cuboid {
-            centre,
-            half: size * 0.5,
-            yaw: Vector2::new(yaw.cos(), yaw.sin()),
-        }
+        let (sin, cos) = yaw.sin_cos();
+        let half = size * 0.5;
+        let (half, yaw) = if sin.abs() < 1e-6 {
+            (half, Vector2::new(1.0, 0.0))
+        } else if cos.abs() < 1e-6 {
+            (Vec3::new(half.y, half.x, half.z), Vector2::new(1.0, 0.0))
+        } else {
+            (half, Vector2::new(cos, sin))
+        };
+        Self::Cuboid { centre, half, yaw }
     }
 
     /// The world-space bounding box.
@@ -209,9 +237,13 @@ fn intersect_cuboid(
     yaw: Vector2<f32>,
     t_max: f32,
 ) -> Option<ShapeHit> {
-    let o = to_local(ray.origin - centre, yaw);
-    let d = to_local(ray.direction, yaw);
-    let inv = d.map(|v| 1.0 / v);
+    let axis_aligned = yaw.y == 0.0;
+    let (o, d, inv) = if axis_aligned {
+        (ray.origin - centre, ray.direction, ray.inv_direction)
+    } else {
+        let d = to_local(ray.direction, yaw);
+        (to_local(ray.origin - centre, yaw), d, d.map(|v| 1.0 / v))
+    };
     let t0 = (-half - o).component_mul(&inv);
     let t1 = (half - o).component_mul(&inv);
     let near = t0.inf(&t1);
@@ -241,7 +273,7 @@ fn intersect_cuboid(
     };
     Some(ShapeHit {
         t: t_near,
-        normal: to_world(n, yaw),
+        normal: if axis_aligned { n } else { to_world(n, yaw) },
         uv,
         face,
     })

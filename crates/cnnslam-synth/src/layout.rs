@@ -415,13 +415,15 @@ impl Generator<'_> {
         }
     }
 
-    /// Books in rows on shelves; boxes, cans, bottles and balls on tables, sofas and the floor.
+    /// Books in rows on shelves; then `target` boxes, cans, bottles and balls on tables, sofas,
+    /// cabinets and the floor.
     fn props(&mut self, target: usize, rng: &mut impl Rng) {
-        let start = self.objects.len();
         let supports = self.supports.clone();
         for s in supports.iter().filter(|s| s.is_shelf) {
             self.books(s, rng);
         }
+        // Books do not count towards the target: tables, sofas and the floor get theirs too.
+        let start = self.objects.len();
         let mut tries = 0;
         let surfaces: Vec<&Support> = supports.iter().filter(|s| !s.is_shelf).collect();
         while self.objects.len() - start < target && tries < target * 20 {

@@ -109,9 +109,15 @@ pub fn render(
                 #[allow(clippy::cast_precision_loss)]
                 let u = col as f32;
                 let mut samples = [None; 4];
-                for (s, &(du, dv)) in samples.iter_mut().zip(offsets) {
-                    let ray = ray_through(u + du, v + dv);
-                    *s = scene.intersect(&ray).map(|h| (h, ray.direction));
+                if offsets.len() == 4 {
+                    let rays = [0, 1, 2, 3].map(|i| ray_through(u + offsets[i].0, v + offsets[i].1));
+                    let hits = scene.intersect4(&rays);
+                    for ((s, hit), ray) in samples.iter_mut().zip(hits).zip(&rays) {
+                        *s = hit.map(|h| (h, ray.direction));
+                    }
+                } else {
+                    let ray = ray_through(u, v);
+                    samples[0] = scene.intersect(&ray).map(|h| (h, ray.direction));
                 }
                 let samples = &samples[..offsets.len()];
                 let centre_ray = ray_through(u, v);

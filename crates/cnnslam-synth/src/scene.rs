@@ -7,7 +7,7 @@ use cnnslam_core::SemanticClass;
 use nalgebra::Vector2;
 
 use crate::bvh::Bvh;
-use crate::geometry::{Ray, Shape, Vec3, T_MIN};
+use crate::geometry::{Ray, Shape, ShapeHit, Vec3, T_MIN};
 use crate::texture::{Material, Rgb};
 
 /// Index into [`Scene::materials`].
@@ -125,7 +125,7 @@ impl Scene {
     #[must_use]
     pub fn intersect(&self, ray: &Ray) -> Option<SurfaceHit> {
         let (t_shell, surface) = self.shell_exit(ray)?;
-        let mut nearest: Option<(usize, crate::geometry::ShapeHit)> = None;
+        let mut nearest: Option<(usize, ShapeHit)> = None;
         self.bvh.traverse(ray, t_shell, |i, t_max| {
             if let Some(hit) = self.objects[i].shape.intersect(ray, t_max) {
                 nearest = Some((i, hit));
@@ -133,24 +133,58 @@ impl Scene {
             }
             Some(t_max)
         });
-        if let Some((i, hit)) = nearest {
-            let object = &self.objects[i];
-            return Some(SurfaceHit {
-                t: hit.t,
-                point: ray.at(hit.t),
-                normal: hit.normal,
-                uv: hit.uv + Vector2::new(i as f32 * 0.37, i as f32 * 0.71),
-                material: object.material,
-                class: object.class,
-                surface_id: u32::try_from(i).unwrap_or(0) * 8 + u32::from(hit.face),
-                planar: match object.shape {
-                    Shape::Cuboid { .. } => true,
-                    Shape::Cylinder { .. } => hit.face == 1,
-                    Shape::Sphere { .. } => false,
-                },
-            });
+        Some(match nearest {
+            Some((i, hit)) => self.object_hit(i, ray, &hit),
+            None => self.shell_hit(ray, t_shell, surface),
+        })
+    }
+
+    /// [`Self::intersect`] for four rays from one origin (a pixel's sub-samples), sharing one
+    /// walk through the hierarchy.
+    #[inline]
+    #[must_use]
+    pub fn intersect4(&self, rays: &[Ray; 4]) -> [Option<SurfaceHit>; 4] {
+        let shell = rays.each_ref().map(|r| self.shell_exit(r));
+        let mut t_max = shell.map(|s| s.map_or(0.0, |(t, _)| t));
+        let mut nearest: [Option<(usize, ShapeHit)>; 4] = [None; 4];
+        let inv = [0, 1, 2].map(|axis| rays.each_ref().map(|r| r.inv_direction[axis]));
+        self.bvh.traverse4(&rays[0].origin, &inv, &mut t_max, |i, t_max| {
+            for lane in 0..4 {
+                if let Some(hit) = self.objects[i].shape.intersect(&rays[lane], t_max[lane]) {
+                    nearest[lane] = Some((i, hit));
+                    t_max[lane] = hit.t;
+                }
+            }
+        });
+        let mut out = [None; 4];
+        for lane in 0..4 {
+            out[lane] = match (nearest[lane], shell[lane]) {
+                (Some((i, hit)), _) => Some(self.object_hit(i, &rays[lane], &hit)),
+                (None, Some((t, surface))) => Some(self.shell_hit(&rays[lane], t, surface)),
+                (None, None) => None,
+            };
         }
-        Some(self.shell_hit(ray, t_shell, surface))
+        out
+    }
+
+    fn object_hit(&self, i: usize, ray: &Ray, hit: &ShapeHit) -> SurfaceHit {
+        let object = &self.objects[i];
+        #[allow(clippy::cast_precision_loss)]
+        let offset = Vector2::new(i as f32 * 0.37, i as f32 * 0.71);
+        SurfaceHit {
+            t: hit.t,
+            point: ray.at(hit.t),
+            normal: hit.normal,
+            uv: hit.uv + offset,
+            material: object.material,
+            class: object.class,
+            surface_id: u32::try_from(i).unwrap_or(0) * 8 + u32::from(hit.face),
+            planar: match object.shape {
+                Shape::Cuboid { .. } => true,
+                Shape::Cylinder { .. } => hit.face == 1,
+                Shape::Sphere { .. } => false,
+            },
+        }
     }
 
     /// Whether anything lies strictly between `from` and `to` (shadow test). `last_blocker`

@@ -269,3 +269,32 @@ fn cnnslam_dataset_free_parse(text: &str) -> Vec<(f64, cnnslam_core::Pose)> {
         })
         .collect()
 }
+
+/// The four-ray walk used for sub-samples finds exactly what four single-ray walks find.
+#[test]
+fn packet_intersection_equals_single_rays() {
+    let mut config = preset("living0").expect("preset");
+    config.frames = 2;
+    let synth = Synthesizer::new(config, None).expect("synth");
+    let scene = synth.scene();
+    let pose = synth.poses()[1];
+    let origin = pose.translation.vector.map(|v| v as f32);
+    let k = synth.intrinsics();
+    let mut compared = 0;
+    for v in (0..k.height).step_by(9) {
+        for u in (0..k.width).step_by(9) {
+            let rays = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)].map(|(du, dv)| {
+                let d = pose.rotation * k.ray(f64::from(u) + du, f64::from(v) + dv);
+                cnnslam_synth::Ray::new(origin, d.map(|x| x as f32))
+            });
+            let packet = scene.intersect4(&rays);
+            for (ray, hit) in rays.iter().zip(packet) {
+                let single = scene.intersect(ray).expect("inside the room");
+                let hit = hit.expect("inside the room");
+                assert_eq!((hit.t.to_bits(), hit.surface_id, hit.class), (single.t.to_bits(), single.surface_id, single.class));
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 10_000);
+}
