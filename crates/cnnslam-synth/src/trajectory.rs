@@ -147,8 +147,10 @@ pub fn handheld(
     let py = Wobble::new(rng, half.y * 0.8, 0.03 * s, 0.09 * s);
     let pz = Wobble::new(rng, 0.12, 0.05 * s, 0.12 * s);
     let yaw0 = rng.random_range(0.0..TAU);
-    let yaw = Wobble::new(rng, 1.3, 0.02 * s, 0.06 * s);
-    let pitch = Wobble::new(rng, 0.12, 0.05 * s, 0.12 * s);
+    // A pan of about ±55° at a few hundredths of a hertz: ICL-NUIM's hand-held paths turn by
+    // tens of degrees over ten seconds while drifting about a metre.
+    let yaw = Wobble::new(rng, 1.0, 0.05 * s, 0.12 * s);
+    let pitch = Wobble::new(rng, 0.15, 0.05 * s, 0.15 * s);
     let roll = Wobble::new(rng, 0.04, 0.05 * s, 0.15 * s);
     let tremor = Tremor::new(rng);
     (0..frames)
