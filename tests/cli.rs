@@ -141,9 +141,55 @@ fn replay_presets_render_from_the_real_trajectories() {
     let tmp = tempfile::tempdir().expect("tmp");
     for preset in ["tum-xyz", "tum-desk"] {
         let out = tmp.path().join(preset);
-        let (ok, _, err) = cnnslam(&["synth", "--preset", preset, "--frames", "2", "--width", "32", "--height", "24", "--out", out.to_str().expect("utf-8")]);
+        let (ok, _, err) = cnnslam(&[
+            "synth",
+            "--preset",
+            preset,
+            "--frames",
+            "2",
+            "--width",
+            "32",
+            "--height",
+            "24",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
         assert!(ok, "{preset}: {err}");
         let gt = fs::read_to_string(out.join("groundtruth.txt")).expect("groundtruth");
         assert_eq!(gt.lines().filter(|l| !l.starts_with('#')).count(), 2);
     }
+}
+
+/// `--views N --rooms M`: training data from several random rooms, one folder each.
+#[test]
+fn synth_random_views_of_several_rooms() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("train");
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--preset",
+        "living0",
+        "--views",
+        "3",
+        "--rooms",
+        "2",
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(ok, "{err}");
+    for room in ["room-000", "room-001"] {
+        let (ok, stdout, err) = cnnslam(&["info", out.join(room).to_str().expect("utf-8")]);
+        assert!(
+            ok && stdout.contains("frames       3")
+                && stdout.contains("GT labels    yes (3 of 3 frames)"),
+            "{stdout}{err}"
+        );
+    }
+    let a = fs::read_to_string(out.join("room-000/groundtruth.txt")).expect("gt");
+    let b = fs::read_to_string(out.join("room-001/groundtruth.txt")).expect("gt");
+    assert_ne!(a.lines().last(), b.lines().last(), "rooms differ");
 }

@@ -51,6 +51,12 @@ pub struct SynthArgs {
     /// Layout of the written sequence.
     #[arg(long, value_enum, default_value = "tum")]
     pub layout: LayoutArg,
+    /// Render this many random views of the room instead of the camera path (training data).
+    #[arg(long)]
+    pub views: Option<usize>,
+    /// Render this many rooms (seeds seed, seed+1, …) into OUT/room-000, OUT/room-001, …
+    #[arg(long, default_value_t = 1)]
+    pub rooms: usize,
     /// Also write frame 0 as colour | depth | labels side by side to this PNG.
     #[arg(long)]
     pub preview: Option<PathBuf>,
@@ -179,27 +185,15 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         return Ok(());
     }
     let out = args.out.as_deref().context("--out is required")?;
+    if args.rooms == 0 || args.views == Some(0) {
+        bail!("--rooms and --views must be at least 1");
+    }
     let config = build_config(args)?;
     let replay = replay_source(&config, args.trajectory.as_deref())?;
-    let synth = Synthesizer::new(config, replay.as_deref())?;
     let layout = match args.layout {
         LayoutArg::Tum => Layout::Tum,
         LayoutArg::Icl => Layout::Icl,
     };
-    let c = synth.config();
-    eprintln!(
-        "rendering `{}` (seed {}): {} frames {}x{}, {} objects, room {:.1}×{:.1}×{:.1} m → {}",
-        c.name,
-        c.seed,
-        c.frames,
-        synth.intrinsics().width,
-        synth.intrinsics().height,
-        synth.scene().objects.len(),
-        synth.scene().size.x,
-        synth.scene().size.y,
-        synth.scene().size.z,
-        out.display()
-    );
     if let Some(path) = &args.preview {
         if path.exists() {
             bail!(
@@ -207,15 +201,54 @@ pub fn run(args: &SynthArgs) -> Result<()> {
                 path.display()
             );
         }
-        crate::preview::side_by_side(&synth.render_frame(0))
-            .save(path)
-            .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    let fps = write_sequence(&synth, out, layout, false)?;
-    eprintln!(
-        "wrote {} frames to {} ({fps:.1} frames/s including PNG encoding)",
-        c.frames,
-        out.display()
-    );
+    for room in 0..args.rooms {
+        let mut room_config = config.clone();
+        room_config.seed = config.seed + room as u64;
+        let dir = if args.rooms == 1 {
+            out.to_owned()
+        } else {
+            out.join(format!("room-{room:03}"))
+        };
+        let mut synth = Synthesizer::new(room_config, replay.as_deref())?;
+        if let Some(views) = args.views {
+            // The views' own seed differs from the room's so that rooms and views vary independently.
+            let views_seed = synth.config().seed ^ 0x005e_ed0f_7e57;
+            synth = synth.with_random_views(views, views_seed);
+        }
+        let c = synth.config();
+        let s = synth.scene();
+        eprintln!(
+            "rendering `{}` (seed {}): {} {} {}x{}, {} objects, room {:.1}×{:.1}×{:.1} m → {}",
+            c.name,
+            c.seed,
+            c.frames,
+            if args.views.is_some() {
+                "random views"
+            } else {
+                "frames"
+            },
+            synth.intrinsics().width,
+            synth.intrinsics().height,
+            s.objects.len(),
+            s.size.x,
+            s.size.y,
+            s.size.z,
+            dir.display()
+        );
+        if room == 0 {
+            if let Some(path) = &args.preview {
+                crate::preview::side_by_side(&synth.render_frame(0))
+                    .save(path)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
+        let fps = write_sequence(&synth, &dir, layout, false)?;
+        eprintln!(
+            "wrote {} frames to {} ({fps:.1} frames/s including PNG encoding)",
+            c.frames,
+            dir.display()
+        );
+    }
     Ok(())
 }

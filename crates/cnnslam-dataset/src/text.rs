@@ -148,7 +148,11 @@ pub fn parse_trajectory(
     for (pose, line) in poses.into_iter().zip(lines) {
         if let (Some(last), Some(&last_line)) = (kept.last_mut(), kept_lines.last()) {
             if last.0 == pose.0 {
-                warnings.push(format!("{}:{line}: timestamp {} repeats line {last_line}; the later pose is used", path.display(), pose.0));
+                warnings.push(format!(
+                    "{}:{line}: timestamp {} repeats line {last_line}; the later pose is used",
+                    path.display(),
+                    pose.0
+                ));
                 *last = pose;
                 continue;
             }
@@ -156,7 +160,10 @@ pub fn parse_trajectory(
         kept.push(pose);
         kept_lines.push(line);
     }
-    check_increasing(path, kept.iter().map(|p| p.0).zip(kept_lines.iter().copied()))?;
+    check_increasing(
+        path,
+        kept.iter().map(|p| p.0).zip(kept_lines.iter().copied()),
+    )?;
     Ok(kept)
 }
 
@@ -241,10 +248,20 @@ mod tests {
         );
         let e = parse_trajectory("1 0 0 0 0 0 0 0\n", p(), &mut w).expect_err("zero q");
         assert!(e.to_string().contains("zero"), "{e}");
-        let dup = parse_trajectory("1 0 0 0 0 0 0 1\n1 5 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n", p(), &mut w).expect("repeated stamp");
+        let dup = parse_trajectory(
+            "1 0 0 0 0 0 0 1\n1 5 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n",
+            p(),
+            &mut w,
+        )
+        .expect("repeated stamp");
         assert_eq!(dup.len(), 2);
-        assert!((dup[0].1.translation.x - 5.0).abs() < 1e-12, "the later line wins, as in the TUM tools");
-        assert!(w.pop().is_some_and(|m| m.contains(":2: timestamp 1 repeats line 1")));
+        assert!(
+            (dup[0].1.translation.x - 5.0).abs() < 1e-12,
+            "the later line wins, as in the TUM tools"
+        );
+        assert!(w
+            .pop()
+            .is_some_and(|m| m.contains(":2: timestamp 1 repeats line 1")));
         let ok = parse_trajectory("1 0 0 0 0 0 0 2\n", p(), &mut w).expect("normalised");
         assert!((ok[0].1.rotation.norm() - 1.0).abs() < 1e-12);
         assert_eq!(w.len(), 1);

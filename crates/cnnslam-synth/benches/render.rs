@@ -14,7 +14,8 @@ fn main() {
         .unwrap_or(10usize);
     let png_dir = std::env::var("CNNSLAM_BENCH_PNG").ok();
     println!("threads: {}", rayon::current_num_threads());
-    let names = std::env::var("CNNSLAM_BENCH_PRESETS").unwrap_or_else(|_| "office0,living0,rotation".into());
+    let names = std::env::var("CNNSLAM_BENCH_PRESETS")
+        .unwrap_or_else(|_| "office0,living0,rotation".into());
     for name in names.split(',') {
         let mut config = preset(name).expect("embedded preset");
         config.frames = frames.max(1);

@@ -197,7 +197,13 @@ impl Bvh {
     /// `inv[axis][lane]`): a node is entered when any lane meets it before its `t_max`.
     /// `visit(item, t_max)` tests the item on every lane and lowers the lanes' `t_max`.
     #[inline]
-    pub fn traverse4(&self, origin: &Vec3, inv: &[[f32; 4]; 3], t_max: &mut [f32; 4], mut visit: impl FnMut(usize, &mut [f32; 4])) {
+    pub fn traverse4(
+        &self,
+        origin: &Vec3,
+        inv: &[[f32; 4]; 3],
+        t_max: &mut [f32; 4],
+        mut visit: impl FnMut(usize, &mut [f32; 4]),
+    ) {
         if self.nodes.is_empty() {
             return;
         }
@@ -217,7 +223,11 @@ impl Bvh {
                 }
             } else if top + 2 <= stack.len() {
                 let (first, second) = (index + 1, node.offset);
-                let (near, far) = if inv[usize::from(node.axis)][0] >= 0.0 { (first, second) } else { (second, first) };
+                let (near, far) = if inv[usize::from(node.axis)][0] >= 0.0 {
+                    (first, second)
+                } else {
+                    (second, first)
+                };
                 stack[top] = far;
                 stack[top + 1] = near;
                 top += 2;

@@ -239,8 +239,10 @@ impl Synthesizer {
         )
     }
 
-    /// Random camera poses inside the room (clear of furniture, looking at a random direction
-    /// slightly downwards), for network training data.
+    /// Random camera poses inside the room, for network training data: clear of furniture by
+    /// 0.3 m, at 0.6 m to 0.5 m below the ceiling, looking in a random direction between 45°
+    /// down and 11° up with a little roll, and never at a surface closer than 0.6 m along the
+    /// optical axis. Deterministic in `seed`; fewer than `count` only if the room is too cramped.
     #[must_use]
     pub fn random_views(&self, count: usize, seed: u64) -> Vec<Pose> {
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
@@ -254,22 +256,36 @@ impl Synthesizer {
                 rng.random_range(0.4..s.y - 0.4),
                 rng.random_range(0.6..(s.z - 0.5).max(0.7)),
             );
-            #[allow(clippy::cast_possible_truncation)]
-            if self.scene.inside_object(&eye.map(|v| v as f32), 0.3) {
-                continue;
-            }
             let (a, e): (f64, f64) = (
                 rng.random_range(0.0..std::f64::consts::TAU),
                 rng.random_range(-0.8..0.2),
             );
             let dir = Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin());
-            views.push(trajectory::look_at(
-                eye,
-                eye + dir,
-                rng.random_range(-0.1..0.1),
-            ));
+            let view = trajectory::look_at(eye, eye + dir, rng.random_range(-0.1..0.1));
+            #[allow(clippy::cast_possible_truncation)]
+            let (eye32, axis32) = (
+                eye.map(|v| v as f32),
+                (view.rotation * Vector3::z()).map(|v| v as f32),
+            );
+            let clear = !self.scene.inside_object(&eye32, 0.3)
+                && self
+                    .scene
+                    .intersect(&crate::geometry::Ray::new(eye32, axis32))
+                    .is_some_and(|h| h.t >= 0.6);
+            if clear {
+                views.push(view);
+            }
         }
         views
+    }
+
+    /// Replaces the camera path by `count` random views (see [`Self::random_views`]); frames
+    /// are then independent training views, stamped at the preset's rate.
+    #[must_use]
+    pub fn with_random_views(mut self, count: usize, seed: u64) -> Self {
+        self.poses = self.random_views(count, seed);
+        self.config.frames = self.poses.len();
+        self
     }
 }
 

@@ -110,7 +110,8 @@ pub fn render(
                 let u = col as f32;
                 let mut samples = [None; 4];
                 if offsets.len() == 4 {
-                    let rays = [0, 1, 2, 3].map(|i| ray_through(u + offsets[i].0, v + offsets[i].1));
+                    let rays =
+                        [0, 1, 2, 3].map(|i| ray_through(u + offsets[i].0, v + offsets[i].1));
                     let hits = scene.intersect4(&rays);
                     for ((s, hit), ray) in samples.iter_mut().zip(hits).zip(&rays) {
                         *s = hit.map(|h| (h, ray.direction));

@@ -148,14 +148,15 @@ impl Scene {
         let mut t_max = shell.map(|s| s.map_or(0.0, |(t, _)| t));
         let mut nearest: [Option<(usize, ShapeHit)>; 4] = [None; 4];
         let inv = [0, 1, 2].map(|axis| rays.each_ref().map(|r| r.inv_direction[axis]));
-        self.bvh.traverse4(&rays[0].origin, &inv, &mut t_max, |i, t_max| {
-            for lane in 0..4 {
-                if let Some(hit) = self.objects[i].shape.intersect(&rays[lane], t_max[lane]) {
-                    nearest[lane] = Some((i, hit));
-                    t_max[lane] = hit.t;
+        self.bvh
+            .traverse4(&rays[0].origin, &inv, &mut t_max, |i, t_max| {
+                for lane in 0..4 {
+                    if let Some(hit) = self.objects[i].shape.intersect(&rays[lane], t_max[lane]) {
+                        nearest[lane] = Some((i, hit));
+                        t_max[lane] = hit.t;
+                    }
                 }
-            }
-        });
+            });
         let mut out = [None; 4];
         for lane in 0..4 {
             out[lane] = match (nearest[lane], shell[lane]) {

@@ -283,15 +283,19 @@ fn packet_intersection_equals_single_rays() {
     let mut compared = 0;
     for v in (0..k.height).step_by(9) {
         for u in (0..k.width).step_by(9) {
-            let rays = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)].map(|(du, dv)| {
-                let d = pose.rotation * k.ray(f64::from(u) + du, f64::from(v) + dv);
-                cnnslam_synth::Ray::new(origin, d.map(|x| x as f32))
-            });
+            let rays =
+                [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)].map(|(du, dv)| {
+                    let d = pose.rotation * k.ray(f64::from(u) + du, f64::from(v) + dv);
+                    cnnslam_synth::Ray::new(origin, d.map(|x| x as f32))
+                });
             let packet = scene.intersect4(&rays);
             for (ray, hit) in rays.iter().zip(packet) {
                 let single = scene.intersect(ray).expect("inside the room");
                 let hit = hit.expect("inside the room");
-                assert_eq!((hit.t.to_bits(), hit.class), (single.t.to_bits(), single.class));
+                assert_eq!(
+                    (hit.t.to_bits(), hit.class),
+                    (single.t.to_bits(), single.class)
+                );
                 if hit.surface_id != single.surface_id {
                     // Only an exact tie between touching faces may go either way.
                     let other = &scene.objects[(single.surface_id / 8) as usize];
@@ -303,4 +307,34 @@ fn packet_intersection_equals_single_rays() {
         }
     }
     assert!(compared > 10_000);
+}
+
+/// Training views: the requested number, inside the room and clear of furniture, nothing closer
+/// than 0.6 m on the optical axis, full depth coverage, and reproducible.
+#[test]
+fn random_views_for_training_data() {
+    let mut config = preset("office2").expect("preset");
+    config.width = Some(64);
+    config.height = Some(48);
+    let synth = Synthesizer::new(config.clone(), None)
+        .expect("synth")
+        .with_random_views(40, 99);
+    assert_eq!(synth.poses().len(), 40);
+    assert_eq!(synth.config().frames, 40);
+    let again = Synthesizer::new(config, None)
+        .expect("synth")
+        .with_random_views(40, 99);
+    assert_eq!(synth.poses(), again.poses());
+    let scene = synth.scene();
+    for (i, pose) in synth.poses().iter().enumerate() {
+        let c = pose.translation.vector.map(|v| v as f32);
+        assert!(!scene.inside_object(&c, 0.3));
+        assert!((0..3).all(|k| c[k] > 0.3 && c[k] < scene.size[k] - 0.3));
+        let f = synth.render_frame(i);
+        assert!(f.depth.pixels().all(|d| d.0[0] > 0.0), "view {i} has holes");
+        assert!(
+            f.depth.get_pixel(32, 24).0[0] >= 0.55,
+            "view {i} faces a surface too close"
+        );
+    }
 }
