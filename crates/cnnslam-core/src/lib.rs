@@ -9,12 +9,14 @@
 
 mod association;
 mod camera;
+mod cameras;
 mod classes;
 mod frame;
 mod undistort;
 
 pub use association::{associate, Match};
 pub use camera::{Calibration, Distortion, Intrinsics};
+pub use cameras::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use classes::{SemanticClass, LABEL_NONE};
 pub use frame::{DepthImage, Frame, LabelImage, Pose};
 pub use undistort::UndistortMap;

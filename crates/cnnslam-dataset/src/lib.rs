@@ -13,9 +13,9 @@ mod text;
 mod writer;
 
 pub use calibration::{
-    calibration_yaml, find_calibration_file, read_calibration, tum_camera_from_name, ICL_NUIM,
-    TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3,
+    calibration_yaml, find_calibration_file, read_calibration, tum_camera_from_name,
 };
+pub use cnnslam_core::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use error::{DatasetError, Result};
 pub use images::{depth_from_metres, depth_to_metres, load_depth_raw, load_labels, load_rgb};
 pub use readers::{detect_format, flip_y_convention, open, OpenOptions};

@@ -6,12 +6,11 @@ use std::path::{Path, PathBuf};
 use cnnslam_core::{associate, Calibration, Pose};
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 
-use crate::calibration::{
-    find_calibration_file, read_calibration, tum_camera_from_name, ICL_NUIM, TUM_DEFAULT,
-};
+use crate::calibration::{find_calibration_file, read_calibration, tum_camera_from_name};
 use crate::error::{DatasetError, Result};
 use crate::sequence::{FileSequence, Format, FrameFiles, SequenceInfo};
 use crate::text::{read_list, read_text, read_trajectory, ListEntry};
+use cnnslam_core::{ICL_NUIM, TUM_DEFAULT};
 
 /// How to open a sequence.
 #[derive(Clone, Debug)]

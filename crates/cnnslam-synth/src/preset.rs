@@ -1,7 +1,7 @@
 //! Sequence settings (the presets of `configs/synth/`) and the [`Synthesizer`] that turns them
 //! into a room, a camera path and rendered frames.
 
-use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_core::{Intrinsics, Pose, ICL_NUIM, TUM_FR3};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -40,17 +40,13 @@ pub enum CameraModel {
 impl CameraModel {
     #[must_use]
     pub fn intrinsics(self) -> Intrinsics {
-        let (fx, fy, cx, cy) = match self {
-            Self::Icl => (481.2, 480.0, 319.5, 239.5),
-            Self::TumFr3 => (535.4, 539.2, 320.1, 247.6),
-        };
-        Intrinsics {
-            fx,
-            fy,
-            cx,
-            cy,
-            width: 640,
-            height: 480,
+        match self {
+            // ICL-NUIM publishes fy = −480 for its y-up renderer; these images are y-down.
+            Self::Icl => Intrinsics {
+                fy: ICL_NUIM.intrinsics.fy.abs(),
+                ..ICL_NUIM.intrinsics
+            },
+            Self::TumFr3 => TUM_FR3.intrinsics,
         }
     }
 }
@@ -260,7 +256,7 @@ impl Synthesizer {
                 rng.random_range(0.0..std::f64::consts::TAU),
                 rng.random_range(-0.8..0.2),
             );
-            let dir = Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin());
+            let dir = trajectory::direction(a, e);
             let view = trajectory::look_at(eye, eye + dir, rng.random_range(-0.1..0.1));
             #[allow(clippy::cast_possible_truncation)]
             let (eye32, axis32) = (

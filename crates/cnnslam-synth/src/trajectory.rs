@@ -64,6 +64,16 @@ pub fn look_at(eye: Vector3<f64>, target: Vector3<f64>, roll: f64) -> Pose {
     )
 }
 
+/// The unit vector at azimuth `yaw` (from +x towards +y) and elevation `pitch`, radians.
+#[must_use]
+pub fn direction(yaw: f64, pitch: f64) -> Vector3<f64> {
+    Vector3::new(
+        yaw.cos() * pitch.cos(),
+        yaw.sin() * pitch.cos(),
+        pitch.sin(),
+    )
+}
+
 /// A sum of a few slow sinusoids with random phases: smooth, bounded by `amplitude`.
 struct Wobble {
     terms: Vec<(f64, f64, f64)>,
@@ -163,7 +173,7 @@ pub fn handheld(
                 config.height + pz.at(t),
             );
             let (a, e) = (yaw0 + yaw.at(t), -0.25 + pitch.at(t));
-            let dir = Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin());
+            let dir = direction(a, e);
             tremor.apply(&look_at(eye, eye + dir, roll.at(t)), t)
         })
         .collect()
@@ -188,7 +198,7 @@ pub fn rotation(
             let t = i as f64 / fps;
             let a = yaw0 + 0.95 * (TAU * t * config.speed / duration).sin();
             let e = -0.2 + pitch.at(t);
-            let dir = Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin());
+            let dir = direction(a, e);
             look_at(eye, eye + dir, 0.0)
         })
         .collect()
