@@ -1,6 +1,7 @@
 //! `cnnslam`: monocular semantic SLAM (CNN-SLAM) from the command line.
 
 mod demo;
+mod eval;
 mod info;
 mod preview;
 mod synth;
@@ -26,6 +27,8 @@ enum Command {
     Synth(synth::SynthArgs),
     /// Describe a dataset folder: format, frames, duration, intrinsics, ground truth.
     Info(info::InfoArgs),
+    /// Score a trajectory (ATE, RPE), depth maps and labels against ground truth.
+    Eval(eval::EvalArgs),
     /// The main job on an embedded default: generate a synthetic sequence and read it back.
     Demo(demo::DemoArgs),
 }
@@ -36,6 +39,7 @@ fn main() -> ExitCode {
         Command::Synth(args) => synth::run(&args),
         Command::Info(args) => info::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Eval(args) => eval::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

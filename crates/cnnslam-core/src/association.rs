@@ -51,6 +51,58 @@ pub fn associate(first: &[f64], second: &[f64], max_dt: f64, offset: f64) -> Vec
     matches
 }
 
+/// Associates by evo's rule (`evo.core.sync.associate_trajectories`, nearest time): every stamp
+/// of the list with fewer entries (the second list when both are equally long) takes the closest
+/// stamp of the other within `max_dt` (inclusive; on a tie, the earlier one). Unlike the TUM
+/// rule this is not one-to-one: two sparse stamps may share a dense one across a gap.
+///
+/// Both lists must be sorted ascending. `offset` is added to `second`. The result is sorted by
+/// the iterated list.
+#[must_use]
+pub fn associate_nearest(first: &[f64], second: &[f64], max_dt: f64, offset: f64) -> Vec<Match> {
+    let second_longer = second.len() > first.len();
+    let (short, long): (Vec<f64>, Vec<f64>) = if second_longer {
+        (first.to_vec(), second.iter().map(|b| b + offset).collect())
+    } else {
+        (second.to_vec(), first.iter().map(|a| a - offset).collect())
+    };
+    let (Some(&lo), Some(&hi)) = (long.first(), long.last()) else {
+        return Vec::new();
+    };
+    let mut matches = Vec::new();
+    for (i, &s) in short.iter().enumerate() {
+        if s < lo - max_dt || s > hi + max_dt {
+            continue;
+        }
+        let upper = long.partition_point(|&l| l <= s).min(long.len() - 1);
+        let diff_upper = long[upper] - s;
+        let diff_lower = if upper > 0 {
+            s - long[upper - 1]
+        } else {
+            f64::INFINITY
+        };
+        let j = if diff_upper <= max_dt && diff_upper < diff_lower {
+            upper
+        } else if diff_lower <= max_dt && diff_lower <= diff_upper {
+            upper - 1
+        } else {
+            continue;
+        };
+        matches.push(if second_longer {
+            Match {
+                first: i,
+                second: j,
+            }
+        } else {
+            Match {
+                first: j,
+                second: i,
+            }
+        });
+    }
+    matches
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -80,6 +132,32 @@ mod tests {
                 second: 0
             }]
         );
+    }
+
+    #[test]
+    fn the_nearest_rule_may_share_a_stamp_across_a_gap() {
+        // Dense list with a gap between 1.00 and 1.05; sparse stamps 1.02 and 1.03.
+        let dense = [0.98, 0.99, 1.00, 1.05, 1.06];
+        let sparse = [1.02, 1.03];
+        let tum = associate(&dense, &sparse, 0.02, 0.0);
+        let evo = associate_nearest(&dense, &sparse, 0.02, 0.0);
+        assert_eq!(tum.len(), 2, "one-to-one: 1.02-1.00 and 1.03-1.05");
+        let pairs: Vec<(usize, usize)> = evo.iter().map(|m| (m.first, m.second)).collect();
+        // 1.02 → 1.00 (0.02, inclusive), 1.03 → 1.05 (0.02 vs 0.03).
+        assert_eq!(pairs, vec![(2, 0), (3, 1)]);
+        let shared = associate_nearest(&[0.0, 1.0, 2.0, 3.0], &[1.004, 1.006], 0.01, 0.0);
+        assert_eq!(
+            shared.iter().map(|m| m.first).collect::<Vec<_>>(),
+            vec![1, 1],
+            "both take 1.0"
+        );
+        assert_eq!(
+            associate(&[0.0, 1.0, 2.0, 3.0], &[1.004, 1.006], 0.01, 0.0).len(),
+            1
+        );
+        // Offsets shift the second list in both directions of iteration.
+        assert_eq!(associate_nearest(&[5.0, 6.0], &[4.5], 0.01, 0.5).len(), 1);
+        assert_eq!(associate_nearest(&[5.0], &[4.5, 7.0], 0.01, 0.5).len(), 1);
     }
 
     #[test]

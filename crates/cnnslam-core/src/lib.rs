@@ -14,7 +14,7 @@ mod classes;
 mod frame;
 mod undistort;
 
-pub use association::{associate, Match};
+pub use association::{associate, associate_nearest, Match};
 pub use camera::{Calibration, Distortion, Intrinsics};
 pub use cameras::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use classes::{SemanticClass, LABEL_NONE};

@@ -1,0 +1,432 @@
+//! `cnnslam eval`: trajectory, depth and segmentation scores with a table on stdout and optional
+//! JSON and Markdown reports.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use cnnslam_core::{associate, Pose, SemanticClass};
+use cnnslam_dataset::{
+    depth_to_metres, load_depth_raw, load_labels, open, read_trajectory, OpenOptions, Sequence,
+};
+use cnnslam_eval::{
+    ate, rpe, Alignment, Association, AteOptions, AteResult, ConfusionMatrix, DepthAccumulator,
+    DepthMetrics, RpeDelta, RpeResult, SegmentationMetrics, Stats,
+};
+use serde::Serialize;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum AlignArg {
+    /// Rotation and translation (metric-scale estimates).
+    Se3,
+    /// Rotation, translation and scale (monocular estimates without metric scale).
+    Sim3,
+    /// No alignment.
+    None,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum AssociationArg {
+    Tum,
+    Evo,
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Ground-truth trajectory (TUM format).
+    #[arg(long, requires = "est", conflicts_with_all = ["dataset", "run"])]
+    pub gt: Option<PathBuf>,
+    /// Estimated trajectory (TUM format).
+    #[arg(long)]
+    pub est: Option<PathBuf>,
+    /// A dataset folder whose ground truth to score a run against.
+    #[arg(long, requires = "run")]
+    pub dataset: Option<PathBuf>,
+    /// A finished run folder (trajectory.txt, keyframes/<t>_depth.png, <t>_pred.png, <t>_labels.png).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// Alignment of the estimate before the ATE.
+    #[arg(long, value_enum, default_value = "se3")]
+    pub align: AlignArg,
+    /// Pose pairing by timestamp: `tum` (greedy one-to-one, as the TUM scripts) or `evo`
+    /// (nearest neighbour of each pose of the sparser trajectory, as evo).
+    #[arg(long, value_enum, default_value = "tum")]
+    pub association: AssociationArg,
+    /// Largest timestamp difference of a matched pose pair, seconds (TUM rule; evo's default is 0.01).
+    #[arg(long, default_value_t = 0.02)]
+    pub max_dt: f64,
+    /// Seconds added to the estimate's timestamps before matching.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub offset: f64,
+    /// Interval of the relative pose error, seconds (a per-frame RPE is always reported too).
+    #[arg(long, default_value_t = 1.0)]
+    pub rpe_delta: f64,
+    /// Write every figure as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the report as Markdown here.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+}
+
+/// Every figure of an evaluation (the JSON report).
+#[derive(Debug, Serialize)]
+pub struct Report {
+    pub ground_truth: String,
+    pub estimate: String,
+    pub ate: Option<AteReport>,
+    pub rpe: Vec<RpeResult>,
+    /// Final keyframe depth maps of the run.
+    pub depth: Option<DepthMetrics>,
+    /// The raw predictions beside them.
+    pub prediction_depth: Option<DepthMetrics>,
+    pub segmentation: Option<SegmentationReport>,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct AteReport {
+    pub alignment: Alignment,
+    pub association: Association,
+    pub max_dt: f64,
+    pub offset: f64,
+    pub pairs: usize,
+    pub scale: f64,
+    pub rotation: [[f64; 3]; 3],
+    pub translation: [f64; 3],
+    pub translation_error_m: Stats,
+}
+
+#[derive(Debug, Serialize)]
+pub struct SegmentationReport {
+    pub metrics: SegmentationMetrics,
+    /// Rows: true class (floor, wall, large, small); columns: predicted, then "none".
+    pub confusion: ConfusionMatrix,
+}
+
+fn ate_report(r: &AteResult, options: &AteOptions) -> AteReport {
+    let m = r.transform.rotation;
+    AteReport {
+        alignment: r.alignment,
+        association: options.association,
+        max_dt: options.max_dt,
+        offset: options.offset,
+        pairs: r.stats.count,
+        scale: r.transform.scale,
+        rotation: [
+            [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+            [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+            [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+        ],
+        translation: [
+            r.transform.translation.x,
+            r.transform.translation.y,
+            r.transform.translation.z,
+        ],
+        translation_error_m: r.stats,
+    }
+}
+
+/// Reads a TUM trajectory for evaluation: at least one pose; quaternion warnings collected.
+fn read_poses(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<(f64, Pose)>> {
+    let poses = read_trajectory(path, warnings)?;
+    if poses.is_empty() {
+        bail!(
+            "{}: no poses (expected lines `timestamp tx ty tz qx qy qz qw`)",
+            path.display()
+        );
+    }
+    Ok(poses)
+}
+
+fn trajectory_scores(
+    gt: &[(f64, Pose)],
+    est: &[(f64, Pose)],
+    args: &EvalArgs,
+    report: &mut Report,
+) -> Result<AteResult> {
+    let alignment = match args.align {
+        AlignArg::Se3 => Alignment::Se3,
+        AlignArg::Sim3 => Alignment::Sim3,
+        AlignArg::None => Alignment::None,
+    };
+    let association = match args.association {
+        AssociationArg::Tum => Association::Tum,
+        AssociationArg::Evo => Association::Evo,
+    };
+    let options = AteOptions {
+        alignment,
+        association,
+        max_dt: args.max_dt,
+        offset: args.offset,
+    };
+    let result = ate(gt, est, &options)?;
+    report.ate = Some(ate_report(&result, &options));
+    for delta in [RpeDelta::Seconds(args.rpe_delta), RpeDelta::Frame] {
+        match rpe(gt, est, &result, delta) {
+            Ok(r) => report.rpe.push(r),
+            Err(e) => report.warnings.push(format!("RPE: {e}")),
+        }
+    }
+    Ok(result)
+}
+
+/// Depth and label maps of a run's keyframes, by the stamp in their file names.
+fn keyframe_files(run: &Path, suffix: &str) -> Result<Vec<(f64, PathBuf)>> {
+    let dir = run.join("keyframes");
+    if !dir.is_dir() {
+        return Ok(Vec::new());
+    }
+    let mut out = Vec::new();
+    for entry in
+        std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?
+    {
+        let path = entry?.path();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if let Some(stamp) = name.strip_suffix(suffix) {
+            let t: f64 = stamp
+                .parse()
+                .with_context(|| format!("{}: expected `<timestamp>{suffix}`", path.display()))?;
+            out.push((t, path));
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(out)
+}
+
+fn run_scores(dataset: &Path, run: &Path, args: &EvalArgs, report: &mut Report) -> Result<()> {
+    let sequence = open(
+        dataset,
+        &OpenOptions {
+            max_dt: args.max_dt,
+            ..OpenOptions::default()
+        },
+    )?;
+    let trajectory = run.join("trajectory.txt");
+    report.ground_truth = dataset.display().to_string();
+    report.estimate = run.display().to_string();
+    if sequence.info().has_poses {
+        let est = read_poses(&trajectory, &mut report.warnings)?;
+        trajectory_scores(&sequence.ground_truth(), &est, args, report)?;
+    } else {
+        report.warnings.push(format!(
+            "{}: no ground-truth poses; no trajectory error",
+            dataset.display()
+        ));
+    }
+    let stamps = sequence.timestamps();
+    let frame_at = |t: f64| {
+        associate(&[t], &stamps, args.max_dt, 0.0)
+            .first()
+            .map(|m| m.second)
+    };
+    let scale = sequence.info().calibration.depth_scale;
+    for (suffix, slot) in [("_depth.png", 0), ("_pred.png", 1)] {
+        let files = keyframe_files(run, suffix)?;
+        if files.is_empty() || !sequence.info().has_depth {
+            continue;
+        }
+        let mut acc = DepthAccumulator::default();
+        for (t, path) in &files {
+            let Some(i) = frame_at(*t) else {
+                report.warnings.push(format!(
+                    "{}: no dataset frame within {} s",
+                    path.display(),
+                    args.max_dt
+                ));
+                continue;
+            };
+            let frame = sequence.frame(i)?;
+            let Some(truth) = frame.depth else { continue };
+            let predicted = depth_to_metres(&load_depth_raw(path)?, scale);
+            acc.add(&predicted, &truth, &path.display().to_string())?;
+        }
+        let m = Some(acc.metrics());
+        if slot == 0 {
+            report.depth = m;
+        } else {
+            report.prediction_depth = m;
+        }
+    }
+    let label_files = keyframe_files(run, "_labels.png")?;
+    if !label_files.is_empty() && sequence.info().has_labels {
+        let mut confusion = ConfusionMatrix::default();
+        for (t, path) in &label_files {
+            let Some(i) = frame_at(*t) else { continue };
+            let Some(truth) = sequence.frame(i)?.labels else {
+                continue;
+            };
+            confusion.add(&load_labels(path)?, &truth, &path.display().to_string())?;
+        }
+        report.segmentation = Some(SegmentationReport {
+            metrics: confusion.metrics(),
+            confusion,
+        });
+    }
+    Ok(())
+}
+
+/// The human-readable table (also the body of the Markdown report).
+pub fn table(report: &Report, markdown: bool) -> String {
+    let mut s = String::new();
+    let (h, row) = if markdown { ("## ", "| ") } else { ("", "  ") };
+    let end = if markdown { " |" } else { "" };
+    let sep = if markdown { " | " } else { "  " };
+    if markdown {
+        let _ = writeln!(
+            s,
+            "# cnnslam evaluation\n\n- ground truth: `{}`\n- estimate: `{}`\n",
+            report.ground_truth, report.estimate
+        );
+    }
+    if let Some(a) = &report.ate {
+        let _ = writeln!(s, "{h}ATE ({:?} alignment, {} pairs by the {:?} rule, max Δt {} s, offset {} s, scale {:.6})", a.alignment, a.pairs, a.association, a.max_dt, a.offset, a.scale);
+        if markdown {
+            s.push_str("\n| statistic | translation error (m) |\n|---|---|\n");
+        }
+        let st = &a.translation_error_m;
+        for (name, v) in [
+            ("rmse", st.rmse),
+            ("mean", st.mean),
+            ("median", st.median),
+            ("std", st.std),
+            ("min", st.min),
+            ("max", st.max),
+        ] {
+            let _ = writeln!(s, "{row}{name:<8}{sep}{v:.6}{end}");
+        }
+        s.push('\n');
+    }
+    if !report.rpe.is_empty() {
+        let _ = writeln!(s, "{h}RPE");
+        if markdown {
+            s.push_str("\n| interval | pairs | translation rmse (m) | rotation rmse (deg) |\n|---|---|---|---|\n");
+        }
+        for r in &report.rpe {
+            let _ = writeln!(
+                s,
+                "{row}{:<8}{sep}{:>5} pairs{sep}{:.6} m{sep}{:.4} deg{end}",
+                r.delta.to_string(),
+                r.translation.count,
+                r.translation.rmse,
+                r.rotation_deg.rmse
+            );
+        }
+        s.push('\n');
+    }
+    for (name, m) in [
+        ("Depth (final keyframes)", &report.depth),
+        ("Depth (raw predictions)", &report.prediction_depth),
+    ] {
+        if let Some(m) = m {
+            let _ = writeln!(
+                s,
+                "{h}{name}: {} images, {} pixels with ground truth",
+                m.images, m.gt_pixels
+            );
+            if markdown {
+                s.push_str("\n| metric | value |\n|---|---|\n");
+            }
+            for (k, v) in [
+                ("accurate %", m.accurate_percent),
+                ("rel", m.rel),
+                ("rmse (m)", m.rmse),
+                ("rmse log", m.rmse_log),
+                ("log10", m.log10),
+                ("δ<1.25", m.delta1),
+                ("δ<1.25²", m.delta2),
+                ("δ<1.25³", m.delta3),
+            ] {
+                let _ = writeln!(s, "{row}{k:<10}{sep}{v:.4}{end}");
+            }
+            s.push('\n');
+        }
+    }
+    if let Some(seg) = &report.segmentation {
+        let m = &seg.metrics;
+        let _ = writeln!(s, "{h}Segmentation: {} pixels", m.pixels);
+        if markdown {
+            s.push_str("\n| metric | value |\n|---|---|\n");
+        }
+        for (k, v) in [
+            ("pixel acc", m.pixel_accuracy),
+            ("class acc", m.mean_class_accuracy),
+            ("mean IoU", m.mean_iou),
+            ("fw IoU", m.frequency_weighted_iou),
+        ] {
+            let _ = writeln!(s, "{row}{k:<10}{sep}{:.2} %{end}", 100.0 * v);
+        }
+        let _ = writeln!(
+            s,
+            "\n{row}confusion (rows true, columns predicted: floor wall large small none){end}"
+        );
+        for (c, counts) in SemanticClass::ALL.iter().zip(&seg.confusion.counts) {
+            let cells: Vec<String> = counts.iter().map(u64::to_string).collect();
+            let _ = writeln!(s, "{row}{:<16}{sep}{}{end}", c.name(), cells.join(sep));
+        }
+        s.push('\n');
+    }
+    for w in &report.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    s
+}
+
+/// Refuses to overwrite a report file the user already has.
+fn write_new(path: &Path, text: &str) -> Result<()> {
+    if path.exists() {
+        bail!(
+            "{} exists; choose another file (nothing was overwritten)",
+            path.display()
+        );
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+pub fn run(args: &EvalArgs) -> Result<()> {
+    for path in [&args.json, &args.markdown].into_iter().flatten() {
+        if path.exists() {
+            bail!(
+                "{} exists; choose another file (nothing was overwritten)",
+                path.display()
+            );
+        }
+    }
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !(positive(args.max_dt) && positive(args.rpe_delta) && args.offset.is_finite()) {
+        bail!("--max-dt and --rpe-delta must be positive and --offset finite");
+    }
+    let mut report = Report {
+        ground_truth: String::new(),
+        estimate: String::new(),
+        ate: None,
+        rpe: Vec::new(),
+        depth: None,
+        prediction_depth: None,
+        segmentation: None,
+        warnings: Vec::new(),
+    };
+    match (&args.gt, &args.est, &args.dataset, &args.run) {
+        (Some(gt), Some(est), None, None) => {
+            report.ground_truth = gt.display().to_string();
+            report.estimate = est.display().to_string();
+            let g = read_poses(gt, &mut report.warnings)?;
+            let e = read_poses(est, &mut report.warnings)?;
+            trajectory_scores(&g, &e, args, &mut report)?;
+        }
+        (None, None, Some(dataset), Some(run)) => run_scores(dataset, run, args, &mut report)?,
+        _ => bail!("give --gt GT.txt --est EST.txt, or --dataset DIR --run RUN_DIR"),
+    }
+    print!("{}", table(&report, false));
+    if let Some(path) = &args.json {
+        write_new(path, &serde_json::to_string_pretty(&report)?)?;
+    }
+    if let Some(path) = &args.markdown {
+        write_new(path, &table(&report, true))?;
+    }
+    Ok(())
+}
