@@ -68,6 +68,10 @@ pub struct EvalArgs {
     /// Write the report as Markdown here.
     #[arg(long)]
     pub markdown: Option<PathBuf>,
+    /// Write plots into this folder (created): ate_trajectory.png (top view, coloured by
+    /// error) and ate_error.png (error over time).
+    #[arg(long)]
+    pub plots: Option<PathBuf>,
 }
 
 /// Every figure of an evaluation (the JSON report).
@@ -141,6 +145,22 @@ fn read_poses(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<(f64, Pose)
 }
 
 fn trajectory_scores(
+    gt: &[(f64, Pose)],
+    est: &[(f64, Pose)],
+    args: &EvalArgs,
+    report: &mut Report,
+) -> Result<AteResult> {
+    let result = ate_and_rpe(gt, est, args, report)?;
+    if let Some(dir) = &args.plots {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let gt_path: Vec<_> = gt.iter().map(|(_, p)| p.translation.vector).collect();
+        crate::plots::trajectory(&result, &gt_path, &dir.join("ate_trajectory.png"))?;
+        crate::plots::error_over_time(&result, &dir.join("ate_error.png"))?;
+    }
+    Ok(result)
+}
+
+fn ate_and_rpe(
     gt: &[(f64, Pose)],
     est: &[(f64, Pose)],
     args: &EvalArgs,
@@ -370,8 +390,11 @@ pub fn table(report: &Report, markdown: bool) -> String {
         }
         s.push('\n');
     }
-    for w in &report.warnings {
-        let _ = writeln!(s, "warning: {w}");
+    if markdown && !report.warnings.is_empty() {
+        s.push_str("## Warnings\n\n");
+        for w in &report.warnings {
+            let _ = writeln!(s, "- {w}");
+        }
     }
     s
 }
@@ -388,7 +411,15 @@ fn write_new(path: &Path, text: &str) -> Result<()> {
 }
 
 pub fn run(args: &EvalArgs) -> Result<()> {
-    for path in [&args.json, &args.markdown].into_iter().flatten() {
+    let plot_files = args
+        .plots
+        .iter()
+        .flat_map(|d| [d.join("ate_trajectory.png"), d.join("ate_error.png")]);
+    for path in [args.json.clone(), args.markdown.clone()]
+        .into_iter()
+        .flatten()
+        .chain(plot_files)
+    {
         if path.exists() {
             bail!(
                 "{} exists; choose another file (nothing was overwritten)",
@@ -420,6 +451,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         }
         (None, None, Some(dataset), Some(run)) => run_scores(dataset, run, args, &mut report)?,
         _ => bail!("give --gt GT.txt --est EST.txt, or --dataset DIR --run RUN_DIR"),
+    }
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
     }
     print!("{}", table(&report, false));
     if let Some(path) = &args.json {

@@ -3,6 +3,7 @@
 mod demo;
 mod eval;
 mod info;
+mod plots;
 mod preview;
 mod synth;
 
