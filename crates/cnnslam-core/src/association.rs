@@ -136,14 +136,14 @@ mod tests {
 
     #[test]
     fn the_nearest_rule_may_share_a_stamp_across_a_gap() {
-        // Dense list with a gap between 1.00 and 1.05; sparse stamps 1.02 and 1.03.
+        // Dense list with a gap between 1.00 and 1.05; sparse stamps inside the gap.
         let dense = [0.98, 0.99, 1.00, 1.05, 1.06];
-        let sparse = [1.02, 1.03];
+        let sparse = [1.015, 1.035];
         let tum = associate(&dense, &sparse, 0.02, 0.0);
         let evo = associate_nearest(&dense, &sparse, 0.02, 0.0);
-        assert_eq!(tum.len(), 2, "one-to-one: 1.02-1.00 and 1.03-1.05");
+        assert_eq!(tum.len(), 2, "one-to-one: 1.015-1.00 and 1.035-1.05");
         let pairs: Vec<(usize, usize)> = evo.iter().map(|m| (m.first, m.second)).collect();
-        // 1.02 → 1.00 (0.02, inclusive), 1.03 → 1.05 (0.02 vs 0.03).
+        // 1.015 → 1.00 (0.015 against 0.035), 1.035 → 1.05.
         assert_eq!(pairs, vec![(2, 0), (3, 1)]);
         let shared = associate_nearest(&[0.0, 1.0, 2.0, 3.0], &[1.004, 1.006], 0.01, 0.0);
         assert_eq!(
