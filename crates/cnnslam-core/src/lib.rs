@@ -12,6 +12,7 @@ mod camera;
 mod cameras;
 mod classes;
 mod frame;
+pub mod se3;
 mod undistort;
 
 pub use association::{associate, associate_nearest, Match};

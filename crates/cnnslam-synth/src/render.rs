@@ -170,7 +170,7 @@ pub fn render(
                     let lights = shared.unwrap_or_else(|| {
                         lit_by(scene, hit, direction, config.shadows, &mut blockers)
                     });
-                    let sample = shade(scene, hit, direction, &lights);
+                    let sample = shade(scene, hit, direction, &lights, 1.0 / fx);
                     for c in 0..3 {
                         radiance[c] += sample[c] * inv_samples;
                     }
@@ -231,9 +231,21 @@ fn facing(hit: &SurfaceHit, direction: &Vec3) -> Vec3 {
 }
 
 /// Lambertian radiance of a hit: `albedo · (ambient + Σ_lit I · max(0, n·l) / d²)`.
-fn shade(scene: &Scene, hit: &SurfaceHit, direction: &Vec3, lit: &[bool; MAX_LIGHTS]) -> [f32; 3] {
+///
+/// Texture detail is filtered to the pixel's footprint on the surface,
+/// `distance · pixel_angle / |cos incidence|` (the slant capped at 4×).
+fn shade(
+    scene: &Scene,
+    hit: &SurfaceHit,
+    direction: &Vec3,
+    lit: &[bool; MAX_LIGHTS],
+    pixel_angle: f32,
+) -> [f32; 3] {
     let normal = facing(hit, direction);
-    let albedo = scene.materials[usize::from(hit.material)].albedo(hit.uv);
+    let length = direction.norm();
+    let cos = (normal.dot(direction).abs() / length).max(0.25);
+    let footprint = hit.t * length * pixel_angle / cos;
+    let albedo = scene.materials[usize::from(hit.material)].albedo(hit.uv, footprint);
     let mut irradiance = scene.ambient;
     for (light, _) in scene.lights.iter().zip(lit).filter(|(_, l)| **l) {
         let to_light = light.position - hit.point;

@@ -99,11 +99,31 @@ fn value_noise(x: f32, y: f32, seed: u32) -> f32 {
     top + (bottom - top) * sy
 }
 
-/// Fractal sum of `octaves` noise layers starting at `frequency` (cycles per metre), in [0, 1).
-fn fbm(uv: Vector2<f32>, frequency: f32, octaves: u32, seed: u32) -> f32 {
+/// How much of a pattern of `frequency` (cycles per metre) survives at a pixel footprint of
+/// `footprint` metres: 1 up to a quarter cycle per pixel, fading to 0 at half a cycle. Detail
+/// finer than the pixels would alias (shimmer from frame to frame), which no camera shows and
+/// which breaks the brightness constancy that direct tracking relies on.
+fn visibility(frequency: f32, footprint: f32) -> f32 {
+    (2.0 - 4.0 * frequency * footprint).clamp(0.0, 1.0)
+}
+
+/// `value` where its `frequency` is resolved, its mean `mean` where it is not.
+fn band_limited(value: f32, mean: f32, frequency: f32, footprint: f32) -> f32 {
+    mean + (value - mean) * visibility(frequency, footprint)
+}
+
+/// Fractal sum of `octaves` noise layers starting at `frequency` (cycles per metre), in [0, 1);
+/// octaves too fine for the pixel `footprint` fade to their mean.
+fn fbm(uv: Vector2<f32>, frequency: f32, octaves: u32, seed: u32, footprint: f32) -> f32 {
     let (mut sum, mut amplitude, mut norm, mut f) = (0.0, 1.0, 0.0, frequency);
     for o in 0..octaves {
-        sum += amplitude * value_noise(uv.x * f, uv.y * f, seed.wrapping_add(o * 7919));
+        let keep = visibility(f, footprint);
+        if keep > 0.0 {
+            let n = value_noise(uv.x * f, uv.y * f, seed.wrapping_add(o * 7919));
+            sum += amplitude * (0.5 + (n - 0.5) * keep);
+        } else {
+            sum += amplitude * 0.5;
+        }
         norm += amplitude;
         amplitude *= 0.5;
         f *= 2.0;
@@ -129,9 +149,10 @@ fn scale(c: Rgb, s: f32) -> Rgb {
 }
 
 impl Material {
-    /// The albedo at surface coordinates `uv` (metres).
+    /// The albedo at surface coordinates `uv` (metres), seen with a pixel footprint of
+    /// `footprint` metres (detail finer than that is averaged away).
     #[must_use]
-    pub fn albedo(&self, uv: Vector2<f32>) -> Rgb {
+    pub fn albedo(&self, uv: Vector2<f32>, footprint: f32) -> Rgb {
         match self {
             Self::Paint { color } => scale(
                 *color,
@@ -142,59 +163,85 @@ impl Material {
                 dark,
                 plank_width,
                 seed,
-            } => wood(*light, *dark, *plank_width, *seed, uv),
+            } => wood(*light, *dark, *plank_width, *seed, uv, footprint),
             Self::Tiles {
                 color,
                 grout,
                 size,
                 seed,
-            } => tiles(*color, *grout, *size, *seed, uv),
+            } => tiles(*color, *grout, *size, *seed, uv, footprint),
             Self::Carpet { color, seed } => {
-                let n = fbm(uv, 40.0, 3, *seed) * 0.6 + fbm(uv, 3.0, 2, seed ^ 77) * 0.4;
+                let n = fbm(uv, 40.0, 3, *seed, footprint) * 0.6
+                    + fbm(uv, 3.0, 2, seed ^ 77, footprint) * 0.4;
                 scale(*color, 0.6 + 0.8 * n)
             }
             Self::Brick {
                 color,
                 mortar,
                 seed,
-            } => brick(*color, *mortar, *seed, uv),
+            } => brick(*color, *mortar, *seed, uv, footprint),
             Self::Fabric { color, seed } => {
-                let weave = triangle(uv.x * 130.0) * triangle(uv.y * 130.0);
-                let n = fbm(uv, 8.0, 2, *seed);
+                let weave = band_limited(
+                    triangle(uv.x * 130.0) * triangle(uv.y * 130.0),
+                    0.25,
+                    130.0,
+                    footprint,
+                );
+                let n = fbm(uv, 8.0, 2, *seed, footprint);
                 scale(*color, 0.75 + 0.2 * weave + 0.25 * n)
             }
             Self::Poster {
                 background,
                 size,
                 shapes,
-            } => poster(*background, *size, shapes, uv),
+            } => poster(*background, *size, shapes, uv, footprint),
             Self::Bands { colors, width } => {
                 #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 let band = ((uv.x / width).floor().rem_euclid(colors.len() as f32)) as usize;
-                let line = fbm(uv, 60.0, 1, 5);
+                let line = fbm(uv, 60.0, 1, 5, footprint);
                 scale(colors[band.min(colors.len() - 1)], 0.85 + 0.15 * line)
             }
-            Self::Plain { color, seed } => scale(*color, 0.85 + 0.3 * fbm(uv, 12.0, 2, *seed)),
+            Self::Plain { color, seed } => {
+                scale(*color, 0.85 + 0.3 * fbm(uv, 12.0, 2, *seed, footprint))
+            }
             Self::Window { size } => window(*size, uv),
         }
     }
 }
 
-fn wood(light: Rgb, dark: Rgb, plank_width: f32, seed: u32, uv: Vector2<f32>) -> Rgb {
+fn wood(
+    light: Rgb,
+    dark: Rgb,
+    plank_width: f32,
+    seed: u32,
+    uv: Vector2<f32>,
+    footprint: f32,
+) -> Rgb {
     let plank = (uv.y / plank_width).floor();
     #[allow(clippy::cast_possible_truncation)]
     let plank_seed = seed.wrapping_add(plank as i32 as u32 * 31);
     let local_v = uv.y - plank * plank_width;
     // Rings: distorted stripes along the plank; fibres: fine streaks.
-    let warp = fbm(Vector2::new(uv.x * 0.5, local_v), 2.0, 3, plank_seed) * 6.0;
+    let warp = fbm(
+        Vector2::new(uv.x * 0.5, local_v),
+        2.0,
+        3,
+        plank_seed,
+        footprint,
+    ) * 6.0;
     let rings = (0.5 + 0.5 * ((local_v * 45.0 + warp) * std::f32::consts::PI).sin()).powf(3.0);
-    let fibres = value_noise(uv.x * 8.0, local_v * 300.0, plank_seed ^ 99);
+    let fibres = band_limited(
+        value_noise(uv.x * 8.0, local_v * 300.0, plank_seed ^ 99),
+        0.5,
+        300.0,
+        footprint,
+    );
     let shade = 0.8 + 0.35 * hash(plank_seed as i32, 3, seed);
     let seam = if local_v < 0.003 { 0.45 } else { 1.0 };
     scale(mix(light, dark, rings * 0.6 + fibres * 0.25), shade * seam)
 }
 
-fn tiles(color: Rgb, grout: Rgb, size: f32, seed: u32, uv: Vector2<f32>) -> Rgb {
+fn tiles(color: Rgb, grout: Rgb, size: f32, seed: u32, uv: Vector2<f32>, footprint: f32) -> Rgb {
     let (tx, ty) = ((uv.x / size).floor(), (uv.y / size).floor());
     let (fx, fy) = (uv.x / size - tx, uv.y / size - ty);
     let g = 0.012 / size;
@@ -203,11 +250,11 @@ fn tiles(color: Rgb, grout: Rgb, size: f32, seed: u32, uv: Vector2<f32>) -> Rgb 
     }
     #[allow(clippy::cast_possible_truncation)]
     let shade = 0.85 + 0.3 * hash(tx as i32, ty as i32, seed);
-    let speck = fbm(uv, 50.0, 2, seed ^ 1234);
+    let speck = fbm(uv, 50.0, 2, seed ^ 1234, footprint);
     scale(color, shade * (0.9 + 0.2 * speck))
 }
 
-fn brick(color: Rgb, mortar: Rgb, seed: u32, uv: Vector2<f32>) -> Rgb {
+fn brick(color: Rgb, mortar: Rgb, seed: u32, uv: Vector2<f32>, footprint: f32) -> Rgb {
     let (bw, bh) = (0.24, 0.075);
     let row = (uv.y / bh).floor();
     let shift = if row.rem_euclid(2.0) == 0.0 {
@@ -220,15 +267,30 @@ fn brick(color: Rgb, mortar: Rgb, seed: u32, uv: Vector2<f32>) -> Rgb {
     if fx < 0.04 || fy < 0.12 {
         return scale(
             mortar,
-            0.9 + 0.2 * value_noise(uv.x * 80.0, uv.y * 80.0, seed),
+            0.9 + 0.2
+                * band_limited(
+                    value_noise(uv.x * 80.0, uv.y * 80.0, seed),
+                    0.5,
+                    80.0,
+                    footprint,
+                ),
         );
     }
     #[allow(clippy::cast_possible_truncation)]
     let shade = 0.75 + 0.45 * hash(col as i32, row as i32, seed);
-    scale(color, shade * (0.85 + 0.3 * fbm(uv, 30.0, 2, seed ^ 5)))
+    scale(
+        color,
+        shade * (0.85 + 0.3 * fbm(uv, 30.0, 2, seed ^ 5, footprint)),
+    )
 }
 
-fn poster(background: Rgb, size: [f32; 2], shapes: &[PosterShape], uv: Vector2<f32>) -> Rgb {
+fn poster(
+    background: Rgb,
+    size: [f32; 2],
+    shapes: &[PosterShape],
+    uv: Vector2<f32>,
+    footprint: f32,
+) -> Rgb {
     let (x, y) = (uv.x / size[0], uv.y / size[1]);
     if !(0.03..=0.97).contains(&x) || !(0.03..=0.97).contains(&y) {
         return [0.05, 0.05, 0.05]; // frame
@@ -263,7 +325,16 @@ fn poster(background: Rgb, size: [f32; 2], shapes: &[PosterShape], uv: Vector2<f
             }
         }
     }
-    scale(c, 0.95 + 0.1 * value_noise(uv.x * 200.0, uv.y * 200.0, 3))
+    scale(
+        c,
+        0.95 + 0.1
+            * band_limited(
+                value_noise(uv.x * 200.0, uv.y * 200.0, 3),
+                0.5,
+                200.0,
+                footprint,
+            ),
+    )
 }
 
 fn window(size: [f32; 2], uv: Vector2<f32>) -> Rgb {
@@ -278,7 +349,7 @@ fn window(size: [f32; 2], uv: Vector2<f32>) -> Rgb {
         [0.8, 0.8, 0.78]
     } else {
         // Sky: brighter towards the top, with soft clouds.
-        let cloud = fbm(uv, 1.5, 3, 42);
+        let cloud = fbm(uv, 1.5, 3, 42, 0.0);
         mix([0.55, 0.7, 0.95], [0.95, 0.95, 0.97], cloud * 0.7 + y * 0.2)
     }
 }
@@ -292,9 +363,9 @@ mod tests {
         for i in 0..1000 {
             #[allow(clippy::cast_precision_loss)]
             let p = Vector2::new(i as f32 * 0.173, i as f32 * -0.311);
-            let v = fbm(p, 3.0, 4, 9);
+            let v = fbm(p, 3.0, 4, 9, 0.0);
             assert!((0.0..1.0).contains(&v));
-            assert_eq!(v.to_bits(), fbm(p, 3.0, 4, 9).to_bits());
+            assert_eq!(v.to_bits(), fbm(p, 3.0, 4, 9, 0.0).to_bits());
         }
     }
 
@@ -307,7 +378,7 @@ mod tests {
                     #[allow(clippy::cast_precision_loss)]
                     let uv =
                         Vector2::new(1.0 + (i % 20) as f32 * 0.004, 1.0 + (i / 20) as f32 * 0.004);
-                    m.albedo(uv).iter().sum::<f32>()
+                    m.albedo(uv, 0.001).iter().sum::<f32>()
                 })
                 .collect();
             let mean = vals.iter().sum::<f32>() / 400.0;

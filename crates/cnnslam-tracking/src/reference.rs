@@ -1,0 +1,125 @@
+//! What a keyframe offers the tracker: at every pyramid level, its pixels with enough gradient
+//! and a known inverse depth, as 3-D points with intensity and inverse-depth variance.
+
+use crate::config::TrackerConfig;
+use crate::pyramid::Pyramid;
+
+/// One keyframe pixel used for tracking.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReferencePoint {
+    /// The point in the keyframe's camera frame, metres.
+    pub point: [f32; 3],
+    /// Its inverse depth (1/z) and the variance of that.
+    pub inverse_depth: f32,
+    pub inverse_depth_variance: f32,
+    /// The keyframe's intensity there.
+    pub intensity: f32,
+}
+
+/// The keyframe's points per pyramid level (index = level).
+#[derive(Clone, Debug)]
+pub struct KeyframeReference {
+    pub levels: Vec<Vec<ReferencePoint>>,
+}
+
+/// Blocks whose inverse depths differ by more than this factor straddle a depth edge.
+const DEPTH_EDGE_RATIO: f32 = 1.05;
+
+/// Halves an inverse-depth map (and its variance): the mean of the valid values of each 2×2
+/// block, with the mean variance divided by their count. Invalid (0) where none is valid, and
+/// where the block straddles a depth edge: there the coarse pixel's colour mixes two surfaces
+/// and any single depth is wrong for it — exactly where the gradient is high and the tracker
+/// would pick it. Together with [`on_depth_edge`] this took the error of tracking `living0`
+/// frame 4 against frame 0 (GT depth, half resolution) from 2.26 mm to 0.32 mm.
+fn downsample_inverse_depth(
+    idepth: &[f32],
+    var: &[f32],
+    w: usize,
+    h: usize,
+) -> (Vec<f32>, Vec<f32>) {
+    let (w2, h2) = (w / 2, h / 2);
+    let (mut d, mut v) = (vec![0.0; w2 * h2], vec![0.0; w2 * h2]);
+    for y in 0..h2 {
+        for x in 0..w2 {
+            let (mut sum, mut sum_var, mut n) = (0.0f32, 0.0f32, 0.0f32);
+            let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let i = (2 * y + dy) * w + 2 * x + dx;
+                if idepth[i] > 0.0 {
+                    sum += idepth[i];
+                    sum_var += var[i];
+                    n += 1.0;
+                    lo = lo.min(idepth[i]);
+                    hi = hi.max(idepth[i]);
+                }
+            }
+            if n > 0.0 && hi <= lo * DEPTH_EDGE_RATIO {
+                d[y * w2 + x] = sum / n;
+                v[y * w2 + x] = sum_var / (n * n);
+            }
+        }
+    }
+    (d, v)
+}
+
+/// Whether a 4-neighbour's inverse depth is unknown or differs by more than
+/// [`DEPTH_EDGE_RATIO`]: the pixel's colour then mixes two surfaces at different depths.
+fn on_depth_edge(idepth: &[f32], i: usize, w: usize) -> bool {
+    let rho = idepth[i];
+    [idepth[i - 1], idepth[i + 1], idepth[i - w], idepth[i + w]]
+        .iter()
+        .any(|&n| n <= 0.0 || n > rho * DEPTH_EDGE_RATIO || rho > n * DEPTH_EDGE_RATIO)
+}
+
+impl KeyframeReference {
+    /// Selects, at every level, the pixels with gradient ≥ `config.min_gradient` and a positive
+    /// inverse depth. `inverse_depth` and `variance` are at the pyramid's level 0 (row-major).
+    #[must_use]
+    pub fn new(
+        pyramid: &Pyramid,
+        inverse_depth: &[f32],
+        variance: &[f32],
+        config: &TrackerConfig,
+    ) -> Self {
+        let mut levels = Vec::with_capacity(pyramid.levels.len());
+        let (mut idepth, mut var) = (inverse_depth.to_vec(), variance.to_vec());
+        for (l, level) in pyramid.levels.iter().enumerate() {
+            let (w, h) = (level.image.width, level.image.height);
+            if l > 0 {
+                let prev = &pyramid.levels[l - 1].image;
+                (idepth, var) = downsample_inverse_depth(&idepth, &var, prev.width, prev.height);
+            }
+            let k = &level.intrinsics;
+            #[allow(clippy::cast_possible_truncation)]
+            let (fx_inv, fy_inv, cx, cy) = (
+                (1.0 / k.fx) as f32,
+                (1.0 / k.fy) as f32,
+                k.cx as f32,
+                k.cy as f32,
+            );
+            let min_g2 = config.min_gradient * config.min_gradient;
+            let mut points = Vec::new();
+            for y in 2..h.saturating_sub(2) {
+                for x in 2..w.saturating_sub(2) {
+                    let i = y * w + x;
+                    let (gx, gy) = (level.gx.data[i], level.gy.data[i]);
+                    let rho = idepth[i];
+                    if rho <= 0.0 || gx * gx + gy * gy < min_g2 || on_depth_edge(&idepth, i, w) {
+                        continue;
+                    }
+                    #[allow(clippy::cast_precision_loss)]
+                    let (u, v) = (x as f32, y as f32);
+                    let z = 1.0 / rho;
+                    points.push(ReferencePoint {
+                        point: [(u - cx) * fx_inv * z, (v - cy) * fy_inv * z, z],
+                        inverse_depth: rho,
+                        inverse_depth_variance: var[i],
+                        intensity: level.image.data[i],
+                    });
+                }
+            }
+            levels.push(points);
+        }
+        Self { levels }
+    }
+}

@@ -1,0 +1,162 @@
+//! The tracker on rendered frames with exact depth (`cnnslam-synth`, preset `office0`, seed
+//! 1000, and `living0`, seed 2000): exact recovery of known motion, the basin of convergence,
+//! and failure on unrelated images.
+
+use cnnslam_core::{se3, DepthImage, Pose};
+use cnnslam_synth::{preset, Synthesizer};
+use cnnslam_tracking::{track, Brightness, KeyframeReference, Plane, Pyramid, TrackerConfig};
+use nalgebra::Vector6;
+
+fn synth(name: &str, frames: usize) -> Synthesizer {
+    let mut config = preset(name).expect("preset");
+    config.frames = frames;
+    Synthesizer::new(config, None).expect("synth")
+}
+
+/// Inverse depth with the variance of a 1 mm depth error.
+fn inverse_depth(depth: &DepthImage) -> (Vec<f32>, Vec<f32>) {
+    let rho: Vec<f32> = depth
+        .pixels()
+        .map(|d| if d.0[0] > 0.0 { 1.0 / d.0[0] } else { 0.0 })
+        .collect();
+    let var = rho.iter().map(|r| (0.001 * r * r).powi(2)).collect();
+    (rho, var)
+}
+
+struct Pair {
+    reference: KeyframeReference,
+    frame: Pyramid,
+    truth: Pose,
+}
+
+/// Keyframe = frame `a`, tracked frame = frame `b` of the preset's path.
+fn pair(s: &Synthesizer, a: usize, b: usize, config: &TrackerConfig) -> Pair {
+    let k = s.intrinsics();
+    let (fa, fb) = (s.render_frame(a), s.render_frame(b));
+    let key = Pyramid::new(Plane::from_rgb(&fa.rgb), &k, config.pyramid_levels);
+    let (rho, var) = inverse_depth(&fa.depth);
+    let reference = KeyframeReference::new(&key, &rho, &var, config);
+    let frame = Pyramid::new(Plane::from_rgb(&fb.rgb), &k, config.pyramid_levels);
+    let truth = s.poses()[b].inverse() * s.poses()[a];
+    Pair {
+        reference,
+        frame,
+        truth,
+    }
+}
+
+fn errors(estimate: &Pose, truth: &Pose) -> (f64, f64) {
+    let d = estimate.inverse() * truth;
+    (d.translation.vector.norm(), d.rotation.angle().to_degrees())
+}
+
+#[test]
+fn recovers_known_motion_between_rendered_frames() {
+    let config = TrackerConfig::default();
+    for (name, a, b) in [("office0", 0, 10), ("living0", 0, 8)] {
+        let s = synth(name, b + 1);
+        let p = pair(&s, a, b, &config);
+        let motion = errors(&Pose::identity(), &p.truth);
+        let r = track(
+            &p.reference,
+            &p.frame,
+            &Pose::identity(),
+            Brightness::default(),
+            &config,
+        );
+        let (dt, dr) = errors(&r.pose, &p.truth);
+        eprintln!("{name} {a}->{b}: motion {:.1} mm {:.2}°, error {:.3} mm {:.4}°, good {:.3}, iterations {}", motion.0 * 1e3, motion.1, dt * 1e3, dr, r.good_ratio, r.iterations);
+        assert!(
+            motion.0 > 0.01 || motion.1 > 0.5,
+            "{name}: the test needs real motion"
+        );
+        assert!(dt < 1e-3 && dr < 0.05, "{name}: error {dt} m, {dr}°");
+        assert!(
+            r.ok && r.good_ratio > 0.8,
+            "{name}: good ratio {}",
+            r.good_ratio
+        );
+    }
+}
+
+#[test]
+fn basin_of_convergence() {
+    // Perturb the true pose by growing rotations and translations; report the largest that still
+    // converges to within 2 mm and 0.1°.
+    let config = TrackerConfig::default();
+    let s = synth("office0", 6);
+    let p = pair(&s, 0, 5, &config);
+    let converges = |xi: Vector6<f64>| {
+        let start = se3::exp(&xi) * p.truth;
+        let r = track(
+            &p.reference,
+            &p.frame,
+            &start,
+            Brightness::default(),
+            &config,
+        );
+        let (dt, dr) = errors(&r.pose, &p.truth);
+        dt < 2e-3 && dr < 0.1
+    };
+    let directions = [
+        Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        Vector6::new(0.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+        Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+        Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+        Vector6::new(0.0, 0.0, 0.0, 0.0, 1.0, 0.0),
+        Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    ];
+    let mut largest = [0.0f64; 6];
+    for (k, d) in directions.iter().enumerate() {
+        // Translations in cm steps, rotations in 0.5° steps.
+        let unit = if k < 3 { 0.01 } else { 0.5f64.to_radians() };
+        for step in 1..=40 {
+            let amount = f64::from(step) * unit;
+            if !converges(d * amount) || !converges(-d * amount) {
+                break;
+            }
+            largest[k] = amount;
+        }
+    }
+    eprintln!(
+        "basin (largest converging ± perturbation): tx {:.0} cm, ty {:.0} cm, tz {:.0} cm, rx {:.1}°, ry {:.1}°, rz {:.1}°",
+        largest[0] * 100.0, largest[1] * 100.0, largest[2] * 100.0, largest[3].to_degrees(), largest[4].to_degrees(), largest[5].to_degrees()
+    );
+    assert!(
+        largest[..3].iter().all(|&t| t >= 0.03),
+        "at least 3 cm in every direction: {largest:?}"
+    );
+    assert!(
+        largest[3..].iter().all(|&r| r >= 1.5f64.to_radians()),
+        "at least 1.5° about every axis: {largest:?}"
+    );
+}
+
+#[test]
+fn unrelated_images_fail_the_quality_check() {
+    let config = TrackerConfig::default();
+    let office = synth("office0", 1);
+    let living = synth("living1", 1);
+    let k = office.intrinsics();
+    let fa = office.render_frame(0);
+    let key = Pyramid::new(Plane::from_rgb(&fa.rgb), &k, config.pyramid_levels);
+    let (rho, var) = inverse_depth(&fa.depth);
+    let reference = KeyframeReference::new(&key, &rho, &var, &config);
+    let other = Pyramid::new(
+        Plane::from_rgb(&living.render_frame(0).rgb),
+        &k,
+        config.pyramid_levels,
+    );
+    let r = track(
+        &reference,
+        &other,
+        &Pose::identity(),
+        Brightness::default(),
+        &config,
+    );
+    eprintln!(
+        "unrelated: good ratio {:.3}, share {:.3}",
+        r.good_ratio, r.good_share
+    );
+    assert!(!r.ok, "tracking another room must be reported as failed");
+}
