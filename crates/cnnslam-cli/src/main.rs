@@ -5,6 +5,7 @@ mod eval;
 mod info;
 mod plots;
 mod preview;
+mod run;
 mod synth;
 
 use std::process::ExitCode;
@@ -28,6 +29,8 @@ enum Command {
     Synth(synth::SynthArgs),
     /// Describe a dataset folder: format, frames, duration, intrinsics, ground truth.
     Info(info::InfoArgs),
+    /// Run SLAM on a dataset: track every frame, make keyframes, write the trajectory.
+    Run(run::RunArgs),
     /// Score a trajectory (ATE, RPE), depth maps and labels against ground truth.
     Eval(eval::EvalArgs),
     /// The main job on an embedded default: generate a synthetic sequence and read it back.
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
         Command::Info(args) => info::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Run(args) => run::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -75,6 +75,15 @@ pub fn log(pose: &Pose) -> Vector6<f64> {
     Vector6::new(rho.x, rho.y, rho.z, omega.x, omega.y, omega.z)
 }
 
+/// `pose` with its quaternion scaled back to unit norm. Composing poses multiplies the
+/// quaternions' rounding errors; a chain such as `b · (a⁻¹ · b)` repeated every frame makes them
+/// grow geometrically (seen: norm 11 after 40 frames), so every long-lived composition ends here.
+#[must_use]
+pub fn renormalized(mut pose: Pose) -> Pose {
+    pose.rotation.renormalize();
+    pose
+}
+
 /// The adjoint `Ad(T)`, mapping tangent vectors at the identity through conjugation by `T`.
 #[must_use]
 pub fn adjoint(pose: &Pose) -> Matrix6<f64> {
@@ -129,6 +138,17 @@ mod tests {
             let t = exp(&xi).to_homogeneous();
             assert!((t - sum).norm() < 1e-10, "{xi:?}");
         }
+    }
+
+    #[test]
+    fn renormalization_stops_drift_of_the_quaternion_norm() {
+        let step = exp(&Vector6::new(0.01, 0.0, 0.02, 0.001, 0.01, -0.002));
+        let (mut a, mut b) = (Pose::identity(), step);
+        for _ in 0..200 {
+            let next = renormalized(b * (a.inverse() * b));
+            (a, b) = (b, next);
+        }
+        assert!((b.rotation.quaternion().norm() - 1.0).abs() < 1e-12);
     }
 
     #[test]

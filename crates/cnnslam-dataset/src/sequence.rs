@@ -79,6 +79,25 @@ pub struct FileSequence {
     frames: Vec<FrameFiles>,
     undistort: Option<UndistortMap>,
     cursor: usize,
+    /// Which ground-truth images [`FileSequence::frame`] loads.
+    load: Load,
+}
+
+/// Which ground-truth images to read with each frame (colour is always read). Skipping what a
+/// consumer does not need saves a PNG decode per frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Load {
+    pub depth: bool,
+    pub labels: bool,
+}
+
+impl Default for Load {
+    fn default() -> Self {
+        Self {
+            depth: true,
+            labels: true,
+        }
+    }
 }
 
 impl FileSequence {
@@ -112,6 +131,7 @@ impl FileSequence {
             frames,
             undistort,
             cursor: 0,
+            load: Load::default(),
         })
     }
 
@@ -140,6 +160,11 @@ impl FileSequence {
             .collect()
     }
 
+    /// Chooses which ground-truth images later frames carry.
+    pub fn set_load(&mut self, load: Load) {
+        self.load = load;
+    }
+
     /// Loads frame `index` from disk.
     pub fn frame(&self, index: usize) -> Result<Frame> {
         let files = self
@@ -152,7 +177,7 @@ impl FileSequence {
         let k = &self.info.calibration.intrinsics;
         let rgb = load_rgb(&files.rgb)?;
         check_size(&files.rgb, rgb.dimensions(), (k.width, k.height))?;
-        let depth = match &files.depth {
+        let depth = match files.depth.as_ref().filter(|_| self.load.depth) {
             Some(p) => {
                 let raw = load_depth_raw(p)?;
                 check_size(p, raw.dimensions(), (k.width, k.height))?;
@@ -164,7 +189,7 @@ impl FileSequence {
             }
             None => None,
         };
-        let labels = match &files.labels {
+        let labels = match files.labels.as_ref().filter(|_| self.load.labels) {
             Some(p) => {
                 let l = load_labels(p)?;
                 check_size(p, l.dimensions(), (k.width, k.height))?;

@@ -20,6 +20,8 @@ pub struct ReferencePoint {
 #[derive(Clone, Debug)]
 pub struct KeyframeReference {
     pub levels: Vec<Vec<ReferencePoint>>,
+    /// Mean inverse depth of all pixels with a depth (level 0), for the keyframe criterion.
+    pub mean_inverse_depth: f64,
 }
 
 /// Blocks whose inverse depths differ by more than this factor straddle a depth edge.
@@ -82,6 +84,17 @@ impl KeyframeReference {
         config: &TrackerConfig,
     ) -> Self {
         let mut levels = Vec::with_capacity(pyramid.levels.len());
+        let known: Vec<f64> = inverse_depth
+            .iter()
+            .filter(|&&r| r > 0.0)
+            .map(|&r| f64::from(r))
+            .collect();
+        #[allow(clippy::cast_precision_loss)]
+        let mean_inverse_depth = if known.is_empty() {
+            0.0
+        } else {
+            known.iter().sum::<f64>() / known.len() as f64
+        };
         let (mut idepth, mut var) = (inverse_depth.to_vec(), variance.to_vec());
         for (l, level) in pyramid.levels.iter().enumerate() {
             let (w, h) = (level.image.width, level.image.height);
@@ -120,6 +133,9 @@ impl KeyframeReference {
             }
             levels.push(points);
         }
-        Self { levels }
+        Self {
+            levels,
+            mean_inverse_depth,
+        }
     }
 }

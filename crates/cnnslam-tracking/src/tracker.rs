@@ -32,6 +32,9 @@ pub struct TrackResult {
     pub good_share: f64,
     /// Mean weighted squared residual at the finest level.
     pub error: f64,
+    /// Share of the keyframe's finest-level points that land inside the frame (the "usage" of
+    /// LSD-SLAM's keyframe criterion).
+    pub usage: f64,
     /// Iterations summed over levels.
     pub iterations: usize,
     /// Whether the result passed the quality checks ([`TrackerConfig::min_good_share`],
@@ -51,6 +54,8 @@ struct Linearisation {
     error: f64,
     good: usize,
     bad: usize,
+    /// Points that projected inside the image.
+    inside: usize,
 }
 
 /// The Huber weight of a normalised residual (ALGORITHM.md §2): 1 inside `k`, `k / |x|` outside.
@@ -173,6 +178,7 @@ fn linearise(
         error: mean,
         good,
         bad,
+        inside: count,
     }
 }
 
@@ -203,7 +209,7 @@ fn apply(step: &Vec8, pose: &Pose, brightness: Brightness) -> (Pose, Brightness)
         a: brightness.a + step[6] as f32,
         b: brightness.b + step[7] as f32,
     };
-    (se3::exp(&xi) * pose, b)
+    (se3::renormalized(se3::exp(&xi) * pose), b)
 }
 
 /// Tracks `frame` against `reference` starting from `initial` (`frame_from_keyframe`, e.g.
@@ -263,14 +269,19 @@ pub fn track(
         }
         last = Some((lin, level_index));
     }
-    let (good, bad, error, pixels) = last.map_or((0, 0, f64::INFINITY, 1), |(l, i)| {
-        (
-            l.good,
-            l.bad,
-            l.error,
-            frame.levels[i].image.width * frame.levels[i].image.height,
-        )
-    });
+    let (good, bad, error, pixels, inside, points) =
+        last.map_or((0, 0, f64::INFINITY, 1, 0, 1), |(l, i)| {
+            let level = &frame.levels[i].image;
+            let points = reference.levels[i].len().max(1);
+            (
+                l.good,
+                l.bad,
+                l.error,
+                level.width * level.height,
+                l.inside,
+                points,
+            )
+        });
     #[allow(clippy::cast_precision_loss)]
     let good_ratio = if good + bad > 0 {
         good as f64 / (good + bad) as f64
@@ -279,12 +290,15 @@ pub fn track(
     };
     #[allow(clippy::cast_precision_loss)]
     let good_share = good as f64 / pixels as f64;
+    #[allow(clippy::cast_precision_loss)]
+    let usage = inside as f64 / points as f64;
     TrackResult {
         pose,
         brightness,
         good_ratio,
         good_share,
         error,
+        usage,
         iterations,
         ok: good_share > config.min_good_share
             && good_ratio > config.min_good_ratio

@@ -1,0 +1,278 @@
+//! `cnnslam run`: the SLAM system on a dataset, with a progress bar, the trajectory and
+//! keyframes in TUM format, `run.json`, and the ATE when the dataset has ground truth.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use cnnslam_core::Pose;
+use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
+use cnnslam_eval::{ate, Alignment, AteOptions};
+use cnnslam_system::{Event, GroundTruthDepth, RunOutput, SlamConfig};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::info::FormatArg;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DepthArg {
+    /// The dataset's ground-truth depth (upper bound; until the network lands).
+    Gt,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The dataset folder.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// The layout (detected when omitted).
+    #[arg(long, value_enum)]
+    pub format: Option<FormatArg>,
+    /// Calibration file (YAML or TOML).
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
+    /// Output folder (created; must be empty if it exists).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Where keyframe depth comes from.
+    #[arg(long, value_enum, default_value = "gt")]
+    pub depth: DepthArg,
+    /// A TOML file overriding any settings of configs/slam.toml.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Run tracking and mapping in lock-step: identical input gives byte-identical output.
+    #[arg(long)]
+    pub deterministic: bool,
+    /// Estimate affine brightness changes (overrides the config).
+    #[arg(long)]
+    pub affine_brightness: bool,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `run.json`: settings and results; timings unless deterministic (then in `timings.json`).
+#[derive(Serialize)]
+struct RunReport<'a> {
+    dataset: String,
+    format: &'static str,
+    frames: usize,
+    depth_source: &'static str,
+    deterministic: bool,
+    config: &'a SlamConfig,
+    tracking_failures: usize,
+    mean_good_ratio: f64,
+    keyframes: &'a [cnnslam_system::KeyframeRecord],
+    ate_se3_rmse_m: Option<f64>,
+    ate_sim3_rmse_m: Option<f64>,
+    ate_sim3_scale: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    timings: Option<&'a cnnslam_system::Timings>,
+}
+
+pub fn load_config(path: Option<&Path>, affine: bool) -> Result<SlamConfig> {
+    let mut config = SlamConfig::defaults()?;
+    if let Some(p) = path {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+        config = SlamConfig::from_toml(&text, &p.display().to_string(), &config)?;
+    }
+    if affine {
+        config.tracker.affine_brightness = true;
+    }
+    Ok(config)
+}
+
+fn check_out(out: &Path) -> Result<()> {
+    if out.exists()
+        && std::fs::read_dir(out)
+            .with_context(|| format!("cannot read {}", out.display()))?
+            .next()
+            .is_some()
+    {
+        bail!(
+            "{}: the output folder is not empty; choose a new folder (nothing was overwritten)",
+            out.display()
+        );
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))
+}
+
+/// A sequence that stops after `limit` frames.
+struct Limited {
+    inner: cnnslam_dataset::FileSequence,
+    left: usize,
+}
+
+impl Sequence for Limited {
+    fn info(&self) -> &cnnslam_dataset::SequenceInfo {
+        self.inner.info()
+    }
+
+    fn next_frame(&mut self) -> Option<cnnslam_dataset::Result<cnnslam_core::Frame>> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        self.inner.next_frame()
+    }
+}
+
+/// Runs the system and writes the run folder; returns the output and the ATE (SE(3)) if known.
+pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
+    let config = load_config(args.config.as_deref(), args.affine_brightness)?;
+    check_out(&args.out)?;
+    let options = OpenOptions {
+        format: args.format.map(Format::from),
+        calibration: args.calib.clone(),
+        ..OpenOptions::default()
+    };
+    let mut sequence = open(&args.dataset, &options)?;
+    sequence.set_load(Load {
+        depth: matches!(args.depth, DepthArg::Gt),
+        labels: false,
+    });
+    let info = sequence.info().clone();
+    let ground_truth = sequence.ground_truth();
+    let total = args.max_frames.unwrap_or(usize::MAX).min(sequence.len());
+    let depth = GroundTruthDepth {
+        #[allow(clippy::cast_possible_truncation)]
+        inverse_depth_sigma: config.gt_depth.inverse_depth_sigma as f32,
+    };
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let (mut keyframes, mut quality) = (0usize, 0.0f64);
+    let output = cnnslam_system::run(
+        Box::new(Limited {
+            inner: sequence,
+            left: total,
+        }),
+        Box::new(depth),
+        &config,
+        args.deterministic,
+        |e| match e {
+            Event::Frame(f) => {
+                quality = f.good_ratio;
+                bar.inc(1);
+                bar.set_message(format!("{keyframes} keyframes, quality {quality:.2}"));
+            }
+            Event::Keyframe(_) => keyframes += 1,
+        },
+    )?;
+    bar.finish_and_clear();
+
+    let trajectory: Vec<(f64, Pose)> = output
+        .frames
+        .iter()
+        .map(|f| (f.timestamp, f.world_from_camera))
+        .collect();
+    let header = format!(
+        "cnnslam run on {} ({} frames, depth {:?})\nestimated trajectory (camera-to-world)",
+        info.root.display(),
+        output.frames.len(),
+        args.depth
+    );
+    write_trajectory(&args.out.join("trajectory.txt"), &trajectory, &header)?;
+    let kf_poses: Vec<(f64, Pose)> = output
+        .keyframes
+        .iter()
+        .map(|k| (k.timestamp, k.world_from_keyframe))
+        .collect();
+    write_trajectory(
+        &args.out.join("keyframes.txt"),
+        &kf_poses,
+        &format!("{header}\nkeyframe poses (ids, parents and points in run.json)"),
+    )?;
+
+    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score\n");
+    for f in &output.frames {
+        csv.push_str(&format!(
+            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4}\n",
+            f.index,
+            f.timestamp,
+            f.keyframe,
+            u8::from(f.ok),
+            f.good_ratio,
+            f.good_share,
+            f.usage,
+            f.iterations,
+            f.keyframe_score
+        ));
+    }
+    std::fs::write(args.out.join("tracking.txt"), csv).context("cannot write tracking.txt")?;
+    let (mut se3, mut sim3) = (None, None);
+    if ground_truth.len() >= 3 {
+        se3 = ate(&ground_truth, &trajectory, &AteOptions::default()).ok();
+        sim3 = ate(
+            &ground_truth,
+            &trajectory,
+            &AteOptions {
+                alignment: Alignment::Sim3,
+                ..AteOptions::default()
+            },
+        )
+        .ok();
+    }
+    let failures = output.frames.iter().filter(|f| !f.ok).count();
+    #[allow(clippy::cast_precision_loss)]
+    let mean_good_ratio =
+        output.frames.iter().map(|f| f.good_ratio).sum::<f64>() / output.frames.len().max(1) as f64;
+    let report = RunReport {
+        dataset: info.root.display().to_string(),
+        format: info.format.name(),
+        frames: output.frames.len(),
+        depth_source: "gt",
+        deterministic: args.deterministic,
+        config: &config,
+        tracking_failures: failures,
+        mean_good_ratio,
+        keyframes: &output.keyframes,
+        ate_se3_rmse_m: se3.as_ref().map(|r| r.stats.rmse),
+        ate_sim3_rmse_m: sim3.as_ref().map(|r| r.stats.rmse),
+        ate_sim3_scale: sim3.as_ref().map(|r| r.transform.scale),
+        timings: (!args.deterministic).then_some(&output.timings),
+    };
+    std::fs::write(
+        args.out.join("run.json"),
+        serde_json::to_string_pretty(&report)?,
+    )
+    .context("cannot write run.json")?;
+    if args.deterministic {
+        std::fs::write(
+            args.out.join("timings.json"),
+            serde_json::to_string_pretty(&output.timings)?,
+        )
+        .context("cannot write timings.json")?;
+    }
+    println!(
+        "tracked {} frames, {} keyframes, {} tracking failures, mean quality {:.3}; {:.1} frames/s (tracking {:.2} ms/frame)",
+        output.frames.len(),
+        output.keyframes.len(),
+        failures,
+        mean_good_ratio,
+        output.timings.frames_per_sec,
+        output.timings.track_ms_mean
+    );
+    if let (Some(a), Some(b)) = (&se3, &sim3) {
+        println!(
+            "ATE: {:.4} m (SE(3), {} pairs); {:.4} m (Sim(3), scale {:.4})",
+            a.stats.rmse, a.stats.count, b.stats.rmse, b.transform.scale
+        );
+    }
+    println!("wrote {}", args.out.display());
+    Ok((output, se3.map(|r| r.stats.rmse)))
+}
+
+pub fn run(args: &RunArgs) -> Result<()> {
+    run_to_folder(args).map(|_| ())
+}

@@ -1,0 +1,149 @@
+//! Settings of a run, read from `configs/slam.toml` (embedded as the defaults) and overridden by
+//! a user's file and the command line.
+
+use cnnslam_tracking::TrackerConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::error::SystemError;
+
+/// The shipped defaults (`configs/slam.toml`), every threshold named and documented there.
+pub const DEFAULT_CONFIG: &str = include_str!("../../../configs/slam.toml");
+
+/// When a frame becomes a keyframe (ALGORITHM.md §3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeyframeConfig {
+    /// Weight of the distance term `d = t · mean inverse depth`.
+    pub distance_weight: f64,
+    /// Weight of the usage term `1 − usage`.
+    pub usage_weight: f64,
+    /// A new keyframe is made when the score exceeds this.
+    pub threshold: f64,
+}
+
+/// Ground-truth depth as the keyframe depth source (`--depth gt`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundTruthDepthConfig {
+    /// Standard deviation of the inverse depth, 1/m (a depth error growing with z², as a
+    /// structured-light sensor's does: σ_z = σ_ρ · z²).
+    pub inverse_depth_sigma: f64,
+}
+
+/// Everything a run is configured by.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlamConfig {
+    pub tracker: TrackerConfig,
+    pub keyframes: KeyframeConfig,
+    pub gt_depth: GroundTruthDepthConfig,
+    /// Frames the reader may decode ahead of tracking.
+    pub read_ahead: usize,
+}
+
+impl SlamConfig {
+    /// Parses a configuration; keys missing from `text` keep the values of `base`.
+    pub fn from_toml(text: &str, origin: &str, base: &Self) -> Result<Self, SystemError> {
+        let fail = |message: String| SystemError::Config {
+            origin: origin.to_owned(),
+            message,
+        };
+        let mut merged = toml::Value::try_from(base).map_err(|e| fail(e.to_string()))?;
+        let overrides: toml::Value = toml::from_str(text).map_err(|e| fail(e.to_string()))?;
+        merge(&mut merged, overrides);
+        let config: Self = merged
+            .try_into()
+            .map_err(|e: toml::de::Error| fail(e.to_string()))?;
+        config.validate().map_err(fail)?;
+        Ok(config)
+    }
+
+    /// The shipped defaults.
+    pub fn defaults() -> Result<Self, SystemError> {
+        let config: Self = toml::from_str(DEFAULT_CONFIG).map_err(|e| SystemError::Config {
+            origin: "configs/slam.toml".into(),
+            message: e.to_string(),
+        })?;
+        config.validate().map_err(|message| SystemError::Config {
+            origin: "configs/slam.toml".into(),
+            message,
+        })?;
+        Ok(config)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let t = &self.tracker;
+        if t.pyramid_levels == 0 || t.finest_level >= t.pyramid_levels {
+            return Err(format!(
+                "tracker.finest_level ({}) must be below tracker.pyramid_levels ({})",
+                t.finest_level, t.pyramid_levels
+            ));
+        }
+        if t.max_iterations.is_empty() || t.max_iterations.contains(&0) {
+            return Err("tracker.max_iterations must list positive counts".into());
+        }
+        let positive = [
+            (
+                "tracker.photometric_variance",
+                f64::from(t.photometric_variance),
+            ),
+            ("tracker.huber_threshold", f64::from(t.huber_threshold)),
+            ("keyframes.threshold", self.keyframes.threshold),
+            (
+                "gt_depth.inverse_depth_sigma",
+                self.gt_depth.inverse_depth_sigma,
+            ),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} must be positive, got {v}"));
+            }
+        }
+        if self.read_ahead == 0 {
+            return Err("read_ahead must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Recursively overlays `top` onto `base` (tables merge, other values replace).
+fn merge(base: &mut toml::Value, top: toml::Value) {
+    match (base, top) {
+        (toml::Value::Table(b), toml::Value::Table(t)) => {
+            for (k, v) in t {
+                match b.get_mut(&k) {
+                    Some(existing) => merge(existing, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, t) => *b = t,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_parse_and_overrides_merge() {
+        let d = SlamConfig::defaults().expect("shipped config");
+        assert_eq!(
+            d.tracker,
+            TrackerConfig::default(),
+            "configs/slam.toml documents the built-in defaults"
+        );
+        let c =
+            SlamConfig::from_toml("[keyframes]\nthreshold = 2.5\n", "test", &d).expect("override");
+        assert_eq!(c.keyframes.threshold, 2.5);
+        assert_eq!(c.keyframes.usage_weight, d.keyframes.usage_weight);
+        let e = SlamConfig::from_toml("[tracker]\nfinest_level = 9\n", "mine.toml", &d)
+            .expect_err("invalid");
+        assert!(e.to_string().contains("mine.toml") && e.to_string().contains("finest_level"));
+        let e = SlamConfig::from_toml("[tracker]\nhuber = 1\n", "mine.toml", &d)
+            .expect_err("unknown key");
+        assert!(e.to_string().contains("huber"), "{e}");
+    }
+}

@@ -1,0 +1,157 @@
+//! The facade: starts the reader, tracking and mapping threads, collects what they report.
+
+use std::thread;
+use std::time::Instant;
+
+use cnnslam_core::{Frame, Pose};
+use cnnslam_dataset::Sequence;
+use crossbeam_channel::bounded;
+use serde::Serialize;
+
+use crate::config::SlamConfig;
+use crate::depth_source::DepthSource;
+use crate::error::SystemError;
+use crate::keyframe::KeyframeRecord;
+use crate::tracking::{self, TrackingChannels};
+
+/// What was tracked for one frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameResult {
+    pub index: usize,
+    pub timestamp: f64,
+    #[serde(skip)]
+    pub world_from_camera: Pose,
+    /// The keyframe it was tracked against.
+    pub keyframe: usize,
+    /// Good / (good + bad) residuals (the tracking quality).
+    pub good_ratio: f64,
+    pub good_share: f64,
+    /// Share of the keyframe's points inside this frame.
+    pub usage: f64,
+    pub iterations: usize,
+    /// Whether tracking passed the quality checks.
+    pub ok: bool,
+    pub keyframe_score: f64,
+    #[serde(skip)]
+    pub track_secs: f64,
+}
+
+/// Reported while the system runs, in order per thread.
+#[derive(Clone, Debug)]
+pub enum Event {
+    Frame(FrameResult),
+    Keyframe(KeyframeRecord),
+}
+
+/// Wall-clock figures of a run (not reproducible between runs).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Timings {
+    pub total_secs: f64,
+    pub frames_per_sec: f64,
+    /// Per frame on the tracking thread: pyramid, alignment, keyframe decision.
+    pub track_ms_mean: f64,
+    pub track_ms_max: f64,
+    /// Per keyframe on the mapping thread.
+    pub keyframe_ms_mean: f64,
+}
+
+/// Everything a run produced.
+#[derive(Clone, Debug)]
+pub struct RunOutput {
+    pub frames: Vec<FrameResult>,
+    pub keyframes: Vec<KeyframeRecord>,
+    pub timings: Timings,
+}
+
+fn spawn<T: Send + 'static>(
+    name: &str,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<thread::JoinHandle<T>, SystemError> {
+    thread::Builder::new()
+        .name(name.to_owned())
+        .spawn(f)
+        .map_err(|_| SystemError::Thread("spawn"))
+}
+
+/// Runs the system over `sequence`. `deterministic` runs tracking and mapping in lock-step (the
+/// tracker waits for each keyframe it asks for), so identical input gives identical output.
+/// `on_event` sees every frame and keyframe as it is reported (progress display).
+pub fn run(
+    mut sequence: Box<dyn Sequence>,
+    depth: Box<dyn DepthSource>,
+    config: &SlamConfig,
+    deterministic: bool,
+    mut on_event: impl FnMut(&Event),
+) -> Result<RunOutput, SystemError> {
+    let started = Instant::now();
+    let intrinsics = sequence.info().calibration.intrinsics;
+    let (frame_tx, frame_rx) = bounded::<Result<Frame, SystemError>>(config.read_ahead);
+    let (request_tx, request_rx) = bounded(2);
+    let (keyframe_tx, keyframe_rx) = bounded(2);
+    let (event_tx, event_rx) = bounded::<Event>(256);
+
+    let reader = spawn("reader", move || {
+        while let Some(frame) = sequence.next_frame() {
+            let failed = frame.is_err();
+            if frame_tx.send(frame.map_err(SystemError::from)).is_err() || failed {
+                break;
+            }
+        }
+    })?;
+    let tracking_config = config.clone();
+    let tracking_events = event_tx.clone();
+    let tracker = spawn("tracking", move || {
+        let channels = TrackingChannels {
+            frames: frame_rx,
+            requests: request_tx,
+            keyframes: keyframe_rx,
+            events: tracking_events,
+        };
+        tracking::run(&tracking_config, intrinsics, deterministic, channels)
+    })?;
+    let mapping_config = config.clone();
+    let mapper = spawn("mapping", move || {
+        crate::mapping::run(
+            &mapping_config,
+            depth.as_ref(),
+            &request_rx,
+            &keyframe_tx,
+            &event_tx,
+        )
+    })?;
+
+    let (mut frames, mut keyframes) = (Vec::new(), Vec::new());
+    for event in &event_rx {
+        on_event(&event);
+        match event {
+            Event::Frame(f) => frames.push(f),
+            Event::Keyframe(k) => keyframes.push(k),
+        }
+    }
+    let tracked = tracker
+        .join()
+        .map_err(|_| SystemError::Thread("tracking"))?;
+    let mapped = mapper.join().map_err(|_| SystemError::Thread("mapping"))?;
+    reader.join().map_err(|_| SystemError::Thread("reader"))?;
+    // The mapping error is the cause when both fail (the tracker only saw its message).
+    let keyframe_secs = mapped?;
+    tracked?;
+
+    let total_secs = started.elapsed().as_secs_f64();
+    #[allow(clippy::cast_precision_loss)]
+    let n = frames.len().max(1) as f64;
+    #[allow(clippy::cast_precision_loss)]
+    let timings = Timings {
+        total_secs,
+        frames_per_sec: frames.len() as f64 / total_secs.max(1e-9),
+        track_ms_mean: 1e3 * frames.iter().map(|f| f.track_secs).sum::<f64>() / n,
+        track_ms_max: 1e3 * frames.iter().map(|f| f.track_secs).fold(0.0, f64::max),
+        keyframe_ms_mean: 1e3 * keyframe_secs.iter().sum::<f64>()
+            / keyframe_secs.len().max(1) as f64,
+    };
+    Ok(RunOutput {
+        frames,
+        keyframes,
+        timings,
+    })
+}
