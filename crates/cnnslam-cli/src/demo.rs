@@ -1,21 +1,22 @@
-//! `cnnslam demo`: the main job on an embedded default. For now: render a short synthetic
-//! sequence, read it back through the dataset reader and check it against what was rendered.
-//! (The SLAM run takes this place once tracking lands.)
+//! `cnnslam demo`: the main job on an embedded default — render a synthetic sequence, run SLAM
+//! on it (ground-truth depth keyframes until the network lands) and score the trajectory.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{ensure, Result};
+use anyhow::Result;
 use clap::Args;
-use cnnslam_dataset::{open, Layout, OpenOptions, Sequence};
+use cnnslam_dataset::Layout;
 use cnnslam_synth::{preset, Synthesizer};
+
+use crate::run::{run_to_folder, DepthArg, RunArgs};
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
-    /// Where to write the sequence (default: a new folder under ./out/).
+    /// Where to write the sequence and the run (default: a new folder under ./out/).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Number of frames to render.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 150)]
     pub frames: usize,
     /// Preset of the synthetic suite.
     #[arg(long, default_value = "office0")]
@@ -40,35 +41,36 @@ fn fresh_folder() -> PathBuf {
 pub fn run(args: &DemoArgs) -> Result<()> {
     let out = args.out.clone().unwrap_or_else(fresh_folder);
     let mut config = preset(&args.preset)?;
-    config.frames = args.frames.max(1);
+    config.frames = args.frames.max(2);
     let replay = crate::synth::replay_source(&config, None)?;
     let synth = Synthesizer::new(config, replay.as_deref())?;
+    let sequence = out.join("sequence");
     eprintln!(
         "demo: rendering {} frames of `{}` into {}",
         synth.poses().len(),
         args.preset,
-        out.display()
+        sequence.display()
     );
-    let fps = crate::synth::write_sequence(&synth, &out, Layout::Tum, false)?;
-    let mut sequence = open(&out, &OpenOptions::default())?;
-    print!("{}", crate::info::describe(sequence.info()));
-    let mut checked = 0;
-    while let Some(frame) = sequence.next_frame() {
-        let frame = frame?;
-        let want = synth.poses()[frame.index];
-        let got = frame.world_from_camera.unwrap_or_default();
-        ensure!(
-            (got.translation.vector - want.translation.vector).norm() < 1e-6,
-            "frame {}: pose read back differs",
-            frame.index
-        );
-        ensure!(
-            frame.depth.is_some() && frame.labels.is_some(),
-            "frame {}: depth or labels missing",
-            frame.index
-        );
-        checked += 1;
-    }
-    println!("demo: rendered at {fps:.1} frames/s; read back {checked} frames with poses, depth and labels from {}", out.display());
+    crate::synth::write_sequence(&synth, &sequence, Layout::Tum, false)?;
+    let run = RunArgs {
+        dataset: sequence.clone(),
+        format: None,
+        calib: None,
+        out: out.join("run"),
+        depth: DepthArg::Gt,
+        config: None,
+        deterministic: false,
+        affine_brightness: false,
+        max_frames: None,
+        quiet: false,
+    };
+    eprintln!("demo: running SLAM on it into {}", run.out.display());
+    run_to_folder(&run)?;
+    println!(
+        "demo: score it again or plot it with `cnnslam eval --dataset {} --run {} --plots {}`",
+        sequence.display(),
+        run.out.display(),
+        out.join("plots").display()
+    );
     Ok(())
 }

@@ -204,8 +204,9 @@ pub fn rotation(
         .collect()
 }
 
-/// One lap of an ellipse about the room's middle, looking outwards at the walls; the last frame
-/// has exactly the pose of the first.
+/// One lap of an ellipse about the room's middle, looking across the room (at a point that
+/// circles the centre, so the view sweeps the far walls and the furniture along them, as when
+/// walking round a table); the last frame has exactly the pose of the first.
 pub fn closed_loop(
     room: &Vector3<f64>,
     frames: usize,
@@ -214,7 +215,7 @@ pub fn closed_loop(
 ) -> Vec<Pose> {
     let (centre, half) = free_region(room, 1.1);
     let phase0 = rng.random_range(0.0..TAU);
-    let look_offset = rng.random_range(-0.5..0.5);
+    let look_ahead = rng.random_range(0.4..0.9);
     let n = frames.max(2) - 1;
     (0..frames)
         .map(|i| {
@@ -228,9 +229,13 @@ pub fn closed_loop(
                 centre.y + half.y * 0.7 * a.sin(),
                 z,
             );
-            let view = a + look_offset;
-            let dir = Vector3::new(view.cos(), view.sin(), -0.3);
-            look_at(eye, eye + dir, 0.0)
+            // The target runs ahead of the camera on a small circle about the centre.
+            let target = Vector3::new(
+                centre.x + 0.3 * half.x * (a + look_ahead).cos(),
+                centre.y + 0.3 * half.y * (a + look_ahead).sin(),
+                config.height - 0.5,
+            );
+            look_at(eye, target, 0.0)
         })
         .collect()
 }

@@ -73,10 +73,10 @@ impl SlamConfig {
 
     fn validate(&self) -> Result<(), String> {
         let t = &self.tracker;
-        if t.pyramid_levels == 0 || t.finest_level >= t.pyramid_levels {
+        if t.pyramid_levels == 0 || t.finest_width < t.coarsest_width {
             return Err(format!(
-                "tracker.finest_level ({}) must be below tracker.pyramid_levels ({})",
-                t.finest_level, t.pyramid_levels
+                "tracker.pyramid_levels ({}) must be positive and tracker.finest_width ({}) at least tracker.coarsest_width ({})",
+                t.pyramid_levels, t.finest_width, t.coarsest_width
             ));
         }
         if t.max_iterations.is_empty() || t.max_iterations.contains(&0) {
@@ -139,9 +139,9 @@ mod tests {
             SlamConfig::from_toml("[keyframes]\nthreshold = 2.5\n", "test", &d).expect("override");
         assert_eq!(c.keyframes.threshold, 2.5);
         assert_eq!(c.keyframes.usage_weight, d.keyframes.usage_weight);
-        let e = SlamConfig::from_toml("[tracker]\nfinest_level = 9\n", "mine.toml", &d)
+        let e = SlamConfig::from_toml("[tracker]\nfinest_width = 9\n", "mine.toml", &d)
             .expect_err("invalid");
-        assert!(e.to_string().contains("mine.toml") && e.to_string().contains("finest_level"));
+        assert!(e.to_string().contains("mine.toml") && e.to_string().contains("finest_width"));
         let e = SlamConfig::from_toml("[tracker]\nhuber = 1\n", "mine.toml", &d)
             .expect_err("unknown key");
         assert!(e.to_string().contains("huber"), "{e}");

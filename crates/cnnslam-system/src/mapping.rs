@@ -46,10 +46,13 @@ pub fn run(
             &inverse_depth_variance,
             &config.tracker,
         );
-        let finest = config
-            .tracker
-            .finest_level
-            .min(reference.levels.len().saturating_sub(1));
+        let widths: Vec<usize> = request
+            .pyramid
+            .levels
+            .iter()
+            .map(|l| l.image.width)
+            .collect();
+        let (finest, _) = config.tracker.tracked_levels(&widths);
         let record = KeyframeRecord {
             id: request.id,
             frame_index: request.frame.index,
@@ -73,9 +76,9 @@ pub fn run(
         events
             .send(Event::Keyframe(record))
             .map_err(|_| SystemError::Thread("main"))?;
-        keyframes
-            .send(Ok(Arc::new(keyframe)))
-            .map_err(|_| SystemError::Thread("tracking"))?;
+        // The tracker may have finished the sequence while this keyframe was being made (one
+        // asked for at the last frames); the keyframe is recorded all the same.
+        let _ = keyframes.send(Ok(Arc::new(keyframe)));
     }
     Ok(seconds)
 }

@@ -161,7 +161,8 @@ impl Tracking<'_> {
             &self.config.tracker,
         );
         if !result.ok {
-            // Retry from the keyframe's own pose before giving up on this frame.
+            // Retry from the keyframe's own pose; take the retry only if it passes the checks
+            // (a lower error alone can mean fewer points in view, not a better pose).
             let retry = track(
                 &keyframe.reference,
                 &pyramid,
@@ -169,7 +170,7 @@ impl Tracking<'_> {
                 self.brightness,
                 &self.config.tracker,
             );
-            if retry.ok || retry.error < result.error {
+            if retry.ok {
                 result = retry;
             }
         }
@@ -194,7 +195,10 @@ impl Tracking<'_> {
             started.elapsed().as_secs_f64(),
         );
         self.emit(frame_result)?;
-        if result.ok && !self.pending && score > self.config.keyframes.threshold {
+        // A frame may become a keyframe when its residuals are mostly good, even if few pixels
+        // have texture (a painted wall in view): waiting would only age the keyframe further.
+        let trusted = result.good_ratio > self.config.tracker.min_good_ratio;
+        if trusted && !self.pending && score > self.config.keyframes.threshold {
             self.request_keyframe(frame, pyramid, world_from_frame)?;
             if self.deterministic {
                 self.receive_keyframe(true)?;

@@ -8,8 +8,11 @@ use serde::{Deserialize, Serialize};
 pub struct TrackerConfig {
     /// Pyramid levels below the input (each a 2×2 mean of the finer one).
     pub pyramid_levels: usize,
-    /// The finest level tracked (0 = input resolution; LSD-SLAM stops at 1, half resolution).
-    pub finest_level: usize,
+    /// Tracking ends at the first level at most this wide (LSD-SLAM stops at half resolution:
+    /// 320 for 640×480 input) …
+    pub finest_width: usize,
+    /// … and starts at the coarsest level at least this wide.
+    pub coarsest_width: usize,
     /// Most iterations per level, from the finest level upwards (the last entry serves coarser ones).
     pub max_iterations: Vec<usize>,
     /// A keyframe pixel is used when its gradient magnitude reaches this (0–255 scale).
@@ -36,7 +39,8 @@ impl Default for TrackerConfig {
     fn default() -> Self {
         Self {
             pyramid_levels: 5,
-            finest_level: 1,
+            finest_width: 320,
+            coarsest_width: 40,
             max_iterations: vec![20, 50, 100, 100],
             min_gradient: 5.0,
             photometric_variance: 16.0,
@@ -52,14 +56,44 @@ impl Default for TrackerConfig {
 }
 
 impl TrackerConfig {
-    /// Most iterations at `level`.
+    /// The levels tracked, finest and coarsest, for a pyramid with these level widths.
     #[must_use]
-    pub fn iterations_at(&self, level: usize) -> usize {
-        let i = level.saturating_sub(self.finest_level);
+    pub fn tracked_levels(&self, widths: &[usize]) -> (usize, usize) {
+        let last = widths.len().saturating_sub(1);
+        let finest = widths
+            .iter()
+            .position(|&w| w <= self.finest_width)
+            .unwrap_or(last);
+        let coarsest = widths
+            .iter()
+            .rposition(|&w| w >= self.coarsest_width)
+            .unwrap_or(0)
+            .max(finest);
+        (finest, coarsest)
+    }
+
+    /// Most iterations at `level`, `finest` being the finest level tracked.
+    #[must_use]
+    pub fn iterations_at(&self, level: usize, finest: usize) -> usize {
+        let i = level.saturating_sub(finest);
         self.max_iterations
             .get(i)
             .or(self.max_iterations.last())
             .copied()
             .unwrap_or(20)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracked_levels_follow_the_input_size() {
+        let c = TrackerConfig::default();
+        assert_eq!(c.tracked_levels(&[640, 320, 160, 80, 40]), (1, 4));
+        assert_eq!(c.tracked_levels(&[320, 160, 80, 40, 20]), (0, 3));
+        assert_eq!(c.tracked_levels(&[1280, 640, 320, 160, 80]), (2, 4));
+        assert_eq!(c.tracked_levels(&[64, 32]), (0, 0));
     }
 }

@@ -117,9 +117,8 @@ fn linearise(
         if !(u >= 1.0 && v >= 1.0 && u < max_x && v < max_y) {
             continue;
         }
-        let intensity = level.image.bilinear(u, v);
-        let gx = level.gx.bilinear(u, v) * fx;
-        let gy = level.gy.bilinear(u, v) * fy;
+        let [intensity, gx, gy] = level.sample(u, v);
+        let (gx, gy) = (gx * fx, gy * fy);
         let residual = intensity - (brightness.a * p.intensity + brightness.b);
         // ∂X'/∂ρ = −(X' − t) / ρ; ∂r/∂ρ through the projection.
         let (dx, dy, dz) = (
@@ -228,19 +227,19 @@ pub fn track(
     let mut pose = *initial;
     let mut brightness = initial_brightness;
     let mut iterations = 0;
-    let coarsest = frame
-        .levels
-        .len()
-        .min(reference.levels.len())
-        .saturating_sub(1);
-    let finest = config.finest_level.min(coarsest);
+    let usable = frame.levels.len().min(reference.levels.len());
+    let widths: Vec<usize> = frame.levels[..usable]
+        .iter()
+        .map(|l| l.image.width)
+        .collect();
+    let (finest, coarsest) = config.tracked_levels(&widths);
     let mut last = None;
     for level_index in (finest..=coarsest).rev() {
         let level = &frame.levels[level_index];
         let points = &reference.levels[level_index];
         let mut lin = linearise(points, level, &pose, brightness, config);
         let mut lambda = 0.0;
-        for _ in 0..config.iterations_at(level_index) {
+        for _ in 0..config.iterations_at(level_index, finest) {
             iterations += 1;
             let converged = loop {
                 let Some(step) = solve(&lin, lambda, config.affine_brightness) else {

@@ -1,0 +1,102 @@
+//! The system on in-memory rendered frames (`cnnslam-synth` preset `office1`, seed 1001): the
+//! keyframe graph, shutdown while a keyframe is still being made, and lock-step determinism.
+
+use cnnslam_core::{Calibration, Frame};
+use cnnslam_dataset::{Format, Sequence, SequenceInfo};
+use cnnslam_synth::{preset, Synthesizer};
+use cnnslam_system::{run, GroundTruthDepth, SlamConfig};
+
+/// Rendered frames as a sequence.
+struct Rendered {
+    info: SequenceInfo,
+    frames: std::vec::IntoIter<Frame>,
+}
+
+fn rendered(frames: usize) -> Rendered {
+    let mut config = preset("office1").expect("preset");
+    config.frames = frames;
+    config.width = Some(320);
+    config.height = Some(240);
+    let s = Synthesizer::new(config, None).expect("synth");
+    let list: Vec<Frame> = (0..frames)
+        .map(|i| {
+            let f = s.render_frame(i);
+            Frame {
+                index: i,
+                timestamp: s.timestamp(i),
+                rgb: f.rgb,
+                depth: Some(f.depth),
+                labels: None,
+                world_from_camera: Some(s.poses()[i]),
+            }
+        })
+        .collect();
+    let info = SequenceInfo {
+        format: Format::Folder,
+        root: "rendered".into(),
+        frame_count: frames,
+        duration_secs: s.timestamp(frames - 1),
+        calibration: Calibration::pinhole(s.intrinsics()),
+        calibration_source: "synth".into(),
+        undistorting: false,
+        has_depth: true,
+        has_poses: true,
+        has_labels: false,
+        depth_frames: frames,
+        pose_frames: frames,
+        label_frames: 0,
+        notes: Vec::new(),
+    };
+    Rendered {
+        info,
+        frames: list.into_iter(),
+    }
+}
+
+impl Sequence for Rendered {
+    fn info(&self) -> &SequenceInfo {
+        &self.info
+    }
+
+    fn next_frame(&mut self) -> Option<cnnslam_dataset::Result<Frame>> {
+        self.frames.next().map(Ok)
+    }
+}
+
+fn depth() -> Box<GroundTruthDepth> {
+    Box::new(GroundTruthDepth {
+        inverse_depth_sigma: 0.001,
+    })
+}
+
+/// With a tiny threshold every frame asks for a keyframe, so the last one is still being made
+/// when the frames run out: the run must end cleanly and record it.
+#[test]
+fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 1e-9;
+    for _ in 0..3 {
+        let out =
+            run(Box::new(rendered(12)), depth(), &config, false, |_| {}).expect("clean shutdown");
+        assert_eq!(out.frames.len(), 12);
+        assert!(out.keyframes.len() >= 3);
+        for (i, k) in out.keyframes.iter().enumerate() {
+            assert_eq!(k.id, i);
+            assert_eq!(k.parent, i.checked_sub(1));
+        }
+    }
+}
+
+#[test]
+fn lock_step_runs_repeat_exactly() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.05;
+    let a = run(Box::new(rendered(20)), depth(), &config, true, |_| {}).expect("run");
+    let b = run(Box::new(rendered(20)), depth(), &config, true, |_| {}).expect("run");
+    assert!(a.keyframes.len() >= 2);
+    assert_eq!(a.keyframes, b.keyframes);
+    for (x, y) in a.frames.iter().zip(&b.frames) {
+        assert_eq!(x.world_from_camera, y.world_from_camera);
+        assert_eq!(x.keyframe, y.keyframe);
+    }
+}

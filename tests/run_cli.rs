@@ -1,0 +1,169 @@
+//! `cnnslam run` end to end on short synthetic sequences: accuracy with ground-truth depth,
+//! byte-identical deterministic runs, the keyframe graph, and clear errors for bad input.
+
+use std::fs;
+use std::path::Path;
+use std::process::Command;
+
+fn cnnslam(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
+        .args(args)
+        .output()
+        .expect("runs cnnslam");
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8")
+}
+
+fn synth(preset: &str, frames: &str, out: &Path) {
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--preset",
+        preset,
+        "--frames",
+        frames,
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--out",
+        s(out),
+    ]);
+    assert!(ok, "{err}");
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(path).expect("run.json")).expect("json")
+}
+
+/// `office1` (seed 1001), 90 frames at 320×240: every frame tracked, ATE under 1 cm.
+#[test]
+fn tracks_a_synthetic_sequence_within_a_centimetre() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("seq");
+    synth("office1", "90", &data);
+    let out = tmp.path().join("run");
+    let (ok, stdout, err) = cnnslam(&["run", "--dataset", s(&data), "--out", s(&out), "--quiet"]);
+    assert!(ok, "{err}");
+    let report = json(&out.join("run.json"));
+    let ate = report["ate_se3_rmse_m"].as_f64().expect("ate");
+    eprintln!("{stdout}");
+    assert!(ate < 0.01, "ATE {ate} m");
+    assert_eq!(report["tracking_failures"].as_u64(), Some(0));
+    assert_eq!(report["frames"].as_u64(), Some(90));
+    let trajectory = fs::read_to_string(out.join("trajectory.txt")).expect("trajectory");
+    assert_eq!(
+        trajectory.lines().filter(|l| !l.starts_with('#')).count(),
+        90
+    );
+    // The keyframe graph: each keyframe's parent is the one before it.
+    let keyframes = report["keyframes"].as_array().expect("keyframes");
+    assert!(
+        keyframes.len() >= 2,
+        "the camera moves far enough for new keyframes"
+    );
+    for (i, k) in keyframes.iter().enumerate() {
+        assert_eq!(k["id"].as_u64(), Some(i as u64));
+        assert_eq!(k["parent"].as_u64(), i.checked_sub(1).map(|p| p as u64));
+    }
+    let tracking = fs::read_to_string(out.join("tracking.txt")).expect("tracking.txt");
+    assert_eq!(tracking.lines().filter(|l| !l.starts_with('#')).count(), 90);
+    // Evaluating the run folder gives the same ATE.
+    let (ok, stdout, err) = cnnslam(&["eval", "--dataset", s(&data), "--run", s(&out)]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains(&format!("rmse      {ate:.6}")), "{stdout}");
+}
+
+#[test]
+fn deterministic_runs_are_byte_identical() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("seq");
+    synth("living1", "40", &data);
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    for out in [&a, &b] {
+        let (ok, _, err) = cnnslam(&[
+            "run",
+            "--dataset",
+            s(&data),
+            "--out",
+            s(out),
+            "--deterministic",
+            "--quiet",
+        ]);
+        assert!(ok, "{err}");
+    }
+    for file in [
+        "trajectory.txt",
+        "keyframes.txt",
+        "tracking.txt",
+        "run.json",
+    ] {
+        assert_eq!(
+            fs::read(a.join(file)).expect("a"),
+            fs::read(b.join(file)).expect("b"),
+            "{file} differs"
+        );
+    }
+    assert!(
+        a.join("timings.json").is_file(),
+        "wall-clock timings are kept apart in deterministic mode"
+    );
+    assert!(json(&a.join("run.json")).get("timings").is_none());
+}
+
+#[test]
+fn bad_input_is_refused_clearly() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    // No ground-truth depth: an image folder.
+    let folder = tmp.path().join("images");
+    fs::create_dir_all(&folder).expect("mkdir");
+    image::RgbImage::new(32, 24)
+        .save(folder.join("0.png"))
+        .expect("png");
+    fs::write(
+        folder.join("calibration.yaml"),
+        "fx: 30\nfy: 30\ncx: 15.5\ncy: 11.5\nwidth: 32\nheight: 24\n",
+    )
+    .expect("w");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&folder),
+        "--out",
+        s(&tmp.path().join("r1")),
+        "--quiet",
+    ]);
+    assert!(!ok && err.contains("has no ground-truth depth"), "{err}");
+    // An output folder with files in it.
+    let used = tmp.path().join("used");
+    fs::create_dir_all(&used).expect("mkdir");
+    fs::write(used.join("keep.txt"), "mine").expect("w");
+    let (ok, _, err) = cnnslam(&["run", "--dataset", s(&folder), "--out", s(&used), "--quiet"]);
+    assert!(!ok && err.contains("not empty"), "{err}");
+    assert_eq!(
+        fs::read_to_string(used.join("keep.txt")).expect("kept"),
+        "mine"
+    );
+    // A bad config key names the file.
+    let cfg = tmp.path().join("bad.toml");
+    fs::write(&cfg, "[tracker]\nlevels = 3\n").expect("w");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&folder),
+        "--out",
+        s(&tmp.path().join("r2")),
+        "--config",
+        s(&cfg),
+    ]);
+    assert!(
+        !ok && err.contains("bad.toml") && err.contains("levels"),
+        "{err}"
+    );
+}
