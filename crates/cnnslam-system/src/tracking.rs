@@ -128,10 +128,12 @@ impl Tracking<'_> {
 
     fn process(&mut self, frame: Frame) -> Result<(), SystemError> {
         let started = Instant::now();
-        let pyramid = Pyramid::new(
-            Plane::from_rgb(&frame.rgb),
+        let grey = Plane::from_rgb(&frame.rgb);
+        let pyramid = Pyramid::with_detail(
+            grey,
             &self.intrinsics,
             self.config.tracker.pyramid_levels,
+            self.config.tracker.finest_width,
         );
         self.receive_keyframe(self.deterministic)?;
         let Some(keyframe) = self.current.clone() else {

@@ -36,13 +36,25 @@ fn main() {
         for _ in 0..rounds {
             pose = Pose::identity();
             for g in &greys[1..] {
-                let frame = Pyramid::new(g.clone(), &k, config.pyramid_levels);
+                let frame =
+                    Pyramid::with_detail(g.clone(), &k, config.pyramid_levels, config.finest_width);
                 let r = track(&reference, &frame, &pose, Brightness::default(), &config);
                 iterations += r.iterations;
                 pose = r.pose;
             }
         }
         let n = rounds * (greys.len() - 1);
+        let pyramid_started = Instant::now();
+        for g in &greys[1..] {
+            std::hint::black_box(Pyramid::with_detail(
+                g.clone(),
+                &k,
+                config.pyramid_levels,
+                config.finest_width,
+            ));
+        }
+        #[allow(clippy::cast_precision_loss)]
+        let pyramid_ms = pyramid_started.elapsed().as_secs_f64() * 1e3 / (greys.len() - 1) as f64;
         #[allow(clippy::cast_precision_loss)]
         let per_frame = started.elapsed().as_secs_f64() / n as f64;
         let truth = s.poses()[30].inverse() * s.poses()[0];
@@ -50,7 +62,7 @@ fn main() {
         #[allow(clippy::cast_precision_loss)]
         let mean_iterations = iterations as f64 / n as f64;
         println!(
-            "{name:8} track 320x240 (from 640x480 input): {:7.1} frames/s per core ({:.2} ms/frame, {mean_iterations:.1} iterations, {} points at 320x240; keyframe set-up {setup_ms:.1} ms; frame 30 error {error_mm:.2} mm)",
+            "{name:8} track 320x240 (from 640x480 input): {:7.1} frames/s per core ({:.2} ms/frame, {mean_iterations:.1} iterations, {} points at 320x240; keyframe set-up {setup_ms:.1} ms; frame 30 error {error_mm:.2} mm; of which pyramid {pyramid_ms:.2} ms)",
             1.0 / per_frame,
             per_frame * 1e3,
             reference.levels[1].len()

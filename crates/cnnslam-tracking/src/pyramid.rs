@@ -17,7 +17,16 @@ pub struct Level {
 }
 
 impl Level {
-    fn new(image: Plane, intrinsics: Intrinsics) -> Self {
+    fn new(image: Plane, intrinsics: Intrinsics, detailed: bool) -> Self {
+        if !detailed {
+            return Self {
+                image,
+                gx: Plane::new(0, 0),
+                gy: Plane::new(0, 0),
+                intrinsics,
+                packed: Vec::new(),
+            };
+        }
         let (gx, gy) = image.gradients();
         let packed = image
             .data
@@ -33,6 +42,12 @@ impl Level {
             intrinsics,
             packed,
         }
+    }
+
+    /// Whether gradients were computed for this level (see [`Pyramid::with_detail`]).
+    #[must_use]
+    pub fn is_detailed(&self) -> bool {
+        !self.packed.is_empty()
     }
 
     /// Intensity and gradient at `(x, y)` by bilinear interpolation; the caller keeps
@@ -69,23 +84,31 @@ pub struct Pyramid {
 }
 
 impl Pyramid {
-    /// Builds `levels` levels (at least 1) from a grey image with intrinsics `k`.
+    /// Builds `levels` levels (at least 1) from a grey image with intrinsics `k`, all with
+    /// gradients.
     #[must_use]
     pub fn new(image: Plane, k: &Intrinsics, levels: usize) -> Self {
-        let mut out = Vec::with_capacity(levels.max(1));
-        let mut current = image;
+        Self::with_detail(image, k, levels, usize::MAX)
+    }
+
+    /// As [`Pyramid::new`], but levels wider than `detail_width` get no gradients: the tracker
+    /// never looks at them, and at 640×480 they would cost more than all the others together.
+    #[must_use]
+    pub fn with_detail(image: Plane, k: &Intrinsics, levels: usize, detail_width: usize) -> Self {
+        let mut out: Vec<Level> = Vec::with_capacity(levels.max(1));
         let mut intrinsics = *k;
-        for l in 0..levels.max(1) {
-            if l > 0 {
-                current = current.downsample();
+        let mut next = Some(image);
+        while let Some(current) = next.take() {
+            let small = current.width < 8 || current.height < 8;
+            let coarser = (out.len() + 1 < levels.max(1) && !small).then(|| current.downsample());
+            let detailed = current.width <= detail_width;
+            out.push(Level::new(current, intrinsics, detailed));
+            if let Some(c) = coarser {
                 intrinsics = intrinsics.resized(
-                    u32::try_from(current.width).unwrap_or(1),
-                    u32::try_from(current.height).unwrap_or(1),
+                    u32::try_from(c.width).unwrap_or(1),
+                    u32::try_from(c.height).unwrap_or(1),
                 );
-            }
-            out.push(Level::new(current.clone(), intrinsics));
-            if current.width < 8 || current.height < 8 {
-                break;
+                next = Some(c);
             }
         }
         Self { levels: out }

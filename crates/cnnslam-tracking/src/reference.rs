@@ -102,6 +102,10 @@ impl KeyframeReference {
                 let prev = &pyramid.levels[l - 1].image;
                 (idepth, var) = downsample_inverse_depth(&idepth, &var, prev.width, prev.height);
             }
+            if !level.is_detailed() {
+                levels.push(Vec::new());
+                continue;
+            }
             let k = &level.intrinsics;
             #[allow(clippy::cast_possible_truncation)]
             let (fx_inv, fy_inv, cx, cy) = (

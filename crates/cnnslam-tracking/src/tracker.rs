@@ -100,8 +100,14 @@ fn linearise(
         (level.image.height - 2) as f32,
     );
     let two_sigma_i2 = 2.0 * config.photometric_variance;
+    // Sums are kept in f32 over blocks of points (fast, vectorisable) and flushed into f64 (so
+    // that tens of thousands of terms do not lose precision).
+    let n = if config.affine_brightness { 8 } else { 6 };
     let mut h = [[0.0f64; 8]; 8];
     let mut g = [0.0f64; 8];
+    let mut hb = [[0.0f32; 8]; 8];
+    let mut gb = [0.0f32; 8];
+    let mut in_block = 0usize;
     let (mut error, mut count, mut good, mut bad) = (0.0f64, 0usize, 0usize, 0usize);
     for p in points {
         let [px, py, pz] = p.point;
@@ -120,12 +126,8 @@ fn linearise(
         let [intensity, gx, gy] = level.sample(u, v);
         let (gx, gy) = (gx * fx, gy * fy);
         let residual = intensity - (brightness.a * p.intensity + brightness.b);
-        // ∂X'/∂ρ = −(X' − t) / ρ; ∂r/∂ρ through the projection.
-        let (dx, dy, dz) = (
-            -(x - t.x) / p.inverse_depth,
-            -(y - t.y) / p.inverse_depth,
-            -(z - t.z) / p.inverse_depth,
-        );
+        // ∂X'/∂ρ = −(X' − t) / ρ = −(X' − t) · z_keyframe; ∂r/∂ρ through the projection.
+        let (dx, dy, dz) = (-(x - t.x) * pz, -(y - t.y) * pz, -(z - t.z) * pz);
         let dr_drho = gx * z_inv * (dx - x * z_inv * dz) + gy * z_inv * (dy - y * z_inv * dz);
         let sigma2 = two_sigma_i2 + dr_drho * dr_drho * p.inverse_depth_variance;
         let normalised = residual / sigma2.sqrt();
@@ -140,24 +142,29 @@ fn linearise(
         }
         let (xz, yz) = (x * z_inv, y * z_inv);
         let j = [
-            f64::from(gx * z_inv),
-            f64::from(gy * z_inv),
-            f64::from(-(gx * xz + gy * yz) * z_inv),
-            f64::from(-gx * xz * yz - gy * (1.0 + yz * yz)),
-            f64::from(gx * (1.0 + xz * xz) + gy * xz * yz),
-            f64::from(-gx * yz + gy * xz),
-            f64::from(-p.intensity),
+            gx * z_inv,
+            gy * z_inv,
+            -(gx * xz + gy * yz) * z_inv,
+            -gx * xz * yz - gy * (1.0 + yz * yz),
+            gx * (1.0 + xz * xz) + gy * xz * yz,
+            -gx * yz + gy * xz,
+            -p.intensity,
             -1.0,
         ];
-        let (w, res) = (f64::from(w), f64::from(residual));
-        for a in 0..8 {
+        for a in 0..n {
             let wa = w * j[a];
-            g[a] += wa * res;
-            for b in a..8 {
-                h[a][b] += wa * j[b];
+            gb[a] += wa * residual;
+            for b in a..n {
+                hb[a][b] += wa * j[b];
             }
         }
+        in_block += 1;
+        if in_block == 256 {
+            flush(&mut h, &mut g, &mut hb, &mut gb);
+            in_block = 0;
+        }
     }
+    flush(&mut h, &mut g, &mut hb, &mut gb);
     let mut hessian = Mat8::zeros();
     for a in 0..8 {
         for b in a..8 {
@@ -178,6 +185,18 @@ fn linearise(
         good,
         bad,
         inside: count,
+    }
+}
+
+/// Adds the f32 block sums into the f64 totals and clears them.
+fn flush(h: &mut [[f64; 8]; 8], g: &mut [f64; 8], hb: &mut [[f32; 8]; 8], gb: &mut [f32; 8]) {
+    for a in 0..8 {
+        g[a] += f64::from(gb[a]);
+        gb[a] = 0.0;
+        for b in a..8 {
+            h[a][b] += f64::from(hb[a][b]);
+            hb[a][b] = 0.0;
+        }
     }
 }
 
