@@ -66,7 +66,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     };
     eprintln!("demo: running SLAM on it into {}", run.out.display());
     run_to_folder(&run)?;
-    println!(
+    crate::say!(
         "demo: score it again or plot it with `cnnslam eval --dataset {} --run {} --plots {}`",
         sequence.display(),
         run.out.display(),

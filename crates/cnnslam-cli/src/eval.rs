@@ -455,7 +455,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
-    print!("{}", table(&report, false));
+    crate::say!("{}", table(&report, false).trim_end());
     if let Some(path) = &args.json {
         write_new(path, &serde_json::to_string_pretty(&report)?)?;
     }

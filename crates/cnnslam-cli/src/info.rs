@@ -85,6 +85,6 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         ..OpenOptions::default()
     };
     let sequence = open(&args.dataset, &options)?;
-    print!("{}", describe(sequence.info()));
+    crate::say!("{}", describe(sequence.info()).trim_end());
     Ok(())
 }

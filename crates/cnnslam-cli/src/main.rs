@@ -1,5 +1,19 @@
 //! `cnnslam`: monocular semantic SLAM (CNN-SLAM) from the command line.
 
+/// Prints a report line to stdout. A closed pipe (`cnnslam … | head`) ends the output quietly
+/// instead of panicking as `println!` does; other write errors are reported on stderr.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            if e.kind() != std::io::ErrorKind::BrokenPipe {
+                eprintln!("error: cannot write to stdout: {e}");
+            }
+        }
+    }};
+}
+pub(crate) use say;
+
 mod demo;
 mod eval;
 mod info;

@@ -254,7 +254,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         )
         .context("cannot write timings.json")?;
     }
-    println!(
+    crate::say!(
         "tracked {} frames, {} keyframes, {} tracking failures, mean quality {:.3}; {:.1} frames/s (tracking {:.2} ms/frame)",
         output.frames.len(),
         output.keyframes.len(),
@@ -264,12 +264,15 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         output.timings.track_ms_mean
     );
     if let (Some(a), Some(b)) = (&se3, &sim3) {
-        println!(
+        crate::say!(
             "ATE: {:.4} m (SE(3), {} pairs); {:.4} m (Sim(3), scale {:.4})",
-            a.stats.rmse, a.stats.count, b.stats.rmse, b.transform.scale
+            a.stats.rmse,
+            a.stats.count,
+            b.stats.rmse,
+            b.transform.scale
         );
     }
-    println!("wrote {}", args.out.display());
+    crate::say!("wrote {}", args.out.display());
     Ok((output, se3.map(|r| r.stats.rmse)))
 }
 

@@ -180,7 +180,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     if args.list {
         for (name, text) in PRESETS {
             let c = SynthConfig::from_toml(text, name)?;
-            println!("{name:10} {:4} frames  {}", c.frames, c.description);
+            crate::say!("{name:10} {:4} frames  {}", c.frames, c.description);
         }
         return Ok(());
     }

@@ -61,19 +61,20 @@ impl Level {
         let (fx, fy) = (x - ix as f32, y - iy as f32);
         let w = self.image.width;
         let i = iy * w + ix;
-        let (a, b, c, d) = (
-            self.packed[i],
-            self.packed[i + 1],
-            self.packed[i + w],
-            self.packed[i + w + 1],
-        );
+        // Two slices instead of four indexings: two bounds checks per sample.
+        let (top, bottom) = (&self.packed[i..i + 2], &self.packed[i + w..i + w + 2]);
+        let (a, b, c, d) = (top[0], top[1], bottom[0], bottom[1]);
         let (wa, wb, wc, wd) = (
             (1.0 - fx) * (1.0 - fy),
             fx * (1.0 - fy),
             (1.0 - fx) * fy,
             fx * fy,
         );
-        [0, 1, 2].map(|k| wa * a[k] + wb * b[k] + wc * c[k] + wd * d[k])
+        [
+            wa * a[0] + wb * b[0] + wc * c[0] + wd * d[0],
+            wa * a[1] + wb * b[1] + wc * c[1] + wd * d[1],
+            wa * a[2] + wb * b[2] + wc * c[2] + wd * d[2],
+        ]
     }
 }
 

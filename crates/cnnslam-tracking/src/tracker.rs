@@ -58,14 +58,15 @@ struct Linearisation {
     inside: usize,
 }
 
-/// The Huber weight of a normalised residual (ALGORITHM.md §2): 1 inside `k`, `k / |x|` outside.
+/// The Huber weight of a residual `r` of variance `σ²` (ALGORITHM.md §2): 1 when
+/// `|r/σ| < k`, `k / |r/σ|` outside; written with squares so that inliers need no square root.
 #[inline]
-fn huber_weight(normalised: f32, k: f32) -> f32 {
-    let a = normalised.abs();
-    if a < k {
+fn huber_weight(residual: f32, sigma2: f32, k: f32) -> f32 {
+    let normalised2 = residual * residual / sigma2;
+    if normalised2 < k * k {
         1.0
     } else {
-        k / a
+        k / normalised2.sqrt()
     }
 }
 
@@ -130,8 +131,7 @@ fn linearise(
         let (dx, dy, dz) = (-(x - t.x) * pz, -(y - t.y) * pz, -(z - t.z) * pz);
         let dr_drho = gx * z_inv * (dx - x * z_inv * dz) + gy * z_inv * (dy - y * z_inv * dz);
         let sigma2 = two_sigma_i2 + dr_drho * dr_drho * p.inverse_depth_variance;
-        let normalised = residual / sigma2.sqrt();
-        let hw = huber_weight(normalised, config.huber_threshold);
+        let hw = huber_weight(residual, sigma2, config.huber_threshold);
         let w = hw / sigma2;
         count += 1;
         error += f64::from(w * residual * residual);
