@@ -160,3 +160,55 @@ fn unrelated_images_fail_the_quality_check() {
     );
     assert!(!r.ok, "tracking another room must be reported as failed");
 }
+
+/// An exposure change of ±8 % between keyframe and frame (`office2`, frames 0 and 8): with
+/// affine brightness estimation the pose stays within 1.5 mm and the gain follows the exposure.
+#[test]
+fn affine_brightness_absorbs_exposure_changes() {
+    let s = synth("office2", 9);
+    let k = s.intrinsics();
+    let keyframe = s.render_frame(0);
+    let truth = s.poses()[8].inverse() * s.poses()[0];
+    for exposure in [0.92f32, 1.08] {
+        let frame = cnnslam_synth::render(
+            s.scene(),
+            &k,
+            &s.poses()[8],
+            &s.config().render,
+            exposure,
+            7,
+        );
+        let mut errors = Vec::new();
+        for affine in [false, true] {
+            let config = TrackerConfig {
+                affine_brightness: affine,
+                ..TrackerConfig::default()
+            };
+            let key = Pyramid::new(Plane::from_rgb(&keyframe.rgb), &k, config.pyramid_levels);
+            let (rho, var) = inverse_depth(&keyframe.depth);
+            let reference = KeyframeReference::new(&key, &rho, &var, &config);
+            let pyramid = Pyramid::new(Plane::from_rgb(&frame.rgb), &k, config.pyramid_levels);
+            let r = track(
+                &reference,
+                &pyramid,
+                &Pose::identity(),
+                Brightness::default(),
+                &config,
+            );
+            errors.push(errors(&r.pose, &truth).0);
+            if affine {
+                assert!(
+                    (r.brightness.a - exposure).abs() < 0.1,
+                    "gain {} for exposure {exposure}",
+                    r.brightness.a
+                );
+            }
+        }
+        eprintln!(
+            "exposure {exposure}: error {:.2} mm without, {:.2} mm with affine brightness",
+            errors[0] * 1e3,
+            errors[1] * 1e3
+        );
+        assert!(errors[1] < 1.5e-3 && errors[1] < errors[0], "{errors:?}");
+    }
+}
