@@ -178,7 +178,7 @@ fn affine_brightness_absorbs_exposure_changes() {
             exposure,
             7,
         );
-        let mut errors = Vec::new();
+        let mut found = Vec::new();
         for affine in [false, true] {
             let config = TrackerConfig {
                 affine_brightness: affine,
@@ -195,7 +195,7 @@ fn affine_brightness_absorbs_exposure_changes() {
                 Brightness::default(),
                 &config,
             );
-            errors.push(errors(&r.pose, &truth).0);
+            found.push(errors(&r.pose, &truth).0);
             if affine {
                 assert!(
                     (r.brightness.a - exposure).abs() < 0.1,
@@ -209,6 +209,6 @@ fn affine_brightness_absorbs_exposure_changes() {
             errors[0] * 1e3,
             errors[1] * 1e3
         );
-        assert!(errors[1] < 1.5e-3 && errors[1] < errors[0], "{errors:?}");
+        assert!(found[1] < 1.5e-3 && found[1] < found[0], "{found:?}");
     }
 }
