@@ -206,8 +206,8 @@ fn affine_brightness_absorbs_exposure_changes() {
         }
         eprintln!(
             "exposure {exposure}: error {:.2} mm without, {:.2} mm with affine brightness",
-            errors[0] * 1e3,
-            errors[1] * 1e3
+            found[0] * 1e3,
+            found[1] * 1e3
         );
         assert!(found[1] < 1.5e-3 && found[1] < found[0], "{found:?}");
     }
