@@ -1,20 +1,11 @@
 //! The command line as a user meets it: `info` on each layout, `synth --list`, and clear errors
 //! with a non-zero exit for bad input.
 
-use std::fs;
-use std::process::Command;
+mod common;
 
-fn cnnslam(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
-        .args(args)
-        .output()
-        .expect("runs cnnslam");
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+use common::cnnslam;
+
+use std::fs;
 
 #[test]
 fn info_describes_a_synthetic_sequence() {

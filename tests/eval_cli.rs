@@ -1,34 +1,21 @@
 //! `cnnslam eval` from the command line: a finished run scored against its synthetic sequence
 //! (trajectory, keyframe depth, raw predictions, labels), the reports, and bad input.
 
+mod common;
+
+use common::{cnnslam, s};
+
 use std::fs;
 use std::path::Path;
-use std::process::Command;
 
 use cnnslam_dataset::{depth_from_metres, open, trajectory_line, OpenOptions};
 use image::Luma;
-
-fn cnnslam(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
-        .args(args)
-        .output()
-        .expect("runs cnnslam");
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
 
 fn number(json: &str, pointer: &str) -> f64 {
     let v: serde_json::Value = serde_json::from_str(json).expect("json");
     v.pointer(pointer)
         .and_then(serde_json::Value::as_f64)
         .unwrap_or_else(|| panic!("no {pointer}"))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8")
 }
 
 /// A run made from the ground truth with known errors: every pose moved 1 cm along x (an SE(3)

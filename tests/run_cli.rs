@@ -1,25 +1,12 @@
 //! `cnnslam run` end to end on short synthetic sequences: accuracy with ground-truth depth,
 //! byte-identical deterministic runs, the keyframe graph, and clear errors for bad input.
 
+mod common;
+
+use common::{cnnslam, s};
+
 use std::fs;
 use std::path::Path;
-use std::process::Command;
-
-fn cnnslam(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
-        .args(args)
-        .output()
-        .expect("runs cnnslam");
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8")
-}
 
 fn synth(preset: &str, frames: &str, out: &Path) {
     let (ok, _, err) = cnnslam(&[

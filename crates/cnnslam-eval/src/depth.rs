@@ -4,7 +4,7 @@
 use cnnslam_core::DepthImage;
 use serde::Serialize;
 
-use crate::error::EvalError;
+use crate::error::{check_same_size, EvalError};
 
 /// A pixel is accurate when its depth is within this fraction of the truth.
 pub const ACCURATE_RATIO: f64 = 0.10;
@@ -56,16 +56,7 @@ impl DepthAccumulator {
         truth: &DepthImage,
         what: &str,
     ) -> Result<(), EvalError> {
-        if predicted.dimensions() != truth.dimensions() {
-            let ((pw, ph), (gw, gh)) = (predicted.dimensions(), truth.dimensions());
-            return Err(EvalError::SizeMismatch {
-                what: what.to_owned(),
-                pred_w: pw,
-                pred_h: ph,
-                gt_w: gw,
-                gt_h: gh,
-            });
-        }
+        check_same_size(predicted.dimensions(), truth.dimensions(), what)?;
         for (p, g) in predicted.pixels().zip(truth.pixels()) {
             let (d, t) = (f64::from(p.0[0]), f64::from(g.0[0]));
             if !(t.is_finite() && t > 0.0) {

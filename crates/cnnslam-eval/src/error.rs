@@ -26,3 +26,21 @@ pub enum EvalError {
         gt_h: u32,
     },
 }
+
+/// Fails unless a prediction and its ground truth have the same size (`what` names the pair).
+pub(crate) fn check_same_size(
+    predicted: (u32, u32),
+    truth: (u32, u32),
+    what: &str,
+) -> Result<(), EvalError> {
+    if predicted == truth {
+        return Ok(());
+    }
+    Err(EvalError::SizeMismatch {
+        what: what.to_owned(),
+        pred_w: predicted.0,
+        pred_h: predicted.1,
+        gt_w: truth.0,
+        gt_h: truth.1,
+    })
+}

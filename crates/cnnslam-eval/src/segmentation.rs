@@ -4,7 +4,7 @@
 use cnnslam_core::{LabelImage, SemanticClass};
 use serde::Serialize;
 
-use crate::error::EvalError;
+use crate::error::{check_same_size, EvalError};
 
 const N: usize = SemanticClass::ALL.len();
 
@@ -36,16 +36,7 @@ impl ConfusionMatrix {
         truth: &LabelImage,
         what: &str,
     ) -> Result<(), EvalError> {
-        if predicted.dimensions() != truth.dimensions() {
-            let ((pw, ph), (gw, gh)) = (predicted.dimensions(), truth.dimensions());
-            return Err(EvalError::SizeMismatch {
-                what: what.to_owned(),
-                pred_w: pw,
-                pred_h: ph,
-                gt_w: gw,
-                gt_h: gh,
-            });
-        }
+        check_same_size(predicted.dimensions(), truth.dimensions(), what)?;
         for (p, t) in predicted.pixels().zip(truth.pixels()) {
             let Some(t) = SemanticClass::from_id(t.0[0]) else {
                 continue;
