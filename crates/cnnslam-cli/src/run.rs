@@ -194,10 +194,10 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         &format!("{header}\nkeyframe poses (ids, parents and points in run.json)"),
     )?;
 
-    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score\n");
+    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset\n");
     for f in &output.frames {
         csv.push_str(&format!(
-            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4}\n",
+            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4} {:.4} {:.3}\n",
             f.index,
             f.timestamp,
             f.keyframe,
@@ -206,7 +206,9 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             f.good_share,
             f.usage,
             f.iterations,
-            f.keyframe_score
+            f.keyframe_score,
+            f.brightness_gain,
+            f.brightness_offset
         ));
     }
     std::fs::write(args.out.join("tracking.txt"), csv).context("cannot write tracking.txt")?;

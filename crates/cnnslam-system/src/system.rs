@@ -32,6 +32,10 @@ pub struct FrameResult {
     /// Whether tracking passed the quality checks.
     pub ok: bool,
     pub keyframe_score: f64,
+    /// Estimated brightness change from the keyframe, `I ≈ a · I_keyframe + b` (1, 0 unless
+    /// affine brightness is estimated).
+    pub brightness_gain: f32,
+    pub brightness_offset: f32,
     #[serde(skip)]
     pub track_secs: f64,
 }

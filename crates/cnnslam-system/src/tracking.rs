@@ -223,6 +223,8 @@ impl FrameResult {
             iterations: 0,
             ok: true,
             keyframe_score: 0.0,
+            brightness_gain: 1.0,
+            brightness_offset: 0.0,
             track_secs: secs,
         }
     }
@@ -246,6 +248,8 @@ impl FrameResult {
             iterations: r.iterations,
             ok: r.ok,
             keyframe_score: score,
+            brightness_gain: r.brightness.a,
+            brightness_offset: r.brightness.b,
             track_secs: secs,
         }
     }
