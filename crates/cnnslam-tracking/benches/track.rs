@@ -1,7 +1,7 @@
 //! Tracker speed at 320×240 processing resolution, one core (`cargo bench -p cnnslam-tracking`).
 //!
-//! Frames of `office0` and `living0` (640×480 renders) are tracked against frame 0 from the
-//! previous frame's result, as in a run. Reported: the tracker step (pyramid of the new frame +
+//! Frames of `office0` and `living0` (640×480 renders) are tracked against frame 0, each from
+//! a constant-velocity guess made of the two previous results, as in a run. Reported: the tracker step (pyramid of the new frame +
 //! alignment, finest level 320×240) in frames per second, and the keyframe set-up separately.
 
 use std::time::Instant;

@@ -60,6 +60,7 @@ struct Linearisation {
 
 /// The Huber weight of a residual `r` of variance `σ²` (ALGORITHM.md §2): 1 when
 /// `|r/σ| < k`, `k / |r/σ|` outside; written with squares so that inliers need no square root.
+#[cfg(test)]
 #[inline]
 fn huber_weight(residual: f32, sigma2: f32, k: f32) -> f32 {
     let normalised2 = residual * residual / sigma2;
@@ -78,7 +79,195 @@ fn huber_weight(residual: f32, sigma2: f32, k: f32) -> f32 {
 /// σ² = 2 σ_I² + (∂r/∂ρ)² V_ρ,   w = huber(r / σ) / σ²
 /// J  = ∇I_t(p') · ∂π/∂X' · [I | −[X']×]  (left perturbation T ← exp(ξ) T),  ∂r/∂a = −I_k,  ∂r/∂b = −1
 /// ```
+/// Points processed together: the arithmetic runs over arrays of this many lanes, which the
+/// compiler turns into vector instructions; only the image look-ups stay scalar.
+const LANES: usize = 8;
+
 fn linearise(
+    points: &[ReferencePoint],
+    level: &Level,
+    pose: &Pose,
+    brightness: Brightness,
+    config: &TrackerConfig,
+) -> Linearisation {
+    let k = &level.intrinsics;
+    #[allow(clippy::cast_possible_truncation)]
+    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    #[allow(clippy::cast_possible_truncation)]
+    let r = pose
+        .rotation
+        .to_rotation_matrix()
+        .into_inner()
+        .map(|v| v as f32);
+    #[allow(clippy::cast_possible_truncation)]
+    let t = pose.translation.vector.map(|v| v as f32);
+    #[allow(clippy::cast_precision_loss)]
+    let (max_x, max_y) = (
+        (level.image.width - 2) as f32,
+        (level.image.height - 2) as f32,
+    );
+    let two_sigma_i2 = 2.0 * config.photometric_variance;
+    let huber = config.huber_threshold;
+    let n = if config.affine_brightness { 8 } else { 6 };
+    // Lane-wise f32 sums, reduced into f64 every few hundred points (see `flush`).
+    let mut h_lanes = [[[0.0f32; LANES]; 8]; 8];
+    let mut g_lanes = [[0.0f32; LANES]; 8];
+    let mut h = [[0.0f64; 8]; 8];
+    let mut g = [0.0f64; 8];
+    let (mut error, mut count, mut good, mut bad) = (0.0f64, 0usize, 0usize, 0usize);
+    for (chunk_index, chunk) in points.chunks(LANES).enumerate() {
+        let mut x = [0.0f32; LANES];
+        let mut y = [0.0f32; LANES];
+        let mut z = [0.0f32; LANES];
+        let mut key_z = [0.0f32; LANES];
+        let mut key_i = [0.0f32; LANES];
+        let mut key_var = [0.0f32; LANES];
+        for (i, p) in chunk.iter().enumerate() {
+            let [px, py, pz] = p.point;
+            x[i] = r[(0, 0)] * px + r[(0, 1)] * py + r[(0, 2)] * pz + t.x;
+            y[i] = r[(1, 0)] * px + r[(1, 1)] * py + r[(1, 2)] * pz + t.y;
+            z[i] = r[(2, 0)] * px + r[(2, 1)] * py + r[(2, 2)] * pz + t.z;
+            key_z[i] = pz;
+            key_i[i] = p.intensity;
+            key_var[i] = p.inverse_depth_variance;
+        }
+        let mut valid = [false; LANES];
+        let mut z_inv = [0.0f32; LANES];
+        let mut intensity = [0.0f32; LANES];
+        let mut gx = [0.0f32; LANES];
+        let mut gy = [0.0f32; LANES];
+        for i in 0..chunk.len() {
+            if z[i] <= 1e-4 {
+                continue;
+            }
+            z_inv[i] = 1.0 / z[i];
+            let u = fx * x[i] * z_inv[i] + cx;
+            let v = fy * y[i] * z_inv[i] + cy;
+            if u >= 1.0 && v >= 1.0 && u < max_x && v < max_y {
+                let [value, dx, dy] = level.sample(u, v);
+                (valid[i], intensity[i], gx[i], gy[i]) = (true, value, dx * fx, dy * fy);
+            }
+        }
+        // Residual, variance (ALGORITHM.md §2), Huber weight and Jacobian, lane by lane.
+        let mut w = [0.0f32; LANES];
+        let mut residual = [0.0f32; LANES];
+        let mut inlier = [false; LANES];
+        let mut j = [[0.0f32; LANES]; 8];
+        for i in 0..LANES {
+            let res = intensity[i] - (brightness.a * key_i[i] + brightness.b);
+            let (dx, dy, dz) = (
+                -(x[i] - t.x) * key_z[i],
+                -(y[i] - t.y) * key_z[i],
+                -(z[i] - t.z) * key_z[i],
+            );
+            let (xz, yz) = (x[i] * z_inv[i], y[i] * z_inv[i]);
+            let dr_drho = gx[i] * z_inv[i] * (dx - xz * dz) + gy[i] * z_inv[i] * (dy - yz * dz);
+            let sigma2 = two_sigma_i2 + dr_drho * dr_drho * key_var[i];
+            let normalised2 = res * res / sigma2;
+            inlier[i] = normalised2 < huber * huber;
+            let hw = if inlier[i] {
+                1.0
+            } else {
+                huber / normalised2.sqrt()
+            };
+            w[i] = if valid[i] { hw / sigma2 } else { 0.0 };
+            residual[i] = res;
+            j[0][i] = gx[i] * z_inv[i];
+            j[1][i] = gy[i] * z_inv[i];
+            j[2][i] = -(gx[i] * xz + gy[i] * yz) * z_inv[i];
+            j[3][i] = -gx[i] * xz * yz - gy[i] * (1.0 + yz * yz);
+            j[4][i] = gx[i] * (1.0 + xz * xz) + gy[i] * xz * yz;
+            j[5][i] = -gx[i] * yz + gy[i] * xz;
+            j[6][i] = -key_i[i];
+            j[7][i] = -1.0;
+        }
+        for i in 0..LANES {
+            if valid[i] {
+                count += 1;
+                error += f64::from(w[i] * residual[i] * residual[i]);
+                if inlier[i] {
+                    good += 1;
+                } else {
+                    bad += 1;
+                }
+            }
+        }
+        if n == 8 {
+            accumulate::<8>(&w, &j, &residual, &mut h_lanes, &mut g_lanes);
+        } else {
+            accumulate::<6>(&w, &j, &residual, &mut h_lanes, &mut g_lanes);
+        }
+        if chunk_index % 64 == 63 {
+            flush_lanes(&mut h, &mut g, &mut h_lanes, &mut g_lanes);
+        }
+    }
+    flush_lanes(&mut h, &mut g, &mut h_lanes, &mut g_lanes);
+    let mut hessian = Mat8::zeros();
+    for a in 0..8 {
+        for b in a..8 {
+            hessian[(a, b)] = h[a][b];
+            hessian[(b, a)] = h[a][b];
+        }
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let mean = if count > 0 {
+        error / count as f64
+    } else {
+        f64::INFINITY
+    };
+    Linearisation {
+        hessian,
+        gradient: Vec8::from_column_slice(&g),
+        error: mean,
+        good,
+        bad,
+        inside: count,
+    }
+}
+
+/// `H += Σ w J Jᵀ`, `g += Σ w J r` over the lanes, for the first `N` parameters (a constant, so
+/// that the loops unroll).
+#[inline]
+fn accumulate<const N: usize>(
+    w: &[f32; LANES],
+    j: &[[f32; LANES]; 8],
+    residual: &[f32; LANES],
+    h_lanes: &mut [[[f32; LANES]; 8]; 8],
+    g_lanes: &mut [[f32; LANES]; 8],
+) {
+    for a in 0..N {
+        let mut wj = [0.0f32; LANES];
+        for i in 0..LANES {
+            wj[i] = w[i] * j[a][i];
+            g_lanes[a][i] += wj[i] * residual[i];
+        }
+        for b in a..N {
+            for i in 0..LANES {
+                h_lanes[a][b][i] += wj[i] * j[b][i];
+            }
+        }
+    }
+}
+
+/// Adds the lane-wise f32 sums into the f64 totals and clears them.
+fn flush_lanes(
+    h: &mut [[f64; 8]; 8],
+    g: &mut [f64; 8],
+    h_lanes: &mut [[[f32; LANES]; 8]; 8],
+    g_lanes: &mut [[f32; LANES]; 8],
+) {
+    for a in 0..8 {
+        g[a] += g_lanes[a].iter().map(|&v| f64::from(v)).sum::<f64>();
+        g_lanes[a] = [0.0; LANES];
+        for b in a..8 {
+            h[a][b] += h_lanes[a][b].iter().map(|&v| f64::from(v)).sum::<f64>();
+            h_lanes[a][b] = [0.0; LANES];
+        }
+    }
+}
+
+#[cfg(test)]
+fn linearise_scalar(
     points: &[ReferencePoint],
     level: &Level,
     pose: &Pose,
@@ -189,6 +378,7 @@ fn linearise(
 }
 
 /// Adds the f32 block sums into the f64 totals and clears them.
+#[cfg(test)]
 fn flush(h: &mut [[f64; 8]; 8], g: &mut [f64; 8], hb: &mut [[f32; 8]; 8], gb: &mut [f32; 8]) {
     for a in 0..8 {
         g[a] += f64::from(gb[a]);
@@ -321,5 +511,61 @@ pub fn track(
         ok: good_share > config.min_good_share
             && good_ratio > config.min_good_ratio
             && error.is_finite(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{KeyframeReference, Plane, Pyramid};
+    use cnnslam_core::Intrinsics;
+
+    /// The lane-wise normal equations equal the point-by-point ones (same sums, other order).
+    #[test]
+    fn lanes_match_the_scalar_definition() {
+        let k = Intrinsics {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 39.5,
+            cy: 29.5,
+            width: 80,
+            height: 60,
+        };
+        let mut image = Plane::new(80, 60);
+        for (i, v) in image.data.iter_mut().enumerate() {
+            let (x, y) = ((i % 80) as f32, (i / 80) as f32);
+            *v = 128.0 + 60.0 * (0.3 * x).sin() * (0.2 * y).cos() + 20.0 * (0.05 * x * y).sin();
+        }
+        let pyramid = Pyramid::new(image, &k, 2);
+        let rho: Vec<f32> = (0..80 * 60)
+            .map(|i| 0.4 + 0.001 * (i % 97) as f32)
+            .collect();
+        let var = vec![1e-4f32; rho.len()];
+        for affine in [false, true] {
+            let config = TrackerConfig {
+                affine_brightness: affine,
+                ..TrackerConfig::default()
+            };
+            let reference = KeyframeReference::new(&pyramid, &rho, &var, &config);
+            let pose = se3::exp(&Vector6::new(0.02, -0.01, 0.03, 0.01, -0.02, 0.005));
+            let b = Brightness { a: 1.05, b: -3.0 };
+            let fast = linearise(&reference.levels[0], &pyramid.levels[0], &pose, b, &config);
+            let slow =
+                linearise_scalar(&reference.levels[0], &pyramid.levels[0], &pose, b, &config);
+            assert_eq!(
+                (fast.good, fast.bad, fast.inside),
+                (slow.good, slow.bad, slow.inside)
+            );
+            assert!(fast.inside > 1000);
+            assert!((fast.error - slow.error).abs() <= 1e-4 * slow.error.abs());
+            let scale = slow.hessian.norm();
+            assert!(
+                (fast.hessian - slow.hessian).norm() <= 1e-4 * scale,
+                "{affine}"
+            );
+            assert!(
+                (fast.gradient - slow.gradient).norm() <= 1e-4 * slow.gradient.norm().max(1e-9)
+            );
+        }
     }
 }
