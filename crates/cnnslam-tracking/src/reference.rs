@@ -22,6 +22,35 @@ pub struct KeyframeReference {
     pub levels: Vec<Vec<ReferencePoint>>,
     /// Mean inverse depth of all pixels with a depth (level 0), for the keyframe criterion.
     pub mean_inverse_depth: f64,
+    /// The same points in groups of [`LANES`], field by field, as the tracker reads them.
+    pub(crate) chunks: Vec<Vec<PointChunk>>,
+}
+
+/// Points per [`PointChunk`].
+pub(crate) const LANES: usize = 8;
+
+/// Up to [`LANES`] reference points stored field by field; unused lanes have `z = 0`.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PointChunk {
+    pub x: [f32; LANES],
+    pub y: [f32; LANES],
+    pub z: [f32; LANES],
+    pub intensity: [f32; LANES],
+    pub variance: [f32; LANES],
+}
+
+fn chunked(points: &[ReferencePoint]) -> Vec<PointChunk> {
+    points
+        .chunks(LANES)
+        .map(|group| {
+            let mut c = PointChunk::default();
+            for (i, p) in group.iter().enumerate() {
+                (c.x[i], c.y[i], c.z[i]) = (p.point[0], p.point[1], p.point[2]);
+                (c.intensity[i], c.variance[i]) = (p.intensity, p.inverse_depth_variance);
+            }
+            c
+        })
+        .collect()
 }
 
 /// Blocks whose inverse depths differ by more than this factor straddle a depth edge.
@@ -138,6 +167,7 @@ impl KeyframeReference {
             levels.push(points);
         }
         Self {
+            chunks: levels.iter().map(|l| chunked(l)).collect(),
             levels,
             mean_inverse_depth,
         }

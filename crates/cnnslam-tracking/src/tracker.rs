@@ -5,7 +5,9 @@ use nalgebra::{SMatrix, SVector, Vector6};
 
 use crate::config::TrackerConfig;
 use crate::pyramid::{Level, Pyramid};
-use crate::reference::{KeyframeReference, ReferencePoint};
+#[cfg(test)]
+use crate::reference::ReferencePoint;
+use crate::reference::{KeyframeReference, PointChunk, LANES};
 
 /// An affine brightness change between keyframe and frame: `I_frame ≈ a · I_keyframe + b`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -79,12 +81,12 @@ fn huber_weight(residual: f32, sigma2: f32, k: f32) -> f32 {
 /// σ² = 2 σ_I² + (∂r/∂ρ)² V_ρ,   w = huber(r / σ) / σ²
 /// J  = ∇I_t(p') · ∂π/∂X' · [I | −[X']×]  (left perturbation T ← exp(ξ) T),  ∂r/∂a = −I_k,  ∂r/∂b = −1
 /// ```
-/// Points processed together: the arithmetic runs over arrays of this many lanes, which the
-/// compiler turns into vector instructions; only the image look-ups stay scalar.
-const LANES: usize = 8;
 
+/// Residuals, weights and normal equations over chunks of [`LANES`] points: the arithmetic runs
+/// over arrays, which the compiler turns into vector instructions; only the image look-ups stay
+/// scalar. [`linearise_scalar`] is the point-by-point definition it is tested against.
 fn linearise(
-    points: &[ReferencePoint],
+    chunks: &[PointChunk],
     level: &Level,
     pose: &Pose,
     brightness: Brightness,
@@ -109,35 +111,30 @@ fn linearise(
     let two_sigma_i2 = 2.0 * config.photometric_variance;
     let huber = config.huber_threshold;
     let n = if config.affine_brightness { 8 } else { 6 };
-    // Lane-wise f32 sums, reduced into f64 every few hundred points (see `flush`).
+    // Lane-wise f32 sums, reduced into f64 every few hundred points (see `flush_lanes`).
     let mut h_lanes = [[[0.0f32; LANES]; 8]; 8];
     let mut g_lanes = [[0.0f32; LANES]; 8];
     let mut h = [[0.0f64; 8]; 8];
     let mut g = [0.0f64; 8];
     let (mut error, mut count, mut good, mut bad) = (0.0f64, 0usize, 0usize, 0usize);
-    for (chunk_index, chunk) in points.chunks(LANES).enumerate() {
+    for (chunk_index, c) in chunks.iter().enumerate() {
         let mut x = [0.0f32; LANES];
         let mut y = [0.0f32; LANES];
         let mut z = [0.0f32; LANES];
-        let mut key_z = [0.0f32; LANES];
-        let mut key_i = [0.0f32; LANES];
-        let mut key_var = [0.0f32; LANES];
-        for (i, p) in chunk.iter().enumerate() {
-            let [px, py, pz] = p.point;
-            x[i] = r[(0, 0)] * px + r[(0, 1)] * py + r[(0, 2)] * pz + t.x;
-            y[i] = r[(1, 0)] * px + r[(1, 1)] * py + r[(1, 2)] * pz + t.y;
-            z[i] = r[(2, 0)] * px + r[(2, 1)] * py + r[(2, 2)] * pz + t.z;
-            key_z[i] = pz;
-            key_i[i] = p.intensity;
-            key_var[i] = p.inverse_depth_variance;
+        for i in 0..LANES {
+            x[i] = r[(0, 0)] * c.x[i] + r[(0, 1)] * c.y[i] + r[(0, 2)] * c.z[i] + t.x;
+            y[i] = r[(1, 0)] * c.x[i] + r[(1, 1)] * c.y[i] + r[(1, 2)] * c.z[i] + t.y;
+            z[i] = r[(2, 0)] * c.x[i] + r[(2, 1)] * c.y[i] + r[(2, 2)] * c.z[i] + t.z;
         }
+        let (key_z, key_i, key_var) = (&c.z, &c.intensity, &c.variance);
         let mut valid = [false; LANES];
         let mut z_inv = [0.0f32; LANES];
         let mut intensity = [0.0f32; LANES];
         let mut gx = [0.0f32; LANES];
         let mut gy = [0.0f32; LANES];
-        for i in 0..chunk.len() {
-            if z[i] <= 1e-4 {
+        for i in 0..LANES {
+            // Unused lanes have z = 0 in the keyframe and are skipped with the points behind.
+            if key_z[i] <= 0.0 || z[i] <= 1e-4 {
                 continue;
             }
             z_inv[i] = 1.0 / z[i];
@@ -445,7 +442,7 @@ pub fn track(
     let mut last = None;
     for level_index in (finest..=coarsest).rev() {
         let level = &frame.levels[level_index];
-        let points = &reference.levels[level_index];
+        let points = &reference.chunks[level_index];
         let mut lin = linearise(points, level, &pose, brightness, config);
         let mut lambda = 0.0;
         for _ in 0..config.iterations_at(level_index, finest) {
@@ -549,7 +546,7 @@ mod tests {
             let reference = KeyframeReference::new(&pyramid, &rho, &var, &config);
             let pose = se3::exp(&Vector6::new(0.02, -0.01, 0.03, 0.01, -0.02, 0.005));
             let b = Brightness { a: 1.05, b: -3.0 };
-            let fast = linearise(&reference.levels[0], &pyramid.levels[0], &pose, b, &config);
+            let fast = linearise(&reference.chunks[0], &pyramid.levels[0], &pose, b, &config);
             let slow =
                 linearise_scalar(&reference.levels[0], &pyramid.levels[0], &pose, b, &config);
             assert_eq!(
