@@ -81,10 +81,10 @@ fn huber_weight(residual: f32, sigma2: f32, k: f32) -> f32 {
 /// σ² = 2 σ_I² + (∂r/∂ρ)² V_ρ,   w = huber(r / σ) / σ²
 /// J  = ∇I_t(p') · ∂π/∂X' · [I | −[X']×]  (left perturbation T ← exp(ξ) T),  ∂r/∂a = −I_k,  ∂r/∂b = −1
 /// ```
-
-/// Residuals, weights and normal equations over chunks of [`LANES`] points: the arithmetic runs
-/// over arrays, which the compiler turns into vector instructions; only the image look-ups stay
-/// scalar. [`linearise_scalar`] is the point-by-point definition it is tested against.
+///
+/// computed over chunks of [`LANES`] points: the arithmetic runs over arrays, which the
+/// compiler turns into vector instructions; only the image look-ups stay scalar. The test-only
+/// `linearise_scalar` is the point-by-point definition it is checked against.
 fn linearise(
     chunks: &[PointChunk],
     level: &Level,
@@ -263,6 +263,7 @@ fn flush_lanes(
     }
 }
 
+/// The point-by-point definition of [`linearise`] (ALGORITHM.md §2), its test reference.
 #[cfg(test)]
 fn linearise_scalar(
     points: &[ReferencePoint],
