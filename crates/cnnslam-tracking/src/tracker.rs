@@ -60,6 +60,40 @@ struct Linearisation {
     inside: usize,
 }
 
+impl Linearisation {
+    /// From the upper triangle of `H`, the gradient, the summed error and the residual counts.
+    fn from_sums(
+        h: &[[f64; 8]; 8],
+        g: &[f64; 8],
+        error: f64,
+        count: usize,
+        good: usize,
+        bad: usize,
+    ) -> Self {
+        let mut hessian = Mat8::zeros();
+        for a in 0..8 {
+            for b in a..8 {
+                hessian[(a, b)] = h[a][b];
+                hessian[(b, a)] = h[a][b];
+            }
+        }
+        #[allow(clippy::cast_precision_loss)]
+        let mean = if count > 0 {
+            error / count as f64
+        } else {
+            f64::INFINITY
+        };
+        Self {
+            hessian,
+            gradient: Vec8::from_column_slice(g),
+            error: mean,
+            good,
+            bad,
+            inside: count,
+        }
+    }
+}
+
 /// The Huber weight of a residual `r` of variance `σ²` (ALGORITHM.md §2): 1 when
 /// `|r/σ| < k`, `k / |r/σ|` outside; written with squares so that inliers need no square root.
 #[cfg(test)]
@@ -199,27 +233,7 @@ fn linearise(
         }
     }
     flush_lanes(&mut h, &mut g, &mut h_lanes, &mut g_lanes);
-    let mut hessian = Mat8::zeros();
-    for a in 0..8 {
-        for b in a..8 {
-            hessian[(a, b)] = h[a][b];
-            hessian[(b, a)] = h[a][b];
-        }
-    }
-    #[allow(clippy::cast_precision_loss)]
-    let mean = if count > 0 {
-        error / count as f64
-    } else {
-        f64::INFINITY
-    };
-    Linearisation {
-        hessian,
-        gradient: Vec8::from_column_slice(&g),
-        error: mean,
-        good,
-        bad,
-        inside: count,
-    }
+    Linearisation::from_sums(&h, &g, error, count, good, bad)
 }
 
 /// `H += Σ w J Jᵀ`, `g += Σ w J r` over the lanes, for the first `N` parameters (a constant, so
@@ -352,27 +366,7 @@ fn linearise_scalar(
         }
     }
     flush(&mut h, &mut g, &mut hb, &mut gb);
-    let mut hessian = Mat8::zeros();
-    for a in 0..8 {
-        for b in a..8 {
-            hessian[(a, b)] = h[a][b];
-            hessian[(b, a)] = h[a][b];
-        }
-    }
-    #[allow(clippy::cast_precision_loss)]
-    let mean = if count > 0 {
-        error / count as f64
-    } else {
-        f64::INFINITY
-    };
-    Linearisation {
-        hessian,
-        gradient: Vec8::from_column_slice(&g),
-        error: mean,
-        good,
-        bad,
-        inside: count,
-    }
+    Linearisation::from_sums(&h, &g, error, count, good, bad)
 }
 
 /// Adds the f32 block sums into the f64 totals and clears them.
