@@ -33,6 +33,7 @@ fn main() {
         let mut pose = Pose::identity();
         let started = Instant::now();
         let mut iterations = 0;
+        let (mut evaluations, mut finest_evaluations) = (0, 0);
         for _ in 0..rounds {
             pose = Pose::identity();
             for g in &greys[1..] {
@@ -40,6 +41,8 @@ fn main() {
                     Pyramid::with_detail(g.clone(), &k, config.pyramid_levels, config.finest_width);
                 let r = track(&reference, &frame, &pose, Brightness::default(), &config);
                 iterations += r.iterations;
+                evaluations += r.evaluations;
+                finest_evaluations += r.finest_evaluations;
                 pose = r.pose;
             }
         }
@@ -61,8 +64,13 @@ fn main() {
         let error_mm = (pose.inverse() * truth).translation.vector.norm() * 1e3;
         #[allow(clippy::cast_precision_loss)]
         let mean_iterations = iterations as f64 / n as f64;
+        #[allow(clippy::cast_precision_loss)]
+        let (mean_evaluations, mean_finest) = (
+            evaluations as f64 / n as f64,
+            finest_evaluations as f64 / n as f64,
+        );
         println!(
-            "{name:8} track 320x240 (from 640x480 input): {:7.1} frames/s per core ({:.2} ms/frame, {mean_iterations:.1} iterations, {} points at 320x240; keyframe set-up {setup_ms:.1} ms; frame 30 error {error_mm:.2} mm; of which pyramid {pyramid_ms:.2} ms)",
+            "{name:8} track 320x240 (from 640x480 input): {:7.1} frames/s per core ({:.2} ms/frame, {mean_iterations:.1} iterations, {mean_evaluations:.1} evaluations ({mean_finest:.1} at 320x240), {} points at 320x240; keyframe set-up {setup_ms:.1} ms; frame 30 error {error_mm:.2} mm; of which pyramid {pyramid_ms:.2} ms)",
             1.0 / per_frame,
             per_frame * 1e3,
             reference.levels[1].len()

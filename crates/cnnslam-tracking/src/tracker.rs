@@ -39,6 +39,10 @@ pub struct TrackResult {
     pub usage: f64,
     /// Iterations summed over levels.
     pub iterations: usize,
+    /// Evaluations of the residuals (one per level, one per trial step, accepted or not), and
+    /// how many of them were at the finest level: the tracker's cost.
+    pub evaluations: usize,
+    pub finest_evaluations: usize,
     /// Whether the result passed the quality checks ([`TrackerConfig::min_good_share`],
     /// [`TrackerConfig::min_good_ratio`]).
     pub ok: bool,
@@ -414,7 +418,8 @@ fn apply(step: &Vec8, pose: &Pose, brightness: Brightness) -> (Pose, Brightness)
 
 /// Tracks `frame` against `reference` starting from `initial` (`frame_from_keyframe`, e.g.
 /// a constant-velocity guess), coarse to fine, with LSD-SLAM's damping schedule: λ starts at 0;
-/// after a success λ → 0 if ≤ 0.2, else λ/2; after a failure λ → `lambda_initial` if 0, else 2λ.
+/// after a success λ → 0 if ≤ 0.2, else λ/2; after the k-th failed try of an iteration
+/// λ → `lambda_initial` if 0, else λ·2^k.
 /// A level ends when the error ratio exceeds `convergence_ratio`, the step is below
 /// `convergence_step`, or its iterations run out.
 #[must_use]
@@ -427,7 +432,7 @@ pub fn track(
 ) -> TrackResult {
     let mut pose = *initial;
     let mut brightness = initial_brightness;
-    let mut iterations = 0;
+    let (mut iterations, mut evaluations, mut finest_evaluations) = (0, 0, 0);
     let usable = frame.levels.len().min(reference.levels.len());
     let widths: Vec<usize> = frame.levels[..usable]
         .iter()
@@ -439,15 +444,18 @@ pub fn track(
         let level = &frame.levels[level_index];
         let points = &reference.chunks[level_index];
         let mut lin = linearise(points, level, &pose, brightness, config);
+        let mut evaluated = 1;
         let mut lambda = 0.0;
         for _ in 0..config.iterations_at(level_index, finest) {
             iterations += 1;
+            let mut tries = 0;
             let converged = loop {
                 let Some(step) = solve(&lin, lambda, config.affine_brightness) else {
                     break true;
                 };
                 let (new_pose, new_brightness) = apply(&step, &pose, brightness);
                 let new_lin = linearise(points, level, &new_pose, new_brightness, config);
+                evaluated += 1;
                 if new_lin.error < lin.error {
                     let converged = new_lin.error / lin.error > config.convergence_ratio;
                     (pose, brightness, lin) = (new_pose, new_brightness, new_lin);
@@ -457,15 +465,22 @@ pub fn track(
                 if step.norm_squared() < config.convergence_step {
                     break true;
                 }
+                // LSD-SLAM's schedule: λ·2^k at the k-th retry of one iteration, so that a
+                // step near the optimum that keeps failing ends in a few tries, not dozens.
+                tries += 1;
                 lambda = if lambda == 0.0 {
                     config.lambda_initial
                 } else {
-                    lambda * 2.0
+                    lambda * f64::from(1u32 << tries.min(20))
                 };
             };
             if converged {
                 break;
             }
+        }
+        evaluations += evaluated;
+        if level_index == finest {
+            finest_evaluations = evaluated;
         }
         last = Some((lin, level_index));
     }
@@ -500,6 +515,8 @@ pub fn track(
         error,
         usage,
         iterations,
+        evaluations,
+        finest_evaluations,
         ok: good_share > config.min_good_share
             && good_ratio > config.min_good_ratio
             && error.is_finite(),
