@@ -165,22 +165,26 @@ fn linearise(
             z[i] = r[(2, 0)] * c.x[i] + r[(2, 1)] * c.y[i] + r[(2, 2)] * c.z[i] + t.z;
         }
         let (key_z, key_i, key_var) = (&c.z, &c.intensity, &c.variance);
-        let mut valid = [false; LANES];
+        // Projection for all lanes (branch-free, vectorised), then the image look-ups.
         let mut z_inv = [0.0f32; LANES];
+        let mut u = [0.0f32; LANES];
+        let mut v = [0.0f32; LANES];
+        let mut valid = [false; LANES];
+        for i in 0..LANES {
+            // Unused lanes have z = 0 in the keyframe; points behind the camera are dropped.
+            let in_front = key_z[i] > 0.0 && z[i] > 1e-4;
+            z_inv[i] = if in_front { 1.0 / z[i] } else { 0.0 };
+            u[i] = fx * x[i] * z_inv[i] + cx;
+            v[i] = fy * y[i] * z_inv[i] + cy;
+            valid[i] = in_front && u[i] >= 1.0 && v[i] >= 1.0 && u[i] < max_x && v[i] < max_y;
+        }
         let mut intensity = [0.0f32; LANES];
         let mut gx = [0.0f32; LANES];
         let mut gy = [0.0f32; LANES];
         for i in 0..LANES {
-            // Unused lanes have z = 0 in the keyframe and are skipped with the points behind.
-            if key_z[i] <= 0.0 || z[i] <= 1e-4 {
-                continue;
-            }
-            z_inv[i] = 1.0 / z[i];
-            let u = fx * x[i] * z_inv[i] + cx;
-            let v = fy * y[i] * z_inv[i] + cy;
-            if u >= 1.0 && v >= 1.0 && u < max_x && v < max_y {
-                let [value, dx, dy] = level.sample(u, v);
-                (valid[i], intensity[i], gx[i], gy[i]) = (true, value, dx * fx, dy * fy);
+            if valid[i] {
+                let [value, dx, dy] = level.sample(u[i], v[i]);
+                (intensity[i], gx[i], gy[i]) = (value, dx * fx, dy * fy);
             }
         }
         // Residual, variance (ALGORITHM.md §2), Huber weight and Jacobian, lane by lane.
