@@ -42,22 +42,6 @@ impl Plane {
         self.data[y * self.width + x]
     }
 
-    /// Bilinear interpolation at `(x, y)`; the caller keeps `0 ≤ x < width − 1`, `0 ≤ y < height − 1`.
-    #[inline]
-    #[must_use]
-    pub fn bilinear(&self, x: f32, y: f32) -> f32 {
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let (ix, iy) = (x as usize, y as usize);
-        #[allow(clippy::cast_precision_loss)]
-        let (fx, fy) = (x - ix as f32, y - iy as f32);
-        let i = iy * self.width + ix;
-        let (a, b) = (self.data[i], self.data[i + 1]);
-        let (c, d) = (self.data[i + self.width], self.data[i + self.width + 1]);
-        let top = a + (b - a) * fx;
-        let bottom = c + (d - c) * fx;
-        top + (bottom - top) * fy
-    }
-
     /// The 2×2 mean of each block (odd last rows/columns are dropped).
     #[must_use]
     pub fn downsample(&self) -> Self {
@@ -97,14 +81,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn bilinear_is_exact_on_a_linear_ramp_and_gradients_match() {
+    fn gradients_and_downsampling_on_a_linear_ramp() {
         let mut p = Plane::new(8, 6);
         for y in 0..6 {
             for x in 0..8 {
                 p.data[y * 8 + x] = 3.0 * x as f32 - 2.0 * y as f32 + 10.0;
             }
         }
-        assert!((p.bilinear(2.25, 3.5) - (3.0 * 2.25 - 2.0 * 3.5 + 10.0)).abs() < 1e-5);
         let (gx, gy) = p.gradients();
         assert_eq!((gx.at(3, 3), gy.at(3, 3)), (3.0, -2.0));
         assert_eq!(gx.at(0, 3), 0.0);

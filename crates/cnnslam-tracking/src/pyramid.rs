@@ -8,8 +8,6 @@ use crate::plane::Plane;
 #[derive(Clone, Debug)]
 pub struct Level {
     pub image: Plane,
-    pub gx: Plane,
-    pub gy: Plane,
     pub intrinsics: Intrinsics,
     /// `[I, ∂I/∂x, ∂I/∂y, 0]` per pixel, interleaved so that the tracker's three bilinear
     /// look-ups touch one cache line per corner instead of three.
@@ -21,8 +19,6 @@ impl Level {
         if !detailed {
             return Self {
                 image,
-                gx: Plane::new(0, 0),
-                gy: Plane::new(0, 0),
                 intrinsics,
                 packed: Vec::new(),
             };
@@ -37,11 +33,17 @@ impl Level {
             .collect();
         Self {
             image,
-            gx,
-            gy,
             intrinsics,
             packed,
         }
+    }
+
+    /// The central-difference gradient `(∂I/∂x, ∂I/∂y)` at pixel index `i` (row-major); only on
+    /// detailed levels.
+    #[must_use]
+    pub fn gradient(&self, i: usize) -> (f32, f32) {
+        let [_, gx, gy, _] = self.packed[i];
+        (gx, gy)
     }
 
     /// Whether gradients were computed for this level (see [`Pyramid::with_detail`]).
@@ -113,5 +115,34 @@ impl Pyramid {
             }
         }
         Self { levels: out }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a linear ramp, bilinear samples of intensity and gradient are exact.
+    #[test]
+    fn sample_is_exact_on_a_linear_ramp() {
+        let mut p = Plane::new(8, 6);
+        for y in 0..6 {
+            for x in 0..8 {
+                p.data[y * 8 + x] = 3.0 * x as f32 - 2.0 * y as f32 + 10.0;
+            }
+        }
+        let k = Intrinsics {
+            fx: 10.0,
+            fy: 10.0,
+            cx: 3.5,
+            cy: 2.5,
+            width: 8,
+            height: 6,
+        };
+        let level = &Pyramid::new(p, &k, 1).levels[0];
+        let [i, gx, gy] = level.sample(2.25, 3.5);
+        assert!((i - (3.0 * 2.25 - 2.0 * 3.5 + 10.0)).abs() < 1e-5);
+        assert!((gx - 3.0).abs() < 1e-5 && (gy + 2.0).abs() < 1e-5);
+        assert_eq!(level.gradient(3 * 8 + 3), (3.0, -2.0));
     }
 }

@@ -148,7 +148,7 @@ impl KeyframeReference {
             for y in 2..h.saturating_sub(2) {
                 for x in 2..w.saturating_sub(2) {
                     let i = y * w + x;
-                    let (gx, gy) = (level.gx.data[i], level.gy.data[i]);
+                    let (gx, gy) = level.gradient(i);
                     let rho = idepth[i];
                     if rho <= 0.0 || gx * gx + gy * gy < min_g2 || on_depth_edge(&idepth, i, w) {
                         continue;
