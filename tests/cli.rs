@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::cnnslam;
+use common::{cnnslam, s};
 
 use std::fs;
 
@@ -95,14 +95,10 @@ fn bad_input_exits_non_zero_with_file_and_line() {
     assert!(!ok && err.contains("no such preset"), "{err}");
 
     let cfg = tmp.path().join("bad.toml");
+    let out = tmp.path().join("y");
+    let synth_config = || cnnslam(&["synth", "--config", s(&cfg), "--out", s(&out)]);
     fs::write(&cfg, "name = \"x\"\nseed = 1\nframes = 10\ncamera = \"icl\"\n[room]\nsize_min = [1.0, 3.0, 2.5]\n").expect("w");
-    let (ok, _, err) = cnnslam(&[
-        "synth",
-        "--config",
-        cfg.to_str().expect("utf-8"),
-        "--out",
-        tmp.path().join("y").to_str().expect("utf-8"),
-    ]);
+    let (ok, _, err) = synth_config();
     assert!(
         !ok && err.contains("bad.toml") && err.contains("room sizes"),
         "{err}"
@@ -112,13 +108,7 @@ fn bad_input_exits_non_zero_with_file_and_line() {
         "name = \"x\"\nseed = 1\nframes = 10\ncamera = \"icl\"\nlenses = 3\n",
     )
     .expect("w");
-    let (ok, _, err) = cnnslam(&[
-        "synth",
-        "--config",
-        cfg.to_str().expect("utf-8"),
-        "--out",
-        tmp.path().join("y").to_str().expect("utf-8"),
-    ]);
+    let (ok, _, err) = synth_config();
     assert!(
         !ok && err.contains("unknown field `lenses`") && err.contains("line 5"),
         "{err}"
