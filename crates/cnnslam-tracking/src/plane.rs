@@ -47,32 +47,27 @@ impl Plane {
     pub fn downsample(&self) -> Self {
         let (w, h) = (self.width / 2, self.height / 2);
         let mut out = Self::new(w, h);
-        for y in 0..h {
-            for x in 0..w {
-                let i = 2 * y * self.width + 2 * x;
-                out.data[y * w + x] = 0.25
-                    * (self.data[i]
-                        + self.data[i + 1]
-                        + self.data[i + self.width]
-                        + self.data[i + self.width + 1]);
+        if w == 0 {
+            return out;
+        }
+        // Row slices instead of index arithmetic: no bounds checks in the inner loop, which
+        // lets it vectorise (a third of the pyramid's cost before).
+        let rows = self.data.chunks_exact(self.width);
+        for ((out_row, top), bottom) in out
+            .data
+            .chunks_exact_mut(w)
+            .zip(rows.clone().step_by(2))
+            .zip(rows.skip(1).step_by(2))
+        {
+            for ((o, t), b) in out_row
+                .iter_mut()
+                .zip(top.chunks_exact(2))
+                .zip(bottom.chunks_exact(2))
+            {
+                *o = 0.25 * ((t[0] + t[1]) + (b[0] + b[1]));
             }
         }
         out
-    }
-
-    /// Central-difference gradients `(I(x+1) − I(x−1)) / 2`; zero on the border.
-    #[must_use]
-    pub fn gradients(&self) -> (Self, Self) {
-        let (w, h) = (self.width, self.height);
-        let (mut gx, mut gy) = (Self::new(w, h), Self::new(w, h));
-        for y in 1..h.saturating_sub(1) {
-            for x in 1..w.saturating_sub(1) {
-                let i = y * w + x;
-                gx.data[i] = 0.5 * (self.data[i + 1] - self.data[i - 1]);
-                gy.data[i] = 0.5 * (self.data[i + w] - self.data[i - w]);
-            }
-        }
-        (gx, gy)
     }
 }
 
@@ -81,16 +76,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn gradients_and_downsampling_on_a_linear_ramp() {
+    fn downsampling_on_a_linear_ramp() {
         let mut p = Plane::new(8, 6);
         for y in 0..6 {
             for x in 0..8 {
                 p.data[y * 8 + x] = 3.0 * x as f32 - 2.0 * y as f32 + 10.0;
             }
         }
-        let (gx, gy) = p.gradients();
-        assert_eq!((gx.at(3, 3), gy.at(3, 3)), (3.0, -2.0));
-        assert_eq!(gx.at(0, 3), 0.0);
         let half = p.downsample();
         assert_eq!((half.width, half.height), (4, 3));
         // The mean of the block at (2..4, 2..4) is the ramp at (2.5, 2.5).

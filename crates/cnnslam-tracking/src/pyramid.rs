@@ -23,14 +23,7 @@ impl Level {
                 packed: Vec::new(),
             };
         }
-        let (gx, gy) = image.gradients();
-        let packed = image
-            .data
-            .iter()
-            .zip(&gx.data)
-            .zip(&gy.data)
-            .map(|((&i, &x), &y)| [i, x, y, 0.0])
-            .collect();
+        let packed = packed_with_gradients(&image);
         Self {
             image,
             intrinsics,
@@ -57,27 +50,75 @@ impl Level {
     #[inline]
     #[must_use]
     pub fn sample(&self, x: f32, y: f32) -> [f32; 3] {
+        let (index, weights) = self.bilinear(x, y);
+        let [i, gx, gy, _] = self.blend(index, weights);
+        [i, gx, gy]
+    }
+
+    /// The top-left pixel index and the four corner weights (top-left, top-right, bottom-left,
+    /// bottom-right) of a bilinear look-up at `(x, y)`; split from [`Level::blend`] so that the
+    /// tracker can compute them for many points at once, as vector arithmetic.
+    #[inline]
+    #[must_use]
+    pub fn bilinear(&self, x: f32, y: f32) -> (usize, [f32; 4]) {
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let (ix, iy) = (x as usize, y as usize);
         #[allow(clippy::cast_precision_loss)]
         let (fx, fy) = (x - ix as f32, y - iy as f32);
-        let w = self.image.width;
-        let i = iy * w + ix;
-        // Two slices instead of four indexings: two bounds checks per sample.
-        let (top, bottom) = (&self.packed[i..i + 2], &self.packed[i + w..i + w + 2]);
-        let (a, b, c, d) = (top[0], top[1], bottom[0], bottom[1]);
-        let (wa, wb, wc, wd) = (
+        let weights = [
             (1.0 - fx) * (1.0 - fy),
             fx * (1.0 - fy),
             (1.0 - fx) * fy,
             fx * fy,
-        );
-        [
-            wa * a[0] + wb * b[0] + wc * c[0] + wd * d[0],
-            wa * a[1] + wb * b[1] + wc * c[1] + wd * d[1],
-            wa * a[2] + wb * b[2] + wc * c[2] + wd * d[2],
-        ]
+        ];
+        (iy * self.image.width + ix, weights)
     }
+
+    /// `[I, ∂I/∂x, ∂I/∂y, 0]` blended from the 2×2 block at `index` with `weights` (see
+    /// [`Level::bilinear`]).
+    #[inline]
+    #[must_use]
+    pub fn blend(&self, index: usize, weights: [f32; 4]) -> [f32; 4] {
+        let w = self.image.width;
+        // Two slices instead of four indexings: two bounds checks per look-up.
+        let (top, bottom) = (
+            &self.packed[index..index + 2],
+            &self.packed[index + w..index + w + 2],
+        );
+        let mut out = [0.0f32; 4];
+        // All four channels, the padding included: one 4-wide vector operation per corner.
+        for ch in 0..4 {
+            out[ch] = weights[0] * top[0][ch]
+                + weights[1] * top[1][ch]
+                + weights[2] * bottom[0][ch]
+                + weights[3] * bottom[1][ch];
+        }
+        out
+    }
+}
+
+/// `[I, ∂I/∂x, ∂I/∂y, 0]` per pixel, gradients by central differences `(I(x+1) − I(x−1)) / 2`
+/// and zero on the border.
+fn packed_with_gradients(image: &Plane) -> Vec<[f32; 4]> {
+    let (w, h) = (image.width, image.height);
+    let mut packed: Vec<[f32; 4]> = image.data.iter().map(|&i| [i, 0.0, 0.0, 0.0]).collect();
+    if w < 3 || h < 3 {
+        return packed;
+    }
+    for y in 1..h - 1 {
+        let (above, row, below) = (
+            &image.data[(y - 1) * w..y * w],
+            &image.data[y * w..(y + 1) * w],
+            &image.data[(y + 1) * w..(y + 2) * w],
+        );
+        let out = &mut packed[y * w + 1..(y + 1) * w - 1];
+        for (x, p) in out.iter_mut().enumerate() {
+            // `x` is one left of the pixel, so `row[x]` and `row[x + 2]` are its neighbours.
+            p[1] = 0.5 * (row[x + 2] - row[x]);
+            p[2] = 0.5 * (below[x + 1] - above[x + 1]);
+        }
+    }
+    packed
 }
 
 /// Level 0 is the input; level k is 2^k times smaller.
@@ -144,5 +185,7 @@ mod tests {
         assert!((i - (3.0 * 2.25 - 2.0 * 3.5 + 10.0)).abs() < 1e-5);
         assert!((gx - 3.0).abs() < 1e-5 && (gy + 2.0).abs() < 1e-5);
         assert_eq!(level.gradient(3 * 8 + 3), (3.0, -2.0));
+        assert_eq!(level.gradient(3 * 8), (0.0, 0.0));
+        assert_eq!(level.gradient(5 * 8 + 7), (0.0, 0.0));
     }
 }

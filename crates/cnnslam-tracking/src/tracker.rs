@@ -181,11 +181,20 @@ fn linearise(
         let mut intensity = [0.0f32; LANES];
         let mut gx = [0.0f32; LANES];
         let mut gy = [0.0f32; LANES];
+        let mut index = [0usize; LANES];
+        let mut weights = [[0.0f32; 4]; LANES];
+        for i in 0..LANES {
+            (index[i], weights[i]) = level.bilinear(u[i], v[i]);
+        }
+        let mut samples = [[0.0f32; 4]; LANES];
         for i in 0..LANES {
             if valid[i] {
-                let [value, dx, dy] = level.sample(u[i], v[i]);
-                (intensity[i], gx[i], gy[i]) = (value, dx * fx, dy * fy);
+                samples[i] = level.blend(index[i], weights[i]);
             }
+        }
+        for i in 0..LANES {
+            let [value, dx, dy, _] = samples[i];
+            (intensity[i], gx[i], gy[i]) = (value, dx * fx, dy * fy);
         }
         // Residual, variance (ALGORITHM.md §2), Huber weight and Jacobian, lane by lane.
         let mut w = [0.0f32; LANES];
