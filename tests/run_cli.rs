@@ -126,7 +126,24 @@ fn bad_input_is_refused_clearly() {
         s(&tmp.path().join("r1")),
         "--quiet",
     ]);
-    assert!(!ok && err.contains("has no ground-truth depth"), "{err}");
+    assert!(
+        !ok && err.contains("needs ground-truth depth") && err.contains("images"),
+        "{err}"
+    );
+    // An unknown depth source.
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&folder),
+        "--out",
+        s(&tmp.path().join("r0")),
+        "--depth",
+        "cnn2",
+    ]);
+    assert!(
+        !ok && err.contains("expected gt, degraded-gt or files:DIR"),
+        "{err}"
+    );
     // An output folder with files in it.
     let used = tmp.path().join("used");
     fs::create_dir_all(&used).expect("mkdir");

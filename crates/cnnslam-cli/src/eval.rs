@@ -244,7 +244,6 @@ fn run_scores(dataset: &Path, run: &Path, args: &EvalArgs, report: &mut Report) 
             .first()
             .map(|m| m.second)
     };
-    let scale = sequence.info().calibration.depth_scale;
     for (suffix, slot) in [("_depth.png", 0), ("_pred.png", 1)] {
         let files = keyframe_files(run, suffix)?;
         if files.is_empty() || !sequence.info().has_depth {
@@ -262,7 +261,9 @@ fn run_scores(dataset: &Path, run: &Path, args: &EvalArgs, report: &mut Report) 
             };
             let frame = sequence.frame(i)?;
             let Some(truth) = frame.depth else { continue };
-            let predicted = depth_to_metres(&load_depth_raw(path)?, scale);
+            // Run folders use the TUM convention whatever the dataset's scale.
+            let predicted =
+                depth_to_metres(&load_depth_raw(path)?, crate::keyframe_maps::DEPTH_SCALE);
             acc.add(&predicted, &truth, &path.display().to_string())?;
         }
         let m = Some(acc.metrics());

@@ -17,6 +17,7 @@ pub(crate) use say;
 mod demo;
 mod eval;
 mod info;
+mod keyframe_maps;
 mod plots;
 mod preview;
 mod run;

@@ -4,20 +4,47 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use cnnslam_core::Pose;
 use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
 use cnnslam_eval::{ate, Alignment, AteOptions};
-use cnnslam_system::{Event, GroundTruthDepth, RunOutput, SlamConfig};
+use cnnslam_predict::{DegradedGroundTruth, DepthPredictor, FilePredictor, GroundTruth};
+use cnnslam_system::{Event, RunOutput, SlamConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::info::FormatArg;
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
+/// Where keyframe depth comes from (`--depth`).
+#[derive(Clone, Debug, PartialEq)]
 pub enum DepthArg {
-    /// The dataset's ground-truth depth (upper bound; until the network lands).
+    /// The dataset's ground-truth depth, taken as it is (the upper bound).
     Gt,
+    /// Ground truth with a CNN's error character (`[degraded_gt]` of the config).
+    DegradedGt,
+    /// Precomputed predictions in a folder.
+    Files(PathBuf),
+}
+
+impl DepthArg {
+    fn name(&self) -> &'static str {
+        match self {
+            Self::Gt => "gt",
+            Self::DegradedGt => "degraded-gt",
+            Self::Files(_) => "files",
+        }
+    }
+}
+
+fn parse_depth(s: &str) -> std::result::Result<DepthArg, String> {
+    match s {
+        "gt" => Ok(DepthArg::Gt),
+        "degraded-gt" => Ok(DepthArg::DegradedGt),
+        _ => match s.strip_prefix("files:") {
+            Some(dir) if !dir.is_empty() => Ok(DepthArg::Files(dir.into())),
+            _ => Err(format!("'{s}': expected gt, degraded-gt or files:DIR")),
+        },
+    }
 }
 
 #[derive(Args, Debug)]
@@ -34,9 +61,20 @@ pub struct RunArgs {
     /// Output folder (created; must be empty if it exists).
     #[arg(long)]
     pub out: PathBuf,
-    /// Where keyframe depth comes from.
-    #[arg(long, value_enum, default_value = "gt")]
+    /// Where keyframe depth comes from: `gt` (ground truth as it is), `degraded-gt` (ground
+    /// truth with a CNN's errors) or `files:DIR` (precomputed predictions).
+    #[arg(long, default_value = "gt", value_parser = parse_depth)]
     pub depth: DepthArg,
+    /// The raw prediction per keyframe: no fusion, no stereo (the "FCRN" baseline).
+    #[arg(long)]
+    pub no_refine: bool,
+    /// Stereo only from a random initial depth, scale fixed from the first keyframe's ground
+    /// truth (the "LSD-BS" baseline).
+    #[arg(long)]
+    pub no_cnn: bool,
+    /// No focal-length rescale of predictions (ablation of eq. 5.5).
+    #[arg(long)]
+    pub no_focal_rescale: bool,
     /// A TOML file overriding any settings of configs/slam.toml.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -63,6 +101,7 @@ struct RunReport<'a> {
     depth_source: &'static str,
     deterministic: bool,
     config: &'a SlamConfig,
+    keyframe_depths: &'a [cnnslam_system::KeyframeDepthRecord],
     tracking_failures: usize,
     mean_good_ratio: f64,
     keyframes: &'a [cnnslam_system::KeyframeRecord],
@@ -73,17 +112,34 @@ struct RunReport<'a> {
     timings: Option<&'a cnnslam_system::Timings>,
 }
 
-pub fn load_config(path: Option<&Path>, affine: bool) -> Result<SlamConfig> {
+/// The shipped configuration, overridden by `args.config` and then by the flags.
+pub fn load_config(args: &RunArgs) -> Result<SlamConfig> {
     let mut config = SlamConfig::defaults()?;
-    if let Some(p) = path {
+    if let Some(p) = &args.config {
         let text =
             std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
         config = SlamConfig::from_toml(&text, &p.display().to_string(), &config)?;
     }
-    if affine {
+    if args.affine_brightness {
         config.tracker.affine_brightness = true;
     }
+    config.mapping.refine &= !args.no_refine;
+    config.mapping.cnn &= !args.no_cnn;
+    config.mapping.focal_rescale &= !args.no_focal_rescale;
     Ok(config)
+}
+
+fn predictor(args: &RunArgs, config: &SlamConfig) -> Result<Box<dyn DepthPredictor>> {
+    Ok(match &args.depth {
+        DepthArg::Gt => Box::new(GroundTruth {
+            #[allow(clippy::cast_possible_truncation)]
+            inverse_depth_sigma: config.gt_depth.inverse_depth_sigma as f32,
+        }),
+        DepthArg::DegradedGt => Box::new(DegradedGroundTruth {
+            config: config.degraded_gt.clone(),
+        }),
+        DepthArg::Files(dir) => Box::new(FilePredictor::open(dir)?),
+    })
 }
 
 fn check_out(out: &Path) -> Result<()> {
@@ -123,7 +179,8 @@ impl Sequence for Limited {
 
 /// Runs the system and writes the run folder; returns the output and the ATE (SE(3)) if known.
 pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
-    let config = load_config(args.config.as_deref(), args.affine_brightness)?;
+    let config = load_config(args)?;
+    let predictor = predictor(args, &config)?;
     check_out(&args.out)?;
     let options = OpenOptions {
         format: args.format.map(Format::from),
@@ -131,17 +188,27 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         ..OpenOptions::default()
     };
     let mut sequence = open(&args.dataset, &options)?;
+    let needs_truth = args.no_cnn || matches!(args.depth, DepthArg::Gt | DepthArg::DegradedGt);
+    if needs_truth && !sequence.info().has_depth {
+        bail!(
+            "{}: --depth {}{} needs ground-truth depth, and the dataset has none",
+            args.dataset.display(),
+            args.depth.name(),
+            if args.no_cnn { " with --no-cnn" } else { "" }
+        );
+    }
     sequence.set_load(Load {
-        depth: matches!(args.depth, DepthArg::Gt),
-        labels: false,
+        depth: needs_truth,
+        labels: matches!(args.depth, DepthArg::Gt | DepthArg::DegradedGt)
+            && sequence.info().has_labels,
     });
+    let keyframe_dir = args.out.join("keyframes");
+    std::fs::create_dir_all(&keyframe_dir)
+        .with_context(|| format!("cannot create {}", keyframe_dir.display()))?;
+    let mut write_error: Option<anyhow::Error> = None;
     let info = sequence.info().clone();
     let ground_truth = sequence.ground_truth();
     let total = args.max_frames.unwrap_or(usize::MAX).min(sequence.len());
-    let depth = GroundTruthDepth {
-        #[allow(clippy::cast_possible_truncation)]
-        inverse_depth_sigma: config.gt_depth.inverse_depth_sigma as f32,
-    };
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
@@ -157,7 +224,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             inner: sequence,
             left: total,
         }),
-        Box::new(depth),
+        predictor,
         &config,
         args.deterministic,
         |e| match e {
@@ -167,9 +234,17 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
                 bar.set_message(format!("{keyframes} keyframes, quality {quality:.2}"));
             }
             Event::Keyframe(_) => keyframes += 1,
+            Event::KeyframeDepth(d) => {
+                if write_error.is_none() {
+                    write_error = crate::keyframe_maps::write(&keyframe_dir, d).err();
+                }
+            }
         },
     )?;
     bar.finish_and_clear();
+    if let Some(e) = write_error {
+        return Err(e);
+    }
 
     let trajectory: Vec<(f64, Pose)> = output
         .frames
@@ -177,10 +252,10 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         .map(|f| (f.timestamp, f.world_from_camera))
         .collect();
     let header = format!(
-        "cnnslam run on {} ({} frames, depth {:?})\nestimated trajectory (camera-to-world)",
+        "cnnslam run on {} ({} frames, depth {})\nestimated trajectory (camera-to-world)",
         info.root.display(),
         output.frames.len(),
-        args.depth
+        args.depth.name()
     );
     write_trajectory(&args.out.join("trajectory.txt"), &trajectory, &header)?;
     let kf_poses: Vec<(f64, Pose)> = output
@@ -233,9 +308,10 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         dataset: info.root.display().to_string(),
         format: info.format.name(),
         frames: output.frames.len(),
-        depth_source: "gt",
+        depth_source: args.depth.name(),
         deterministic: args.deterministic,
         config: &config,
+        keyframe_depths: &output.keyframe_depths,
         tracking_failures: failures,
         mean_good_ratio,
         keyframes: &output.keyframes,

@@ -19,6 +19,9 @@ pub struct Frame {
     pub index: usize,
     /// Capture time in seconds (dataset clock).
     pub timestamp: f64,
+    /// The colour image's file name without extension (`1305031102.175304`, `42`), by which
+    /// precomputed predictions are matched; empty for frames not read from files.
+    pub name: String,
     pub rgb: RgbImage,
     /// Ground-truth depth, registered to `rgb`.
     pub depth: Option<DepthImage>,

@@ -17,7 +17,7 @@ pub use calibration::{
 };
 pub use cnnslam_core::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use error::{DatasetError, Result};
-pub use images::{depth_from_metres, depth_to_metres, load_depth_raw, load_labels, load_rgb};
+pub use images::{depth_from_metres, depth_to_metres, load_depth_raw, load_labels, load_rgb, save};
 pub use readers::{detect_format, flip_y_convention, open, OpenOptions};
 pub use sequence::{FileSequence, Format, Load, Sequence, SequenceInfo};
 pub use text::{

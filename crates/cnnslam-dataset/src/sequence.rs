@@ -207,6 +207,11 @@ impl FileSequence {
         Ok(Frame {
             index,
             timestamp: files.timestamp,
+            name: files
+                .rgb
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
             rgb,
             depth,
             labels,

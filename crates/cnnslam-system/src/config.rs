@@ -1,6 +1,9 @@
 //! Settings of a run, read from `configs/slam.toml` (embedded as the defaults) and overridden by
 //! a user's file and the command line.
 
+use cnnslam_mapping::fusion::FusionConfig;
+use cnnslam_mapping::stereo::StereoConfig;
+use cnnslam_predict::DegradedConfig;
 use cnnslam_tracking::TrackerConfig;
 use serde::{Deserialize, Serialize};
 
@@ -17,8 +20,11 @@ pub struct KeyframeConfig {
     pub distance_weight: f64,
     /// Weight of the usage term `1 − usage`.
     pub usage_weight: f64,
-    /// A new keyframe is made when the score exceeds this.
+    /// A new keyframe is made when the score exceeds this …
     pub threshold: f64,
+    /// … or this, when the keyframe's depth is exact (ground truth): such depth needs no
+    /// refreshing, and fewer keyframes drift less.
+    pub exact_depth_threshold: f64,
 }
 
 /// Ground-truth depth as the keyframe depth source (`--depth gt`).
@@ -30,13 +36,53 @@ pub struct GroundTruthDepthConfig {
     pub inverse_depth_sigma: f64,
 }
 
+/// What the mapping thread does with keyframes (ALGORITHM.md §3–§4); the switches are the
+/// baselines and ablations of Table 5.1 (`--no-refine`, `--no-cnn`, `--no-focal-rescale`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MappingConfig {
+    /// Fuse each new keyframe's prediction with the propagated depth and refine it by stereo on
+    /// every tracked frame; off: the raw prediction per keyframe (the "FCRN" baseline).
+    pub refine: bool,
+    /// Take keyframe depth from the predictor; off: stereo only from a random initial depth
+    /// whose scale is fixed once from the first keyframe's ground truth (the "LSD-BS"
+    /// baseline).
+    pub cnn: bool,
+    /// Rescale predictions by `f_cur / f_train` (eq. 5.5).
+    pub focal_rescale: bool,
+    /// Seed of the random initial depth without the CNN.
+    pub seed: u64,
+    /// Standard deviation of that random initial inverse depth, as a share of its mean.
+    pub random_init_sigma: f32,
+    /// Hypotheses start with this validity count (LSD-SLAM's counter).
+    pub initial_validity: i16,
+    /// A pixel without depth is filled from its 5×5 window when that has this many hypotheses.
+    pub fill_min_neighbours: usize,
+}
+
+/// Checks of each frame's tracking beyond the tracker's own (`[tracking]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackingConfig {
+    /// A good ratio below this share of its running mean is a sudden drop: the frame is tracked
+    /// again from other starts and, if it stays low, neither becomes a keyframe nor refines one.
+    pub quality_drop: f64,
+    /// Weight of each new frame in the running mean of the good ratio.
+    pub quality_smoothing: f64,
+}
+
 /// Everything a run is configured by.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SlamConfig {
     pub tracker: TrackerConfig,
+    pub tracking: TrackingConfig,
     pub keyframes: KeyframeConfig,
+    pub mapping: MappingConfig,
+    pub fusion: FusionConfig,
+    pub stereo: StereoConfig,
     pub gt_depth: GroundTruthDepthConfig,
+    pub degraded_gt: DegradedConfig,
     /// Frames the reader may decode ahead of tracking.
     pub read_ahead: usize,
 }
@@ -90,8 +136,25 @@ impl SlamConfig {
             ("tracker.huber_threshold", f64::from(t.huber_threshold)),
             ("keyframes.threshold", self.keyframes.threshold),
             (
+                "keyframes.exact_depth_threshold",
+                self.keyframes.exact_depth_threshold,
+            ),
+            (
                 "gt_depth.inverse_depth_sigma",
                 self.gt_depth.inverse_depth_sigma,
+            ),
+            (
+                "fusion.unpropagated_sigma",
+                f64::from(self.fusion.unpropagated_sigma),
+            ),
+            (
+                "mapping.random_init_sigma",
+                f64::from(self.mapping.random_init_sigma),
+            ),
+            ("degraded_gt.f_train", self.degraded_gt.f_train),
+            (
+                "stereo.max_inverse_depth",
+                f64::from(self.stereo.max_inverse_depth),
             ),
         ];
         for (name, v) in positive {
@@ -134,6 +197,11 @@ mod tests {
             d.tracker,
             TrackerConfig::default(),
             "configs/slam.toml documents the built-in defaults"
+        );
+        assert_eq!(
+            d.stereo,
+            StereoConfig::default(),
+            "and LSD-SLAM's stereo constants"
         );
         let c =
             SlamConfig::from_toml("[keyframes]\nthreshold = 2.5\n", "test", &d).expect("override");

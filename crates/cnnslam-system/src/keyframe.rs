@@ -1,12 +1,14 @@
 //! Keyframes and the criterion that makes them (ALGORITHM.md §3).
 
 use cnnslam_core::Pose;
+use cnnslam_mapping::stereo::RefineStats;
 use cnnslam_tracking::KeyframeReference;
 use serde::Serialize;
 
 use crate::config::KeyframeConfig;
 
-/// A keyframe as the tracker uses it. Built by the mapping thread, shared read-only.
+/// A keyframe as the tracker uses it. Built by the mapping thread, shared read-only; a refined
+/// keyframe arrives as a new value with the same id.
 #[derive(Debug)]
 pub struct Keyframe {
     /// 0, 1, … in order of creation.
@@ -17,10 +19,65 @@ pub struct Keyframe {
     pub world_from_keyframe: Pose,
     /// The keyframe it was tracked against when it was made (none for the first).
     pub parent: Option<usize>,
-    /// Inverse depth (1/m, 0 = unknown) and its variance, row-major at input resolution.
-    pub inverse_depth: Vec<f32>,
-    pub inverse_depth_variance: Vec<f32>,
+    /// Its tracking points at every level, from its current (regularised) depth.
     pub reference: KeyframeReference,
+    /// Whether its depth is exact (ground truth taken as it is).
+    pub exact_depth: bool,
+}
+
+/// A keyframe's depth when the mapping thread is done with it (the next keyframe replaced it,
+/// or the run ended): what `RUN_DIR/keyframes/` holds.
+#[derive(Clone, Debug)]
+pub struct KeyframeDepth {
+    pub id: usize,
+    pub timestamp: f64,
+    pub width: usize,
+    pub height: usize,
+    /// Final depth (m, 0 = none) and its standard deviation (m).
+    pub depth: Vec<f32>,
+    pub sigma: Vec<f32>,
+    /// The prediction as the keyframe got it (after eq. 5.5), m.
+    pub prediction: Vec<f32>,
+    /// The prediction's most probable class per pixel, if it gave labels.
+    pub labels: Option<Vec<u8>>,
+    /// Frames that refined it, and what stereo did over all of them.
+    pub refinements: usize,
+    pub stereo: RefineStats,
+}
+
+/// What `run.json` reports of a keyframe's depth.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct KeyframeDepthRecord {
+    pub id: usize,
+    pub timestamp: f64,
+    pub refinements: usize,
+    /// Share of pixels with depth.
+    pub density: f64,
+    pub stereo_searched: usize,
+    pub stereo_fused: usize,
+    pub stereo_created: usize,
+    pub stereo_inconsistent: usize,
+    pub stereo_unmatched: usize,
+}
+
+impl KeyframeDepth {
+    #[must_use]
+    pub fn record(&self) -> KeyframeDepthRecord {
+        let with_depth = self.depth.iter().filter(|&&d| d > 0.0).count();
+        #[allow(clippy::cast_precision_loss)]
+        let density = with_depth as f64 / self.depth.len().max(1) as f64;
+        KeyframeDepthRecord {
+            id: self.id,
+            timestamp: self.timestamp,
+            refinements: self.refinements,
+            density,
+            stereo_searched: self.stereo.searched,
+            stereo_fused: self.stereo.fused,
+            stereo_created: self.stereo.created,
+            stereo_inconsistent: self.stereo.inconsistent,
+            stereo_unmatched: self.stereo.unmatched,
+        }
+    }
 }
 
 /// What the run reports of each keyframe (`keyframes.txt`, `run.json`).
@@ -67,6 +124,7 @@ mod tests {
             distance_weight: 4.0,
             usage_weight: 3.0,
             threshold: 1.0,
+            exact_depth_threshold: 2.0,
         };
         let at = |x: f64| {
             Pose::from_parts(

@@ -1,84 +1,387 @@
-//! The mapping thread: turns keyframe requests into keyframes — depth from the depth source,
-//! tracking points at every pyramid level — and hands them to the tracker.
+//! The mapping thread (dissertation §5.3.2–5.3.3): makes each new keyframe's depth from its
+//! prediction and the previous keyframe (eq. 5.5–5.10), refines the current keyframe by stereo
+//! with every tracked frame, and hands the tracker each new or refined keyframe.
 //!
-//! Owns: the depth source. Receives keyframe requests; sends keyframes and events.
-//! (Depth fusion and stereo refinement of keyframes join here in a later issue.)
+//! Owns: the current keyframe's depth hypotheses. Receives predictions (from the predictor
+//! worker) and tracked frames (from tracking); sends keyframes to tracking and events to the
+//! caller.
 
 use std::sync::Arc;
 use std::time::Instant;
 
-use cnnslam_tracking::KeyframeReference;
-use crossbeam_channel::{Receiver, Sender};
+use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth};
+use cnnslam_mapping::regularise::{fill_holes, smooth};
+use cnnslam_mapping::stereo::{refine, RefineStats, StereoKeyframe};
+use cnnslam_mapping::{propagate, DepthMap, InverseDepthMap};
+use cnnslam_predict::{most_probable, Prediction};
+use cnnslam_tracking::{KeyframeReference, Plane, Pyramid};
+use crossbeam_channel::{never, select, Receiver, Sender};
+use rand::SeedableRng;
+use rand_pcg::Pcg64Mcg;
 
 use crate::config::SlamConfig;
-use crate::depth_source::DepthSource;
 use crate::error::SystemError;
-use crate::keyframe::{Keyframe, KeyframeRecord};
+use crate::keyframe::{Keyframe, KeyframeDepth, KeyframeRecord};
+use crate::predictor::PredictedKeyframe;
 use crate::system::Event;
-use crate::tracking::KeyframeRequest;
 
-/// Runs until the tracker stops sending requests. Returns the seconds spent per keyframe.
+/// A tracked frame for refining the keyframe it was tracked against.
+pub struct TrackedFrame {
+    pub keyframe: usize,
+    /// Grey image at input resolution.
+    pub image: Plane,
+    pub frame_from_keyframe: Pose,
+}
+
+/// The keyframe being refined.
+struct Current {
+    keyframe: Arc<Keyframe>,
+    pyramid: Pyramid,
+    stereo: StereoKeyframe,
+    /// Raw hypotheses (what stereo updates) and their regularised version (what tracking and
+    /// the outputs use).
+    map: InverseDepthMap,
+    smoothed: InverseDepthMap,
+    prediction: Vec<f32>,
+    labels: Option<Vec<u8>>,
+    refine: bool,
+    refinements: usize,
+    stats: RefineStats,
+}
+
+/// Seconds spent per keyframe (making it), per prediction (on the predictor worker) and per
+/// refinement.
+#[derive(Clone, Debug, Default)]
+pub struct MappingTimes {
+    pub keyframe: Vec<f64>,
+    pub prediction: Vec<f64>,
+    pub refinement: Vec<f64>,
+}
+
+struct Mapping<'a> {
+    config: &'a SlamConfig,
+    intrinsics: Intrinsics,
+    keyframes: &'a Sender<Result<Arc<Keyframe>, SystemError>>,
+    events: &'a Sender<Event>,
+    current: Option<Current>,
+    times: MappingTimes,
+}
+
+/// Runs until both the predictor and the tracker have stopped sending.
 pub fn run(
     config: &SlamConfig,
-    depth: &dyn DepthSource,
-    requests: &Receiver<KeyframeRequest>,
+    intrinsics: Intrinsics,
+    predictions: &Receiver<PredictedKeyframe>,
+    frames: &Receiver<TrackedFrame>,
     keyframes: &Sender<Result<Arc<Keyframe>, SystemError>>,
     events: &Sender<Event>,
-) -> Result<Vec<f64>, SystemError> {
-    let mut seconds = Vec::new();
-    for request in requests {
+) -> Result<MappingTimes, SystemError> {
+    let mut m = Mapping {
+        config,
+        intrinsics,
+        keyframes,
+        events,
+        current: None,
+        times: MappingTimes::default(),
+    };
+    let (closed_predictions, closed_frames) = (never(), never());
+    let (mut predictions_open, mut frames_open) = (true, true);
+    while predictions_open || frames_open {
+        let p = if predictions_open {
+            predictions
+        } else {
+            &closed_predictions
+        };
+        let f = if frames_open { frames } else { &closed_frames };
+        select! {
+            recv(p) -> message => match message {
+                Ok(predicted) => m.new_keyframe(predicted)?,
+                Err(_) => predictions_open = false,
+            },
+            recv(f) -> message => match message {
+                Ok(frame) => m.refine(frame)?,
+                Err(_) => frames_open = false,
+            },
+        }
+    }
+    if let Some(c) = m.current.take() {
+        m.emit_depth(c)?;
+    }
+    Ok(m.times)
+}
+
+impl Mapping<'_> {
+    fn new_keyframe(&mut self, predicted: PredictedKeyframe) -> Result<(), SystemError> {
         let started = Instant::now();
-        let (inverse_depth, inverse_depth_variance) = match depth.keyframe_depth(&request.frame) {
-            Ok(d) => d,
+        let PredictedKeyframe {
+            request,
+            prediction,
+            seconds,
+        } = predicted;
+        self.times.prediction.push(seconds);
+        let prediction = match prediction {
+            Ok(p) => p,
             Err(e) => {
                 let message = e.to_string();
-                // The tracker waits for this keyframe: tell it, then stop.
-                let _ = keyframes.send(Err(e));
+                // The tracker may be waiting for this keyframe: tell it, then stop.
+                let _ = self.keyframes.send(Err(SystemError::Depth {
+                    source_name: "predictor".into(),
+                    message: message.clone(),
+                }));
                 return Err(SystemError::Depth {
-                    source_name: depth.name().to_owned(),
+                    source_name: "predictor".into(),
                     message,
                 });
             }
         };
-        let reference = KeyframeReference::new(
+        let c = &self.config;
+        let k = &self.intrinsics;
+        let (w, h) = (prediction.width, prediction.height);
+        let d_init: Vec<f32> = if c.mapping.focal_rescale {
+            prediction
+                .depth
+                .iter()
+                .map(|&d| focal_rescale(d, k.fx, prediction.f_train))
+                .collect()
+        } else {
+            prediction.depth.clone()
+        };
+        let previous = self.current.as_ref().map(|p| {
+            let new_from_previous =
+                request.world_from_frame.inverse() * p.keyframe.world_from_keyframe;
+            propagate(&p.smoothed.to_depth(), k, &new_from_previous)
+        });
+        let (map, refine) = if let Some(sigma) = prediction.exact_inverse_depth_sigma {
+            (exact(&d_init, w, h, sigma), false)
+        } else if !c.mapping.cnn {
+            let map = match &previous {
+                Some(p) => p.to_inverse(c.mapping.initial_validity),
+                None => self.random_initial_depth(&request.frame, &request.pyramid)?,
+            };
+            (map, c.mapping.refine)
+        } else if !c.mapping.refine {
+            let variance = d_init
+                .iter()
+                .map(|d| (c.fusion.unpropagated_sigma * d).powi(2))
+                .collect();
+            let raw = DepthMap {
+                width: w,
+                height: h,
+                depth: d_init.clone(),
+                variance,
+            };
+            (raw.to_inverse(c.mapping.initial_validity), false)
+        } else {
+            let fused = fuse_keyframe_depth(&d_init, w, h, previous.as_ref(), &c.fusion);
+            (fused.to_inverse(c.mapping.initial_validity), true)
+        };
+        if let Some(done) = self.current.take() {
+            self.emit_depth(done)?;
+        }
+        let smoothed = if refine { smooth(&map) } else { map.clone() };
+        let stereo = StereoKeyframe::new(request.pyramid.levels[0].image.clone());
+        let keyframe = Arc::new(self.keyframe_from(
+            KeyframeMeta {
+                id: request.id,
+                frame_index: request.frame.index,
+                timestamp: request.frame.timestamp,
+                world_from_keyframe: request.world_from_frame,
+                parent: request.parent,
+                exact_depth: prediction.exact_inverse_depth_sigma.is_some(),
+            },
             &request.pyramid,
-            &inverse_depth,
-            &inverse_depth_variance,
-            &config.tracker,
-        );
-        let widths: Vec<usize> = request
-            .pyramid
-            .levels
-            .iter()
-            .map(|l| l.image.width)
-            .collect();
-        let (finest, _) = config.tracker.tracked_levels(&widths);
+            &smoothed,
+        ));
         let record = KeyframeRecord {
-            id: request.id,
-            frame_index: request.frame.index,
-            timestamp: request.frame.timestamp,
-            world_from_keyframe: request.world_from_frame,
-            parent: request.parent,
-            points: reference.levels.get(finest).map_or(0, Vec::len),
-            mean_inverse_depth: reference.mean_inverse_depth,
+            id: keyframe.id,
+            frame_index: keyframe.frame_index,
+            timestamp: keyframe.timestamp,
+            world_from_keyframe: keyframe.world_from_keyframe,
+            parent: keyframe.parent,
+            points: self.finest_points(&keyframe.reference, &request.pyramid),
+            mean_inverse_depth: keyframe.reference.mean_inverse_depth,
         };
-        let keyframe = Keyframe {
-            id: request.id,
-            frame_index: request.frame.index,
-            timestamp: request.frame.timestamp,
-            world_from_keyframe: request.world_from_frame,
-            parent: request.parent,
-            inverse_depth,
-            inverse_depth_variance,
-            reference,
-        };
-        seconds.push(started.elapsed().as_secs_f64());
-        events
+        self.current = Some(Current {
+            keyframe: Arc::clone(&keyframe),
+            pyramid: request.pyramid,
+            stereo,
+            map,
+            smoothed,
+            prediction: d_init,
+            labels: prediction_labels(&prediction),
+            refine,
+            refinements: 0,
+            stats: RefineStats::default(),
+        });
+        self.times.keyframe.push(started.elapsed().as_secs_f64());
+        self.events
             .send(Event::Keyframe(record))
             .map_err(|_| SystemError::Thread("main"))?;
         // The tracker may have finished the sequence while this keyframe was being made (one
         // asked for at the last frames); the keyframe is recorded all the same.
-        let _ = keyframes.send(Ok(Arc::new(keyframe)));
+        let _ = self.keyframes.send(Ok(keyframe));
+        Ok(())
     }
-    Ok(seconds)
+
+    /// Refines the current keyframe with `frame` if it was tracked against it, and answers with
+    /// the current keyframe either way (in deterministic mode the tracker waits for that).
+    fn refine(&mut self, frame: TrackedFrame) -> Result<(), SystemError> {
+        let Some(c) = self.current.as_mut() else {
+            return Ok(());
+        };
+        if frame.keyframe == c.keyframe.id && c.refine {
+            let started = Instant::now();
+            let stats = refine(
+                &mut c.map,
+                &c.stereo,
+                &frame.image,
+                &self.intrinsics,
+                &frame.frame_from_keyframe,
+                &self.config.stereo,
+            );
+            c.stats += stats;
+            c.refinements += 1;
+            if self.config.mapping.fill_min_neighbours > 0 {
+                fill_holes(&mut c.map, self.config.mapping.fill_min_neighbours);
+            }
+            c.smoothed = smooth(&c.map);
+            let k = &c.keyframe;
+            let meta = KeyframeMeta {
+                id: k.id,
+                frame_index: k.frame_index,
+                timestamp: k.timestamp,
+                world_from_keyframe: k.world_from_keyframe,
+                parent: k.parent,
+                exact_depth: k.exact_depth,
+            };
+            let refreshed = Arc::new(keyframe_from(self.config, meta, &c.pyramid, &c.smoothed));
+            c.keyframe = refreshed;
+            self.times.refinement.push(started.elapsed().as_secs_f64());
+        }
+        let _ = self.keyframes.send(Ok(Arc::clone(&c.keyframe)));
+        Ok(())
+    }
+
+    fn keyframe_from(
+        &self,
+        meta: KeyframeMeta,
+        pyramid: &Pyramid,
+        map: &InverseDepthMap,
+    ) -> Keyframe {
+        keyframe_from(self.config, meta, pyramid, map)
+    }
+
+    fn finest_points(&self, reference: &KeyframeReference, pyramid: &Pyramid) -> usize {
+        let widths: Vec<usize> = pyramid.levels.iter().map(|l| l.image.width).collect();
+        let (finest, _) = self.config.tracker.tracked_levels(&widths);
+        reference.levels.get(finest).map_or(0, Vec::len)
+    }
+
+    /// LSD-SLAM's random start for `--no-cnn`: pixels with gradient get an inverse depth drawn
+    /// around the mean of the first keyframe's ground truth (which fixes the scale once), with
+    /// a large variance.
+    fn random_initial_depth(
+        &self,
+        frame: &cnnslam_core::Frame,
+        pyramid: &Pyramid,
+    ) -> Result<InverseDepthMap, SystemError> {
+        use rand_distr::{Distribution, StandardNormal};
+        let truth = frame.depth.as_ref().ok_or_else(|| SystemError::Depth {
+            source_name: "no-cnn".into(),
+            message: "the stereo-only baseline fixes its scale from the first keyframe's ground-truth depth, and the dataset has none".into(),
+        })?;
+        let known: Vec<f64> = truth
+            .pixels()
+            .filter(|d| d.0[0] > 0.0)
+            .map(|d| 1.0 / f64::from(d.0[0]))
+            .collect();
+        #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
+        let mean = (known.iter().sum::<f64>() / known.len().max(1) as f64) as f32;
+        let image = &pyramid.levels[0].image;
+        let (w, h) = (image.width, image.height);
+        let mut map = InverseDepthMap::empty(w, h);
+        let mut rng = Pcg64Mcg::seed_from_u64(self.config.mapping.seed);
+        let sigma = self.config.mapping.random_init_sigma;
+        let min_g2 = self.config.stereo.min_gradient.powi(2);
+        for y in 1..h - 1 {
+            for x in 1..w - 1 {
+                let i = y * w + x;
+                let gx = 0.5 * (image.data[i + 1] - image.data[i - 1]);
+                let gy = 0.5 * (image.data[i + w] - image.data[i - w]);
+                let noise: f32 = StandardNormal.sample(&mut rng);
+                if gx * gx + gy * gy >= min_g2 {
+                    map.inverse_depth[i] = mean * (1.0 + sigma * noise).max(0.1);
+                    map.variance[i] = (sigma * mean).powi(2);
+                    map.validity[i] = self.config.mapping.initial_validity;
+                }
+            }
+        }
+        Ok(map)
+    }
+
+    fn emit_depth(&self, c: Current) -> Result<(), SystemError> {
+        let depth = c.smoothed.to_depth();
+        let out = KeyframeDepth {
+            id: c.keyframe.id,
+            timestamp: c.keyframe.timestamp,
+            width: depth.width,
+            height: depth.height,
+            sigma: depth.variance.iter().map(|v| v.sqrt()).collect(),
+            depth: depth.depth,
+            prediction: c.prediction,
+            labels: c.labels,
+            refinements: c.refinements,
+            stereo: c.stats,
+        };
+        self.events
+            .send(Event::KeyframeDepth(Box::new(out)))
+            .map_err(|_| SystemError::Thread("main"))
+    }
+}
+
+/// What identifies a keyframe, apart from its depth.
+struct KeyframeMeta {
+    id: usize,
+    frame_index: usize,
+    timestamp: f64,
+    world_from_keyframe: Pose,
+    parent: Option<usize>,
+    exact_depth: bool,
+}
+
+fn keyframe_from(
+    config: &SlamConfig,
+    meta: KeyframeMeta,
+    pyramid: &Pyramid,
+    map: &InverseDepthMap,
+) -> Keyframe {
+    let reference =
+        KeyframeReference::new(pyramid, &map.inverse_depth, &map.variance, &config.tracker);
+    Keyframe {
+        id: meta.id,
+        frame_index: meta.frame_index,
+        timestamp: meta.timestamp,
+        world_from_keyframe: meta.world_from_keyframe,
+        parent: meta.parent,
+        reference,
+        exact_depth: meta.exact_depth,
+    }
+}
+
+/// A prediction taken as it is: inverse depth with a fixed variance.
+fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
+    let mut map = InverseDepthMap::empty(w, h);
+    for (i, &d) in depth.iter().enumerate() {
+        if d > 0.0 && d.is_finite() {
+            map.inverse_depth[i] = 1.0 / d;
+            map.validity[i] = 1;
+        }
+        map.variance[i] = sigma * sigma;
+    }
+    map
+}
+
+fn prediction_labels(p: &Prediction) -> Option<Vec<u8>> {
+    p.classes.as_deref().map(most_probable)
 }

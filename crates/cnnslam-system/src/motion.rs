@@ -10,6 +10,12 @@ pub struct MotionModel {
 }
 
 impl MotionModel {
+    /// The last camera pose, `world_from_camera`.
+    #[must_use]
+    pub fn last(&self) -> Option<Pose> {
+        self.last
+    }
+
     /// The predicted `world_from_camera` of the next frame: the last pose moved once more by the
     /// last inter-frame motion, `T_{t} = T_{t−1} · (T_{t−2}⁻¹ · T_{t−1})`; the last pose when
     /// only one is known.

@@ -8,10 +8,11 @@ use cnnslam_dataset::Sequence;
 use crossbeam_channel::bounded;
 use serde::Serialize;
 
+use cnnslam_predict::DepthPredictor;
+
 use crate::config::SlamConfig;
-use crate::depth_source::DepthSource;
 use crate::error::SystemError;
-use crate::keyframe::KeyframeRecord;
+use crate::keyframe::{KeyframeDepth, KeyframeDepthRecord, KeyframeRecord};
 use crate::tracking::{self, TrackingChannels};
 
 /// What was tracked for one frame.
@@ -44,7 +45,10 @@ pub struct FrameResult {
 #[derive(Clone, Debug)]
 pub enum Event {
     Frame(FrameResult),
+    /// A new keyframe.
     Keyframe(KeyframeRecord),
+    /// A keyframe's final depth, when the next one replaced it or the run ended.
+    KeyframeDepth(Box<KeyframeDepth>),
 }
 
 /// Wall-clock figures of a run (not reproducible between runs).
@@ -55,8 +59,15 @@ pub struct Timings {
     /// Per frame on the tracking thread: pyramid, alignment, keyframe decision.
     pub track_ms_mean: f64,
     pub track_ms_max: f64,
-    /// Per keyframe on the mapping thread.
+    /// Per keyframe on the mapping thread (fusion, regularisation, tracking points).
     pub keyframe_ms_mean: f64,
+    /// Per prediction on the predictor worker.
+    pub predict_ms_mean: f64,
+    /// Per refining frame on the mapping thread (stereo, regularisation, tracking points).
+    pub refine_ms_mean: f64,
+    pub refinements: usize,
+    /// Tracked frames the busy mapping thread did not take (always 0 when deterministic).
+    pub skipped_refinements: usize,
 }
 
 /// Everything a run produced.
@@ -64,6 +75,7 @@ pub struct Timings {
 pub struct RunOutput {
     pub frames: Vec<FrameResult>,
     pub keyframes: Vec<KeyframeRecord>,
+    pub keyframe_depths: Vec<KeyframeDepthRecord>,
     pub timings: Timings,
 }
 
@@ -77,12 +89,14 @@ fn spawn<T: Send + 'static>(
         .map_err(|_| SystemError::Thread("spawn"))
 }
 
-/// Runs the system over `sequence`. `deterministic` runs tracking and mapping in lock-step (the
-/// tracker waits for each keyframe it asks for), so identical input gives identical output.
-/// `on_event` sees every frame and keyframe as it is reported (progress display).
+/// Runs the system over `sequence`, keyframe depth from `predictor`. `deterministic` runs
+/// tracking and mapping in lock-step (the tracker waits for each keyframe it asks for and for
+/// each refinement), so identical input gives identical output. `on_event` sees every frame
+/// and keyframe as it is reported (progress display, writing keyframe depth maps).
+#[allow(clippy::too_many_lines)]
 pub fn run(
     mut sequence: Box<dyn Sequence>,
-    depth: Box<dyn DepthSource>,
+    predictor: Box<dyn DepthPredictor>,
     config: &SlamConfig,
     deterministic: bool,
     mut on_event: impl FnMut(&Event),
@@ -90,8 +104,10 @@ pub fn run(
     let started = Instant::now();
     let intrinsics = sequence.info().calibration.intrinsics;
     let (frame_tx, frame_rx) = bounded::<Result<Frame, SystemError>>(config.read_ahead);
-    let (request_tx, request_rx) = bounded(2);
-    let (keyframe_tx, keyframe_rx) = bounded(2);
+    let (request_tx, request_rx) = bounded(1);
+    let (prediction_tx, prediction_rx) = bounded(1);
+    let (tracked_tx, tracked_rx) = bounded(2);
+    let (keyframe_tx, keyframe_rx) = bounded(4);
     let (event_tx, event_rx) = bounded::<Event>(256);
 
     let reader = spawn("reader", move || {
@@ -108,54 +124,71 @@ pub fn run(
         let channels = TrackingChannels {
             frames: frame_rx,
             requests: request_tx,
+            tracked: tracked_tx,
             keyframes: keyframe_rx,
             events: tracking_events,
         };
         tracking::run(&tracking_config, intrinsics, deterministic, channels)
     })?;
+    let predicting = spawn("predictor", move || {
+        let started = Instant::now();
+        crate::predictor::run(predictor.as_ref(), &intrinsics, &request_rx, &prediction_tx);
+        started.elapsed().as_secs_f64()
+    })?;
     let mapping_config = config.clone();
     let mapper = spawn("mapping", move || {
         crate::mapping::run(
             &mapping_config,
-            depth.as_ref(),
-            &request_rx,
+            intrinsics,
+            &prediction_rx,
+            &tracked_rx,
             &keyframe_tx,
             &event_tx,
         )
     })?;
 
-    let (mut frames, mut keyframes) = (Vec::new(), Vec::new());
+    let (mut frames, mut keyframes, mut keyframe_depths) = (Vec::new(), Vec::new(), Vec::new());
     for event in &event_rx {
         on_event(&event);
         match event {
             Event::Frame(f) => frames.push(f),
             Event::Keyframe(k) => keyframes.push(k),
+            Event::KeyframeDepth(d) => keyframe_depths.push(d.record()),
         }
     }
     let tracked = tracker
         .join()
         .map_err(|_| SystemError::Thread("tracking"))?;
     let mapped = mapper.join().map_err(|_| SystemError::Thread("mapping"))?;
+    predicting
+        .join()
+        .map_err(|_| SystemError::Thread("predictor"))?;
     reader.join().map_err(|_| SystemError::Thread("reader"))?;
     // The mapping error is the cause when both fail (the tracker only saw its message).
-    let keyframe_secs = mapped?;
-    tracked?;
+    let times = mapped?;
+    let skipped_refinements = tracked?;
 
     let total_secs = started.elapsed().as_secs_f64();
     #[allow(clippy::cast_precision_loss)]
     let n = frames.len().max(1) as f64;
+    #[allow(clippy::cast_precision_loss)]
+    let mean_ms = |v: &[f64]| 1e3 * v.iter().sum::<f64>() / v.len().max(1) as f64;
     #[allow(clippy::cast_precision_loss)]
     let timings = Timings {
         total_secs,
         frames_per_sec: frames.len() as f64 / total_secs.max(1e-9),
         track_ms_mean: 1e3 * frames.iter().map(|f| f.track_secs).sum::<f64>() / n,
         track_ms_max: 1e3 * frames.iter().map(|f| f.track_secs).fold(0.0, f64::max),
-        keyframe_ms_mean: 1e3 * keyframe_secs.iter().sum::<f64>()
-            / keyframe_secs.len().max(1) as f64,
+        keyframe_ms_mean: mean_ms(&times.keyframe),
+        predict_ms_mean: mean_ms(&times.prediction),
+        refine_ms_mean: mean_ms(&times.refinement),
+        refinements: times.refinement.len(),
+        skipped_refinements,
     };
     Ok(RunOutput {
         frames,
         keyframes,
+        keyframe_depths,
         timings,
     })
 }

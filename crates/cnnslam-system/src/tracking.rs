@@ -2,7 +2,8 @@
 //! criterion fires, the frame goes to the mapping thread to become the next keyframe.
 //!
 //! Owns: the current keyframe (read-only, shared with mapping), the motion model, the pending
-//! keyframe request. Receives frames and finished keyframes; sends keyframe requests and events.
+//! keyframe request. Receives frames and new or refined keyframes; sends keyframe requests (to
+//! the predictor), tracked frames (to mapping, for stereo refinement) and events.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -14,6 +15,7 @@ use crossbeam_channel::{Receiver, Sender};
 use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::keyframe::{keyframe_score, Keyframe};
+use crate::mapping::TrackedFrame;
 use crate::motion::MotionModel;
 use crate::system::{Event, FrameResult};
 
@@ -30,6 +32,7 @@ pub struct KeyframeRequest {
 pub struct TrackingChannels {
     pub frames: Receiver<Result<Frame, SystemError>>,
     pub requests: Sender<KeyframeRequest>,
+    pub tracked: Sender<TrackedFrame>,
     pub keyframes: Receiver<Result<Arc<Keyframe>, SystemError>>,
     pub events: Sender<Event>,
 }
@@ -40,60 +43,90 @@ struct Tracking<'a> {
     deterministic: bool,
     channels: TrackingChannels,
     current: Option<Arc<Keyframe>>,
-    pending: bool,
+    /// The id of the keyframe asked for and not yet received.
+    pending: Option<usize>,
     next_id: usize,
+    /// Tracked frames mapping was too busy to take (not deterministic mode).
+    skipped_refinements: usize,
+    /// Running mean of the good ratio of tracked frames (see [`crate::config::TrackingConfig`]).
+    quality: Option<f64>,
     motion: MotionModel,
     brightness: Brightness,
 }
 
-/// Runs until the frames run out; returns an error if a frame could not be read or a keyframe
-/// could not be made.
+/// Runs until the frames run out; returns how many tracked frames mapping was too busy to
+/// take, or an error if a frame could not be read or a keyframe could not be made.
 pub fn run(
     config: &SlamConfig,
     intrinsics: Intrinsics,
     deterministic: bool,
     channels: TrackingChannels,
-) -> Result<(), SystemError> {
+) -> Result<usize, SystemError> {
     let mut t = Tracking {
         config,
         intrinsics,
         deterministic,
         channels,
         current: None,
-        pending: false,
+        pending: None,
         next_id: 0,
+        skipped_refinements: 0,
+        quality: None,
         motion: MotionModel::default(),
         brightness: Brightness::default(),
     };
     while let Ok(item) = t.channels.frames.recv() {
         t.process(item?)?;
     }
-    Ok(())
+    Ok(t.skipped_refinements)
 }
 
 impl Tracking<'_> {
-    fn receive_keyframe(&mut self, block: bool) -> Result<(), SystemError> {
-        if !self.pending {
-            return Ok(());
-        }
-        let received = if block {
-            self.channels
-                .keyframes
-                .recv()
-                .map_err(|_| SystemError::Thread("mapping"))?
-        } else {
-            match self.channels.keyframes.try_recv() {
-                Ok(k) => k,
-                Err(crossbeam_channel::TryRecvError::Empty) => return Ok(()),
-                Err(crossbeam_channel::TryRecvError::Disconnected) => {
-                    return Err(SystemError::Thread("mapping"))
+    /// Takes what mapping sent: a refined version of the current keyframe replaces it, the
+    /// pending new keyframe becomes current. `block` waits for one message; otherwise only
+    /// what has arrived is taken.
+    fn receive(&mut self, block: bool) -> Result<(), SystemError> {
+        let mut wait = block;
+        loop {
+            let received = if wait {
+                wait = false;
+                self.channels
+                    .keyframes
+                    .recv()
+                    .map_err(|_| SystemError::Thread("mapping"))?
+            } else {
+                match self.channels.keyframes.try_recv() {
+                    Ok(k) => k,
+                    Err(crossbeam_channel::TryRecvError::Empty) => return Ok(()),
+                    Err(crossbeam_channel::TryRecvError::Disconnected) => {
+                        return Err(SystemError::Thread("mapping"))
+                    }
                 }
+            };
+            let keyframe = received?;
+            if Some(keyframe.id) == self.pending {
+                self.current = Some(keyframe);
+                self.pending = None;
+                // A new keyframe starts with its own brightness reference.
+                self.brightness = Brightness::default();
+            } else if self.current.as_ref().is_some_and(|c| c.id == keyframe.id) {
+                self.current = Some(keyframe);
             }
-        };
-        self.current = Some(received?);
-        self.pending = false;
-        // A new keyframe starts with its own brightness reference.
-        self.brightness = Brightness::default();
+        }
+    }
+
+    /// Whether `r`'s good ratio fell suddenly below its running mean: the sign of a track that
+    /// converged to a wrong pose, while its residuals may still look acceptable.
+    fn is_drop(&self, r: &TrackResult) -> bool {
+        self.quality
+            .is_some_and(|m| r.good_ratio < self.config.tracking.quality_drop * m)
+    }
+
+    /// Waits until the pending keyframe has arrived.
+    fn receive_pending(&mut self) -> Result<(), SystemError> {
+        while self.pending.is_some() {
+            self.receive(true)?;
+        }
         Ok(())
     }
 
@@ -110,12 +143,12 @@ impl Tracking<'_> {
             world_from_frame,
             parent: self.current.as_ref().map(|k| k.id),
         };
+        self.pending = Some(self.next_id);
         self.next_id += 1;
         self.channels
             .requests
             .send(request)
-            .map_err(|_| SystemError::Thread("mapping"))?;
-        self.pending = true;
+            .map_err(|_| SystemError::Thread("predictor"))?;
         Ok(())
     }
 
@@ -135,12 +168,16 @@ impl Tracking<'_> {
             self.config.tracker.pyramid_levels,
             self.config.tracker.finest_width,
         );
-        self.receive_keyframe(self.deterministic)?;
+        if self.deterministic {
+            self.receive_pending()?;
+        } else {
+            self.receive(false)?;
+        }
         let Some(keyframe) = self.current.clone() else {
             // The first frame is the first keyframe, at the origin of the world frame.
             let (index, timestamp) = (frame.index, frame.timestamp);
             self.request_keyframe(frame, pyramid, Pose::identity())?;
-            self.receive_keyframe(true)?;
+            self.receive_pending()?;
             self.motion.update(Pose::identity());
             let id = self.current.as_ref().map_or(0, |k| k.id);
             return self.emit(FrameResult::keyframe(
@@ -155,26 +192,38 @@ impl Tracking<'_> {
             .predict()
             .unwrap_or(keyframe.world_from_keyframe);
         let guess = predicted.inverse() * keyframe.world_from_keyframe;
-        let mut result = track(
-            &keyframe.reference,
-            &pyramid,
-            &guess,
-            self.brightness,
-            &self.config.tracker,
-        );
-        if !result.ok {
-            // Retry from the keyframe's own pose; take the retry only if it passes the checks
-            // (a lower error alone can mean fewer points in view, not a better pose).
-            let retry = track(
+        let track_from = |start: &Pose, brightness| {
+            track(
                 &keyframe.reference,
                 &pyramid,
-                &Pose::identity(),
-                self.brightness,
+                start,
+                brightness,
                 &self.config.tracker,
-            );
-            if retry.ok {
-                result = retry;
+            )
+        };
+        let mut result = track_from(&guess, self.brightness);
+        if !result.ok || self.is_drop(&result) {
+            // Retry from the previous pose (no motion) and from the keyframe's own pose; take
+            // a retry only if it passes the checks (a lower error alone can mean fewer points
+            // in view, not a better pose) and its residuals are better.
+            let mut starts = vec![Pose::identity()];
+            if let Some(last) = self.motion.last() {
+                starts.insert(0, last.inverse() * keyframe.world_from_keyframe);
             }
+            for start in starts {
+                let retry = track_from(&start, self.brightness);
+                if retry.ok && (!result.ok || retry.good_ratio > result.good_ratio) {
+                    result = retry;
+                }
+            }
+        }
+        let dropped = self.is_drop(&result);
+        if result.ok {
+            let q = self.config.tracking.quality_smoothing;
+            self.quality = Some(
+                self.quality
+                    .map_or(result.good_ratio, |m| m + q * (result.good_ratio - m)),
+            );
         }
         let world_from_frame =
             cnnslam_core::se3::renormalized(keyframe.world_from_keyframe * result.pose.inverse());
@@ -198,13 +247,56 @@ impl Tracking<'_> {
         );
         self.emit(frame_result)?;
         // A frame may become a keyframe when its residuals are mostly good, even if few pixels
-        // have texture (a painted wall in view): waiting would only age the keyframe further.
-        let trusted = result.good_ratio > self.config.tracker.min_good_ratio;
-        if trusted && !self.pending && score > self.config.keyframes.threshold {
+        // have texture (a painted wall in view): waiting would only age the keyframe further;
+        // not after a sudden drop of quality (a wrong pose would become a keyframe's).
+        let trusted = result.good_ratio > self.config.tracker.min_good_ratio && !dropped;
+        // A new keyframe when the score says the frame is far enough, or when tracking is
+        // still trusted but too few good pixels remain (the keyframe is losing the view):
+        // waiting longer would end in a lost track.
+        let threshold = if keyframe.exact_depth {
+            self.config.keyframes.exact_depth_threshold
+        } else {
+            self.config.keyframes.threshold
+        };
+        let needed = score > threshold || !result.ok;
+        if trusted && self.pending.is_none() && needed {
             self.request_keyframe(frame, pyramid, world_from_frame)?;
             if self.deterministic {
-                self.receive_keyframe(true)?;
+                self.receive_pending()?;
             }
+        } else if trusted && self.config.mapping.refine {
+            self.send_for_refinement(keyframe.id, pyramid, result.pose)?;
+        }
+        Ok(())
+    }
+
+    /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In deterministic
+    /// mode the tracker waits for the refined keyframe; otherwise a busy mapping thread misses
+    /// the frame (counted) rather than slowing tracking down.
+    fn send_for_refinement(
+        &mut self,
+        keyframe: usize,
+        pyramid: Pyramid,
+        frame_from_keyframe: Pose,
+    ) -> Result<(), SystemError> {
+        let Some(level0) = pyramid.levels.into_iter().next() else {
+            return Ok(());
+        };
+        let tracked = TrackedFrame {
+            keyframe,
+            image: level0.image,
+            frame_from_keyframe,
+        };
+        if self.deterministic {
+            self.channels
+                .tracked
+                .send(tracked)
+                .map_err(|_| SystemError::Thread("mapping"))?;
+            self.receive(true)?;
+        } else if let Err(crossbeam_channel::TrySendError::Full(_)) =
+            self.channels.tracked.try_send(tracked)
+        {
+            self.skipped_refinements += 1;
         }
         Ok(())
     }

@@ -3,8 +3,9 @@
 
 use cnnslam_core::{Calibration, Frame};
 use cnnslam_dataset::{Format, Sequence, SequenceInfo};
+use cnnslam_predict::{DegradedGroundTruth, GroundTruth};
 use cnnslam_synth::{preset, Synthesizer};
-use cnnslam_system::{run, GroundTruthDepth, SlamConfig};
+use cnnslam_system::{run, SlamConfig};
 
 /// Rendered frames as a sequence.
 struct Rendered {
@@ -24,6 +25,7 @@ fn rendered(frames: usize) -> Rendered {
             Frame {
                 index: i,
                 timestamp: s.timestamp(i),
+                name: i.to_string(),
                 rgb: f.rgb,
                 depth: Some(f.depth),
                 labels: None,
@@ -63,8 +65,8 @@ impl Sequence for Rendered {
     }
 }
 
-fn depth() -> Box<GroundTruthDepth> {
-    Box::new(GroundTruthDepth {
+fn depth() -> Box<GroundTruth> {
+    Box::new(GroundTruth {
         inverse_depth_sigma: 0.001,
     })
 }
@@ -74,7 +76,7 @@ fn depth() -> Box<GroundTruthDepth> {
 #[test]
 fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
     let mut config = SlamConfig::defaults().expect("defaults");
-    config.keyframes.threshold = 1e-9;
+    config.keyframes.exact_depth_threshold = 1e-9;
     for _ in 0..3 {
         let out =
             run(Box::new(rendered(12)), depth(), &config, false, |_| {}).expect("clean shutdown");
@@ -90,7 +92,7 @@ fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
 #[test]
 fn lock_step_runs_repeat_exactly() {
     let mut config = SlamConfig::defaults().expect("defaults");
-    config.keyframes.threshold = 0.05;
+    config.keyframes.exact_depth_threshold = 0.05;
     let a = run(Box::new(rendered(20)), depth(), &config, true, |_| {}).expect("run");
     let b = run(Box::new(rendered(20)), depth(), &config, true, |_| {}).expect("run");
     assert!(a.keyframes.len() >= 2);
@@ -98,5 +100,41 @@ fn lock_step_runs_repeat_exactly() {
     for (x, y) in a.frames.iter().zip(&b.frames) {
         assert_eq!(x.world_from_camera, y.world_from_camera);
         assert_eq!(x.keyframe, y.keyframe);
+    }
+}
+
+/// With predicted depth the mapping thread refines every tracked frame: the predictor worker,
+/// the refinement hand-shake and a keyframe pending at the end must all shut down cleanly, in
+/// lock-step and free-running, and lock-step runs repeat exactly.
+#[test]
+fn refining_runs_end_cleanly_and_lock_step_repeats() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.3;
+    let predictor = || {
+        Box::new(DegradedGroundTruth {
+            config: SlamConfig::defaults().expect("defaults").degraded_gt,
+        })
+    };
+    let mut runs = Vec::new();
+    for deterministic in [false, true, true] {
+        let out = run(
+            Box::new(rendered(16)),
+            predictor(),
+            &config,
+            deterministic,
+            |_| {},
+        )
+        .expect("clean shutdown");
+        assert_eq!(out.frames.len(), 16);
+        assert!(out.keyframes.len() >= 2, "{}", out.keyframes.len());
+        assert_eq!(out.keyframe_depths.len(), out.keyframes.len());
+        runs.push(out);
+    }
+    assert!(runs[1].timings.refinements > 0);
+    assert_eq!(runs[1].timings.skipped_refinements, 0);
+    assert_eq!(runs[1].keyframes, runs[2].keyframes);
+    assert_eq!(runs[1].keyframe_depths, runs[2].keyframe_depths);
+    for (x, y) in runs[1].frames.iter().zip(&runs[2].frames) {
+        assert_eq!(x.world_from_camera, y.world_from_camera);
     }
 }

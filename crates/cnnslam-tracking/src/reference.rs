@@ -53,8 +53,21 @@ fn chunked(points: &[ReferencePoint]) -> Vec<PointChunk> {
         .collect()
 }
 
-/// Blocks whose inverse depths differ by more than this factor straddle a depth edge.
+/// Inverse depths that differ by more than this factor, and by more than [`EDGE_SIGMAS`] of their
+/// combined standard deviation, lie on two sides of a depth edge.
 const DEPTH_EDGE_RATIO: f32 = 1.05;
+
+/// How certain a difference must be to count as an edge: with ground truth (tiny variances)
+/// the ratio alone decides; uncertain depth (a CNN's, a random start) has no edges it does not
+/// know of, so its pixels are not thrown away.
+const EDGE_SIGMAS: f32 = 2.0;
+
+/// Whether inverse depths `a` and `b` with variances `va`, `vb` straddle a depth edge.
+#[inline]
+fn is_edge(a: f32, va: f32, b: f32, vb: f32) -> bool {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    hi > lo * DEPTH_EDGE_RATIO && (hi - lo) * (hi - lo) > EDGE_SIGMAS * EDGE_SIGMAS * (va + vb)
+}
 
 /// Halves an inverse-depth map (and its variance): the mean of the valid values of each 2×2
 /// block, with the mean variance divided by their count. Invalid (0) where none is valid, and
@@ -73,18 +86,22 @@ fn downsample_inverse_depth(
     for y in 0..h2 {
         for x in 0..w2 {
             let (mut sum, mut sum_var, mut n) = (0.0f32, 0.0f32, 0.0f32);
-            let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+            let (mut lo, mut hi) = ((f32::INFINITY, 0.0f32), (0.0f32, 0.0f32));
             for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
                 let i = (2 * y + dy) * w + 2 * x + dx;
                 if idepth[i] > 0.0 {
                     sum += idepth[i];
                     sum_var += var[i];
                     n += 1.0;
-                    lo = lo.min(idepth[i]);
-                    hi = hi.max(idepth[i]);
+                    if idepth[i] < lo.0 {
+                        lo = (idepth[i], var[i]);
+                    }
+                    if idepth[i] > hi.0 {
+                        hi = (idepth[i], var[i]);
+                    }
                 }
             }
-            if n > 0.0 && hi <= lo * DEPTH_EDGE_RATIO {
+            if n > 0.0 && !is_edge(lo.0, lo.1, hi.0, hi.1) {
                 d[y * w2 + x] = sum / n;
                 v[y * w2 + x] = sum_var / (n * n);
             }
@@ -93,13 +110,12 @@ fn downsample_inverse_depth(
     (d, v)
 }
 
-/// Whether a 4-neighbour's inverse depth is unknown or differs by more than
-/// [`DEPTH_EDGE_RATIO`]: the pixel's colour then mixes two surfaces at different depths.
-fn on_depth_edge(idepth: &[f32], i: usize, w: usize) -> bool {
-    let rho = idepth[i];
-    [idepth[i - 1], idepth[i + 1], idepth[i - w], idepth[i + w]]
+/// Whether a 4-neighbour's inverse depth is unknown or across a depth edge ([`is_edge`]): the
+/// pixel's colour then mixes two surfaces at different depths.
+fn on_depth_edge(idepth: &[f32], var: &[f32], i: usize, w: usize) -> bool {
+    [i - 1, i + 1, i - w, i + w]
         .iter()
-        .any(|&n| n <= 0.0 || n > rho * DEPTH_EDGE_RATIO || rho > n * DEPTH_EDGE_RATIO)
+        .any(|&j| idepth[j] <= 0.0 || is_edge(idepth[i], var[i], idepth[j], var[j]))
 }
 
 impl KeyframeReference {
@@ -150,7 +166,10 @@ impl KeyframeReference {
                     let i = y * w + x;
                     let (gx, gy) = level.gradient(i);
                     let rho = idepth[i];
-                    if rho <= 0.0 || gx * gx + gy * gy < min_g2 || on_depth_edge(&idepth, i, w) {
+                    if rho <= 0.0
+                        || gx * gx + gy * gy < min_g2
+                        || on_depth_edge(&idepth, &var, i, w)
+                    {
                         continue;
                     }
                     #[allow(clippy::cast_precision_loss)]

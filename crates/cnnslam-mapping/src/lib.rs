@@ -1,0 +1,19 @@
+//! A keyframe's depth in CNN-SLAM (dissertation §5.3.2–5.3.3, ALGORITHM.md §3–§4).
+//!
+//! - [`fusion`]: the CNN prediction rescaled to this camera (eq. 5.5) and fused with the depth
+//!   propagated from the previous keyframe (eq. 5.6–5.10);
+//! - [`stereo`]: semi-dense small-baseline stereo of every tracked frame against the keyframe
+//!   (LSD-SLAM's epipolar search) and the uncertainty-weighted update of the keyframe;
+//! - [`regularise`]: smoothing among consistent neighbours and hole filling.
+//!
+//! Stereo works in inverse depth, as LSD-SLAM does; the CNN fusion is written in depth in the
+//! dissertation and is computed in depth here ([`DepthMap`] converts).
+
+mod depth_map;
+pub mod fusion;
+mod propagate;
+pub mod regularise;
+pub mod stereo;
+
+pub use depth_map::{DepthMap, InverseDepthMap};
+pub use propagate::propagate;

@@ -1,0 +1,584 @@
+//! Semi-dense small-baseline stereo (ALGORITHM.md §4; Engel et al., ICCV 2013): every tracked
+//! frame refines the keyframe's inverse depth along epipolar lines.
+
+use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_tracking::Plane;
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::depth_map::InverseDepthMap;
+
+/// Constants of the search and the update (`configs/slam.toml`, section `[stereo]`); the
+/// defaults are LSD-SLAM's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StereoConfig {
+    /// A keyframe pixel is searched when its gradient reaches this (0–255 scale) …
+    pub min_gradient: f32,
+    /// … the epipolar direction vector (pixels × metres of baseline) is at least this long,
+    /// squared (no baseline, no stereo: this rejects pure rotation) …
+    pub min_epipolar_length_squared: f32,
+    /// … the squared gradient along the epipolar line reaches this …
+    pub min_epipolar_gradient_squared: f32,
+    /// … and that is at least this share of the squared gradient (the line is not along an
+    /// edge).
+    pub min_epipolar_angle_squared: f32,
+    /// The search segment in the frame is cropped to this many pixels …
+    pub max_search_pixels: f32,
+    /// … and extended to at least this many.
+    pub min_search_pixels: f32,
+    /// A match is rejected when its SSD over the 5 samples exceeds this …
+    pub max_ssd: f32,
+    /// … or when the second-best match (more than one step away) is within this factor of it.
+    pub ambiguity_ratio: f32,
+    /// Image noise variance σ_I² (intensity units²), for the photometric disparity error.
+    pub photometric_variance: f32,
+    /// Standard deviation of the epipolar line's position (pixels), from the tracking error,
+    /// for the geometric disparity error.
+    pub epipolar_line_sigma: f32,
+    /// Sub-pixel matching leaves this share of the squared sample spacing as error.
+    pub subpixel_error_factor: f32,
+    /// A hypothesis' variance grows by this factor before each fusion …
+    pub variance_growth: f32,
+    /// … and by this factor after an inconsistent observation.
+    pub failed_variance_growth: f32,
+    /// An observation is consistent when its squared difference from the hypothesis is at most
+    /// this factor times the sum of their variances.
+    pub consistency_factor: f32,
+    /// Inverse depths searched for pixels without a hypothesis, 1/m.
+    pub max_inverse_depth: f32,
+    /// Largest validity counter.
+    pub max_validity: i16,
+}
+
+impl Default for StereoConfig {
+    fn default() -> Self {
+        Self {
+            min_gradient: 5.0,
+            min_epipolar_length_squared: 1.0,
+            min_epipolar_gradient_squared: 4.0,
+            min_epipolar_angle_squared: 0.09,
+            max_search_pixels: 30.0,
+            min_search_pixels: 3.0,
+            max_ssd: 5200.0,
+            ambiguity_ratio: 1.5,
+            photometric_variance: 16.0,
+            epipolar_line_sigma: 0.5,
+            subpixel_error_factor: 0.05,
+            variance_growth: 1.01,
+            failed_variance_growth: 1.1,
+            consistency_factor: 1.0,
+            max_inverse_depth: 20.0,
+            max_validity: 20,
+        }
+    }
+}
+
+/// What one refinement did, pixel by pixel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RefineStats {
+    /// Pixels that passed the gradient and epipolar checks and were searched.
+    pub searched: usize,
+    /// Observations fused into an existing hypothesis.
+    pub fused: usize,
+    /// Hypotheses made from an observation where there was none.
+    pub created: usize,
+    /// Observations that disagreed with the hypothesis (its variance grew instead).
+    pub inconsistent: usize,
+    /// Searches without an unambiguous match.
+    pub unmatched: usize,
+}
+
+impl std::ops::AddAssign for RefineStats {
+    fn add_assign(&mut self, o: Self) {
+        self.searched += o.searched;
+        self.fused += o.fused;
+        self.created += o.created;
+        self.inconsistent += o.inconsistent;
+        self.unmatched += o.unmatched;
+    }
+}
+
+/// The keyframe as stereo sees it: its grey image and gradients at the map's resolution.
+#[derive(Clone, Debug)]
+pub struct StereoKeyframe {
+    pub image: Plane,
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+}
+
+impl StereoKeyframe {
+    #[must_use]
+    pub fn new(image: Plane) -> Self {
+        let (w, h) = (image.width, image.height);
+        let (mut gx, mut gy) = (vec![0.0; w * h], vec![0.0; w * h]);
+        for y in 1..h.saturating_sub(1) {
+            for x in 1..w - 1 {
+                let i = y * w + x;
+                gx[i] = 0.5 * (image.data[i + 1] - image.data[i - 1]);
+                gy[i] = 0.5 * (image.data[i + w] - image.data[i - w]);
+            }
+        }
+        Self { image, gx, gy }
+    }
+}
+
+/// Bilinear intensity at `(x, y)`; the caller keeps `0 ≤ x < width − 1`, `0 ≤ y < height − 1`.
+#[inline]
+fn bilinear(p: &Plane, x: f32, y: f32) -> f32 {
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let (ix, iy) = (x as usize, y as usize);
+    #[allow(clippy::cast_precision_loss)]
+    let (fx, fy) = (x - ix as f32, y - iy as f32);
+    let i = iy * p.width + ix;
+    let (a, b, c, d) = (
+        p.data[i],
+        p.data[i + 1],
+        p.data[i + p.width],
+        p.data[i + p.width + 1],
+    );
+    (1.0 - fy) * ((1.0 - fx) * a + fx * b) + fy * ((1.0 - fx) * c + fx * d)
+}
+
+/// The fixed geometry of one keyframe–frame pair.
+struct Geometry {
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+    /// `frame_from_keyframe` rotation and translation.
+    r: Matrix3<f32>,
+    t: Vector3<f32>,
+    /// The frame's camera centre in the keyframe, `−Rᵀ t`.
+    centre: Vector3<f32>,
+}
+
+impl Geometry {
+    fn new(k: &Intrinsics, frame_from_keyframe: &Pose) -> Self {
+        #[allow(clippy::cast_possible_truncation)]
+        let r = frame_from_keyframe
+            .rotation
+            .to_rotation_matrix()
+            .into_inner()
+            .map(|v| v as f32);
+        #[allow(clippy::cast_possible_truncation)]
+        let t = frame_from_keyframe.translation.vector.map(|v| v as f32);
+        #[allow(clippy::cast_possible_truncation)]
+        Self {
+            fx: k.fx as f32,
+            fy: k.fy as f32,
+            cx: k.cx as f32,
+            cy: k.cy as f32,
+            r,
+            t,
+            centre: -(r.transpose() * t),
+        }
+    }
+
+    /// The frame pixel of keyframe pixel `(x, y)` at inverse depth `rho`, if in front.
+    fn project(&self, x: f32, y: f32, rho: f32) -> Option<(f32, f32)> {
+        let a = self.ray(x, y);
+        let z = a.z + rho * self.t.z;
+        (z > 1e-6).then(|| {
+            (
+                self.fx * (a.x + rho * self.t.x) / z + self.cx,
+                self.fy * (a.y + rho * self.t.y) / z + self.cy,
+            )
+        })
+    }
+
+    /// `R · K⁻¹ (x, y, 1)ᵀ`: the keyframe pixel's ray in frame orientation.
+    fn ray(&self, x: f32, y: f32) -> Vector3<f32> {
+        self.r * Vector3::new((x - self.cx) / self.fx, (y - self.cy) / self.fy, 1.0)
+    }
+
+    /// The epipolar direction at keyframe pixel `(x, y)`: from the epipole (the frame's centre
+    /// seen from the keyframe) through the pixel, scaled by the baseline.
+    fn epipolar_direction(&self, x: f32, y: f32) -> (f32, f32) {
+        let c = &self.centre;
+        (
+            (x - self.cx) * c.z - self.fx * c.x,
+            (y - self.cy) * c.z - self.fy * c.y,
+        )
+    }
+}
+
+/// Why a pixel gave no observation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rejected {
+    /// Too little gradient, along the line or at all, or too short a baseline: not searched.
+    NotSearchable,
+    /// The line or the samples leave the image, or the point is behind a camera.
+    OutOfImage,
+    /// No match below `max_ssd`, or an ambiguous one.
+    NoMatch,
+}
+
+/// An inverse-depth observation and its variance (ALGORITHM.md §4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation {
+    pub inverse_depth: f32,
+    pub variance: f32,
+}
+
+/// Searches keyframe pixel `(x, y)` along its epipolar line in `frame` (LSD-SLAM's
+/// `doLineStereo`): five keyframe samples spaced one pixel along the line against five frame
+/// samples slid along the segment of inverse depths `prior ± 2σ` (or `[0, max]` without a
+/// prior); the best SSD, refined to sub-pixel by a parabola through its neighbours (the zero
+/// of the SSD's gradient), triangulated to an inverse depth with variance
+///
+/// ```text
+/// σ_ρ² = α² (c · spacing² + σ_l² ‖g‖² / (g·ê)² + 4 σ_I² / Σ(ΔI along the line)²),   α = ∂ρ/∂disparity
+/// ```
+#[allow(clippy::too_many_lines, clippy::too_many_arguments)]
+fn observe(
+    key: &StereoKeyframe,
+    frame: &Plane,
+    g: &Geometry,
+    x: usize,
+    y: usize,
+    prior: Option<(f32, f32)>,
+    typical_inverse_depth: f32,
+    c: &StereoConfig,
+) -> Result<Observation, Rejected> {
+    let (w, h) = (key.image.width, key.image.height);
+    let i = y * w + x;
+    let (gx, gy) = (key.gx[i], key.gy[i]);
+    let g2 = gx * gx + gy * gy;
+    #[allow(clippy::cast_precision_loss)]
+    let (xf, yf) = (x as f32, y as f32);
+    let (ex, ey) = g.epipolar_direction(xf, yf);
+    let e2 = ex * ex + ey * ey;
+    if g2 < c.min_gradient * c.min_gradient || e2 < c.min_epipolar_length_squared {
+        return Err(Rejected::NotSearchable);
+    }
+    let along2 = (gx * ex + gy * ey).powi(2) / e2;
+    if along2 < c.min_epipolar_gradient_squared || along2 / g2 < c.min_epipolar_angle_squared {
+        return Err(Rejected::NotSearchable);
+    }
+    let norm = e2.sqrt();
+    let (mut ux, mut uy) = (ex / norm, ey / norm);
+    #[allow(clippy::cast_precision_loss)]
+    let inside_key =
+        |px: f32, py: f32| px >= 1.0 && py >= 1.0 && px < (w - 2) as f32 && py < (h - 2) as f32;
+    if !inside_key(xf + 2.0 * ux, yf + 2.0 * uy) || !inside_key(xf - 2.0 * ux, yf - 2.0 * uy) {
+        return Err(Rejected::OutOfImage);
+    }
+    // The inverse depths to search; without a prior, all of them, with the map's typical one
+    // for the scale check below.
+    let (rho_far, rho_mid, mut rho_near) = match prior {
+        Some((rho, var)) => {
+            let s = var.sqrt();
+            (
+                (rho - 2.0 * s).max(0.0),
+                rho,
+                (rho + 2.0 * s).min(c.max_inverse_depth),
+            )
+        }
+        None => (0.0, typical_inverse_depth, c.max_inverse_depth),
+    };
+    // Moving towards the points, the nearest ones may be behind the frame: stop short of it.
+    let a = g.ray(xf, yf);
+    if g.t.z < 0.0 {
+        rho_near = rho_near.min(-0.9 * a.z / g.t.z);
+    }
+    if rho_near <= rho_far {
+        return Err(Rejected::OutOfImage);
+    }
+    let far = g.project(xf, yf, rho_far).ok_or(Rejected::OutOfImage)?;
+    let near = g.project(xf, yf, rho_near).ok_or(Rejected::OutOfImage)?;
+    let (mut dx, mut dy) = (near.0 - far.0, near.1 - far.1);
+    let length = (dx * dx + dy * dy).sqrt();
+    if length.is_nan() || length <= 1e-4 {
+        return Err(Rejected::NotSearchable);
+    }
+    (dx, dy) = (dx / length, dy / length);
+    // The keyframe's step along its line seen in the frame: its direction orders the keyframe
+    // samples like the frame's, its length is the frame's sample spacing (LSD's rescale factor,
+    // the change of scale between the views).
+    let mid = g.project(xf, yf, rho_mid).ok_or(Rejected::OutOfImage)?;
+    let step_end = g
+        .project(xf + ux, yf + uy, rho_mid)
+        .ok_or(Rejected::OutOfImage)?;
+    let (sx, sy) = (step_end.0 - mid.0, step_end.1 - mid.1);
+    let spacing = (sx * sx + sy * sy).sqrt();
+    if !(0.7..=1.4).contains(&spacing) {
+        return Err(Rejected::OutOfImage);
+    }
+    if sx * dx + sy * dy < 0.0 {
+        (ux, uy) = (-ux, -uy);
+    }
+    // The segment inside the frame (with room for the outer samples), cropped to
+    // `max_search_pixels` around the prior (from the far end without one) and extended to
+    // `min_search_pixels`.
+    #[allow(clippy::cast_precision_loss)]
+    let (lo, hi) = clip_to_rectangle(
+        far,
+        (dx, dy),
+        length,
+        (4.0, 4.0),
+        ((frame.width - 5) as f32, (frame.height - 5) as f32),
+    )
+    .ok_or(Rejected::OutOfImage)?;
+    let (mut start, mut span) = (lo, hi - lo);
+    if span > c.max_search_pixels {
+        let centre = if prior.is_some() {
+            (mid.0 - far.0) * dx + (mid.1 - far.1) * dy
+        } else {
+            lo + 0.5 * c.max_search_pixels
+        };
+        start = (centre - 0.5 * c.max_search_pixels).clamp(lo, hi - c.max_search_pixels);
+        span = c.max_search_pixels;
+    }
+    if span < c.min_search_pixels {
+        start -= 0.5 * (c.min_search_pixels - span);
+        span = c.min_search_pixels;
+    }
+    let key_samples: [f32; 5] = std::array::from_fn(|k| {
+        #[allow(clippy::cast_precision_loss)]
+        let o = k as f32 - 2.0;
+        bilinear(&key.image, xf + o * ux, yf + o * uy)
+    });
+    // Frame samples every `spacing` pixels from two before the segment to two after.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let positions = (span / spacing).floor() as usize + 1;
+    let origin = (far.0 + start * dx, far.1 + start * dy);
+    let (fw, fh) = (frame.width, frame.height);
+    #[allow(clippy::cast_precision_loss)]
+    let inside_frame =
+        |px: f32, py: f32| px >= 1.0 && py >= 1.0 && px < (fw - 2) as f32 && py < (fh - 2) as f32;
+    let at = |j: f32| (origin.0 + j * spacing * dx, origin.1 + j * spacing * dy);
+    #[allow(clippy::cast_precision_loss)]
+    let (first, last) = (at(-2.0), at(positions as f32 + 1.0));
+    if !inside_frame(first.0, first.1) || !inside_frame(last.0, last.1) {
+        return Err(Rejected::OutOfImage);
+    }
+    let mut samples = [0.0f32; 40];
+    let count = positions + 4;
+    if count > samples.len() {
+        return Err(Rejected::OutOfImage);
+    }
+    for (j, s) in samples.iter_mut().take(count).enumerate() {
+        #[allow(clippy::cast_precision_loss)]
+        let (px, py) = at(j as f32 - 2.0);
+        *s = bilinear(frame, px, py);
+    }
+    let mut ssd = [0.0f32; 36];
+    let (mut best, mut best_i) = (f32::INFINITY, 0usize);
+    for (p, e) in ssd.iter_mut().take(positions).enumerate() {
+        *e = (0..5)
+            .map(|k| (samples[p + k] - key_samples[k]).powi(2))
+            .sum();
+        if *e < best {
+            (best, best_i) = (*e, p);
+        }
+    }
+    let second = (0..positions)
+        .filter(|&p| p.abs_diff(best_i) > 1)
+        .map(|p| ssd[p])
+        .fold(f32::INFINITY, f32::min);
+    if best > c.max_ssd || second < c.ambiguity_ratio * best {
+        return Err(Rejected::NoMatch);
+    }
+    // Sub-pixel: the vertex of the parabola through the best and its neighbours.
+    let mut offset = 0.0;
+    if best_i > 0 && best_i + 1 < positions {
+        let (a, b, cc) = (ssd[best_i - 1], ssd[best_i], ssd[best_i + 1]);
+        let curvature = a - 2.0 * b + cc;
+        if curvature > 0.0 {
+            offset = (0.5 * (a - cc) / curvature).clamp(-0.5, 0.5);
+        }
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let (mx, my) = at(best_i as f32 + offset);
+    // Triangulation: x' = (a_x + ρ t_x) / (a_z + ρ t_z) solved for ρ, along the image axis the
+    // line runs closer to.
+    let t = &g.t;
+    let (rho, alpha) = if dx.abs() > dy.abs() {
+        let xn = (mx - g.cx) / g.fx;
+        let denominator = xn * t.z - t.x;
+        let rho = (a.x - xn * a.z) / denominator;
+        let d_rho = (a.z * t.x - a.x * t.z) / (denominator * denominator);
+        (rho, (d_rho * dx / g.fx).abs())
+    } else {
+        let yn = (my - g.cy) / g.fy;
+        let denominator = yn * t.z - t.y;
+        let rho = (a.y - yn * a.z) / denominator;
+        let d_rho = (a.z * t.y - a.y * t.z) / (denominator * denominator);
+        (rho, (d_rho * dy / g.fy).abs())
+    };
+    if !(rho > 0.0 && rho.is_finite() && alpha.is_finite()) {
+        return Err(Rejected::NoMatch);
+    }
+    let grad_along_line: f32 = key_samples
+        .windows(2)
+        .map(|p| (p[1] - p[0]) * (p[1] - p[0]))
+        .sum();
+    let photometric = 4.0 * c.photometric_variance / (grad_along_line + 1e-6);
+    let geometric = c.epipolar_line_sigma * c.epipolar_line_sigma * g2 / along2.max(1e-6);
+    let sampling = c.subpixel_error_factor * spacing * spacing;
+    Ok(Observation {
+        inverse_depth: rho,
+        variance: alpha * alpha * (sampling + geometric + photometric),
+    })
+}
+
+/// One search of keyframe pixel `(x, y)` in `frame` (see `observe`), with or without a prior
+/// `(ρ, σ²)`; `typical_inverse_depth` stands in for the prior's in the check of the change of
+/// scale between the views when there is none.
+#[allow(clippy::too_many_arguments)]
+pub fn observe_pixel(
+    key: &StereoKeyframe,
+    frame: &Plane,
+    k: &Intrinsics,
+    frame_from_keyframe: &Pose,
+    x: usize,
+    y: usize,
+    prior: Option<(f32, f32)>,
+    typical_inverse_depth: f32,
+    c: &StereoConfig,
+) -> Result<Observation, Rejected> {
+    observe(
+        key,
+        frame,
+        &Geometry::new(k, frame_from_keyframe),
+        x,
+        y,
+        prior,
+        typical_inverse_depth,
+        c,
+    )
+}
+
+/// The uncertainty-weighted update of one hypothesis by one observation (LSD-SLAM's
+/// `observeDepthUpdate`, the rule of eq. 5.9–5.10 in inverse depth): the prior's variance grows
+/// by `variance_growth`; an observation further than `consistency_factor` combined variances
+/// away only grows it by `failed_variance_growth`; otherwise
+///
+/// ```text
+/// ρ = (σ_obs² ρ + σ² ρ_obs) / (σ² + σ_obs²),   σ² ← σ² σ_obs² / (σ² + σ_obs²)
+/// ```
+/// Returns whether the observation was consistent.
+pub fn update_hypothesis(
+    rho: &mut f32,
+    var: &mut f32,
+    validity: &mut i16,
+    obs: Observation,
+    c: &StereoConfig,
+) -> bool {
+    let prior_var = *var * c.variance_growth;
+    let diff = obs.inverse_depth - *rho;
+    if diff * diff > c.consistency_factor * (obs.variance + prior_var) {
+        *var *= c.failed_variance_growth;
+        *validity = validity.saturating_sub(1);
+        return false;
+    }
+    let total = prior_var + obs.variance;
+    *rho = (obs.variance * *rho + prior_var * obs.inverse_depth) / total;
+    *var = prior_var * obs.variance / total;
+    *validity = (*validity + 1).min(c.max_validity);
+    true
+}
+
+/// Refines `map` (the keyframe's hypotheses) with one tracked `frame` at `frame_from_keyframe`,
+/// in parallel over rows. Hypotheses are updated by [`update_hypothesis`]; pixels without one
+/// get one from a full-range search.
+pub fn refine(
+    map: &mut InverseDepthMap,
+    key: &StereoKeyframe,
+    frame: &Plane,
+    k: &Intrinsics,
+    frame_from_keyframe: &Pose,
+    c: &StereoConfig,
+) -> RefineStats {
+    let g = Geometry::new(k, frame_from_keyframe);
+    let w = map.width;
+    let typical = mean_inverse_depth(map).unwrap_or(0.5);
+    map.inverse_depth
+        .par_chunks_mut(w)
+        .zip(map.variance.par_chunks_mut(w))
+        .zip(map.validity.par_chunks_mut(w))
+        .enumerate()
+        .map(|(y, ((rho_row, var_row), valid_row))| {
+            let mut stats = RefineStats::default();
+            if y < 3 || y + 3 >= map_height(key) {
+                return stats;
+            }
+            for x in 3..w - 3 {
+                let prior = (rho_row[x] > 0.0).then(|| (rho_row[x], var_row[x]));
+                match observe(key, frame, &g, x, y, prior, typical, c) {
+                    Err(Rejected::NotSearchable | Rejected::OutOfImage) => {}
+                    Err(Rejected::NoMatch) => {
+                        stats.searched += 1;
+                        stats.unmatched += 1;
+                    }
+                    Ok(obs) => {
+                        stats.searched += 1;
+                        if prior.is_none() {
+                            (rho_row[x], var_row[x], valid_row[x]) =
+                                (obs.inverse_depth, obs.variance, 1);
+                            stats.created += 1;
+                        } else if update_hypothesis(
+                            &mut rho_row[x],
+                            &mut var_row[x],
+                            &mut valid_row[x],
+                            obs,
+                            c,
+                        ) {
+                            stats.fused += 1;
+                        } else {
+                            stats.inconsistent += 1;
+                        }
+                    }
+                }
+            }
+            stats
+        })
+        .reduce(RefineStats::default, |mut a, b| {
+            a += b;
+            a
+        })
+}
+
+fn map_height(key: &StereoKeyframe) -> usize {
+    key.image.height
+}
+
+/// The mean of the map's hypotheses, if it has any.
+fn mean_inverse_depth(map: &InverseDepthMap) -> Option<f32> {
+    let (sum, n) = map
+        .inverse_depth
+        .iter()
+        .filter(|&&r| r > 0.0)
+        .fold((0.0f64, 0usize), |(s, n), &r| (s + f64::from(r), n + 1));
+    #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
+    (n > 0).then(|| (sum / n as f64) as f32)
+}
+
+/// The part `[lo, hi]` of the segment `origin + s · direction`, `0 ≤ s ≤ length`, inside the
+/// rectangle `min`–`max` (Liang–Barsky clipping), if any.
+fn clip_to_rectangle(
+    origin: (f32, f32),
+    direction: (f32, f32),
+    length: f32,
+    min: (f32, f32),
+    max: (f32, f32),
+) -> Option<(f32, f32)> {
+    let (mut lo, mut hi) = (0.0f32, length);
+    for (o, d, a, b) in [
+        (origin.0, direction.0, min.0, max.0),
+        (origin.1, direction.1, min.1, max.1),
+    ] {
+        if d.abs() < 1e-9 {
+            if o < a || o > b {
+                return None;
+            }
+            continue;
+        }
+        let (s0, s1) = ((a - o) / d, (b - o) / d);
+        lo = lo.max(s0.min(s1));
+        hi = hi.min(s0.max(s1));
+    }
+    (lo <= hi).then_some((lo, hi))
+}

@@ -1,0 +1,165 @@
+//! Stereo refinement on rendered pairs: known depth is recovered, and pure rotation leaves the
+//! keyframe untouched.
+
+use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_mapping::stereo::{refine, StereoConfig, StereoKeyframe};
+use cnnslam_mapping::{regularise, InverseDepthMap};
+use cnnslam_synth::{preset, Synthesizer};
+use cnnslam_tracking::Plane;
+
+struct Pair {
+    key: StereoKeyframe,
+    frames: Vec<Plane>,
+    truth: Vec<f32>,
+    k: Intrinsics,
+    frame_from_key: Vec<Pose>,
+}
+
+/// Frame 0 of `name` as keyframe, frames `others` as tracked frames, at 320×240 with true poses.
+fn pair(name: &str, others: &[usize]) -> Pair {
+    let mut c = preset(name).expect("preset");
+    c.frames = others.iter().max().copied().unwrap_or(0) + 1;
+    c.width = Some(320);
+    c.height = Some(240);
+    let s = Synthesizer::new(c, None).expect("synth");
+    let key = s.render_frame(0);
+    let truth: Vec<f32> = key
+        .depth
+        .pixels()
+        .map(|d| if d.0[0] > 0.0 { 1.0 / d.0[0] } else { 0.0 })
+        .collect();
+    Pair {
+        key: StereoKeyframe::new(Plane::from_rgb(&key.rgb)),
+        frames: others
+            .iter()
+            .map(|&i| Plane::from_rgb(&s.render_frame(i).rgb))
+            .collect(),
+        truth,
+        k: s.intrinsics(),
+        frame_from_key: others
+            .iter()
+            .map(|&i| s.poses()[i].inverse() * s.poses()[0])
+            .collect(),
+    }
+}
+
+/// The truth scaled by `factor`, with a relative standard deviation `sigma` everywhere.
+fn prior(truth: &[f32], factor: f32, sigma: f32, w: usize, h: usize) -> InverseDepthMap {
+    let mut m = InverseDepthMap::empty(w, h);
+    for (i, &r) in truth.iter().enumerate() {
+        if r > 0.0 {
+            m.inverse_depth[i] = r * factor;
+            m.variance[i] = (sigma * r).powi(2);
+            m.validity[i] = 1;
+        }
+    }
+    m
+}
+
+/// Share of pixels within 5 % of the truth, over the pixels that stereo changed.
+fn accurate_among_changed(
+    before: &InverseDepthMap,
+    after: &InverseDepthMap,
+    truth: &[f32],
+) -> (usize, f64) {
+    let changed: Vec<usize> = (0..truth.len())
+        .filter(|&i| truth[i] > 0.0 && after.inverse_depth[i] != before.inverse_depth[i])
+        .collect();
+    let good = changed
+        .iter()
+        .filter(|&&i| (after.inverse_depth[i] / truth[i] - 1.0).abs() < 0.05)
+        .count();
+    #[allow(clippy::cast_precision_loss)]
+    let share = good as f64 / changed.len().max(1) as f64;
+    (changed.len(), share)
+}
+
+#[test]
+fn stereo_recovers_known_depth_from_a_wrong_prior() {
+    // Baselines of 7 to 27 cm at about 2 m.
+    let p = pair("office0", &[10, 20, 30, 40]);
+    let (w, h) = (p.key.image.width, p.key.image.height);
+    let c = StereoConfig::default();
+    // The prior is 10 % too near, with a 15 % standard deviation: stereo has to move it.
+    let before = prior(&p.truth, 1.1, 0.15, w, h);
+    let mut map = before.clone();
+    let mut searched = 0;
+    for (frame, pose) in p.frames.iter().zip(&p.frame_from_key) {
+        let stats = refine(&mut map, &p.key, frame, &p.k, pose, &c);
+        searched += stats.searched;
+        assert!(stats.fused > 0, "{stats:?}");
+    }
+    let (changed, share) = accurate_among_changed(&before, &map, &p.truth);
+    println!("searched {searched}, changed {changed}, within 5 %: {share:.3}");
+    assert!(changed > w * h / 10, "stereo changed only {changed} pixels");
+    // Before, none was within 5 %.
+    assert!(
+        share > 0.6,
+        "only {share:.3} of refined pixels within 5 % of the truth"
+    );
+    // Without any prior, a full-range search creates hypotheses, mostly right.
+    let empty = InverseDepthMap::empty(w, h);
+    let mut created = empty.clone();
+    let stats = refine(
+        &mut created,
+        &p.key,
+        &p.frames[1],
+        &p.k,
+        &p.frame_from_key[1],
+        &c,
+    );
+    let (made, share) = accurate_among_changed(&empty, &created, &p.truth);
+    println!("{stats:?}: {made} created, within 5 %: {share:.3}");
+    assert!(stats.created > 1000 && share > 0.3, "{stats:?}, {share:.3}");
+    // Regularisation keeps the refined pixels as good, and spreads them to their neighbours:
+    // over all pixels, at least as many are within 5 % as before it.
+    let smoothed = regularise::smooth(&map);
+    let refined: Vec<usize> = (0..p.truth.len())
+        .filter(|&i| p.truth[i] > 0.0 && map.inverse_depth[i] != before.inverse_depth[i])
+        .collect();
+    let all: Vec<usize> = (0..p.truth.len()).filter(|&i| p.truth[i] > 0.0).collect();
+    let (on_refined, overall) = (
+        share_within(&smoothed, &p.truth, &refined),
+        share_within(&smoothed, &p.truth, &all),
+    );
+    println!("smoothed: {on_refined:.3} of refined, {overall:.3} of all pixels within 5 %");
+    assert!(on_refined > 0.6, "{on_refined}");
+    assert!(overall >= share_within(&map, &p.truth, &all), "{overall}");
+}
+
+fn share_within(map: &InverseDepthMap, truth: &[f32], pixels: &[usize]) -> f64 {
+    let good = pixels
+        .iter()
+        .filter(|&&i| (map.inverse_depth[i] / truth[i] - 1.0).abs() < 0.05)
+        .count();
+    #[allow(clippy::cast_precision_loss)]
+    let share = good as f64 / pixels.len().max(1) as f64;
+    share
+}
+
+#[test]
+fn pure_rotation_leaves_depth_unchanged() {
+    let p = pair("rotation", &[3, 6]);
+    let (w, h) = (p.key.image.width, p.key.image.height);
+    for pose in &p.frame_from_key {
+        assert!(
+            pose.translation.vector.norm() < 1e-9,
+            "the preset rotates in place"
+        );
+        assert!(pose.rotation.angle() > 0.01, "and it does rotate");
+    }
+    let before = prior(&p.truth, 1.1, 0.15, w, h);
+    let mut map = before.clone();
+    for (frame, pose) in p.frames.iter().zip(&p.frame_from_key) {
+        let stats = refine(
+            &mut map,
+            &p.key,
+            frame,
+            &p.k,
+            pose,
+            &StereoConfig::default(),
+        );
+        assert_eq!(stats.searched, 0, "{stats:?}");
+    }
+    assert_eq!(map, before);
+}

@@ -1,0 +1,236 @@
+//! Keyframe depth end to end (issue 5): fused and refined keyframes beat the raw predictions,
+//! the baselines and the ablation run, every keyframe's maps are written, deterministic runs
+//! are byte-identical, and precomputed predictions are read from files.
+
+mod common;
+
+use common::{cnnslam, s};
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+fn synth(preset: &str, frames: &str, out: &Path) {
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--preset",
+        preset,
+        "--frames",
+        frames,
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--out",
+        s(out),
+    ]);
+    assert!(ok, "{err}");
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(path).expect("json file")).expect("json")
+}
+
+fn run(data: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "run",
+        "--dataset",
+        s(data),
+        "--out",
+        s(out),
+        "--deterministic",
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let (ok, _, err) = cnnslam(&args);
+    assert!(ok, "{err}");
+    json(&out.join("run.json"))
+}
+
+/// `cnnslam eval --json` of a run folder.
+fn scores(data: &Path, out: &Path) -> serde_json::Value {
+    let report = out.with_extension("eval.json");
+    let (ok, _, err) = cnnslam(&[
+        "eval",
+        "--dataset",
+        s(data),
+        "--run",
+        s(out),
+        "--json",
+        s(&report),
+    ]);
+    assert!(ok, "{err}");
+    json(&report)
+}
+
+/// The 16-bit values of a depth PNG.
+fn units(path: &Path) -> Vec<u16> {
+    match image::open(path).expect("png") {
+        image::DynamicImage::ImageLuma16(d) => d.into_raw(),
+        _ => panic!("{}: not 16-bit", path.display()),
+    }
+}
+
+fn files(dir: &Path, suffix: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = fs::read_dir(dir)
+        .expect("keyframes")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.to_string_lossy().ends_with(suffix))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn refined_keyframes_beat_the_predictions_and_runs_repeat_exactly() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("seq");
+    synth("office1", "60", &data);
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let report = run(&data, &a, &["--depth", "degraded-gt"]);
+    let depths = report["keyframe_depths"]
+        .as_array()
+        .expect("keyframe depths");
+    let keyframes = report["keyframes"].as_array().expect("keyframes").len();
+    assert_eq!(
+        depths.len(),
+        keyframes,
+        "every keyframe's depth is reported"
+    );
+    assert!(depths.iter().any(|d| d["refinements"].as_u64() > Some(10)));
+    let kf = a.join("keyframes");
+    for suffix in ["_depth.png", "_pred.png", "_uncertainty.png", "_labels.png"] {
+        assert_eq!(files(&kf, suffix).len(), keyframes, "{suffix}");
+    }
+    let e = scores(&data, &a);
+    let (final_acc, raw_acc) = (
+        e["depth"]["accurate_percent"].as_f64().expect("final"),
+        e["prediction_depth"]["accurate_percent"]
+            .as_f64()
+            .expect("raw"),
+    );
+    eprintln!("accurate depth: final {final_acc:.1} %, raw predictions {raw_acc:.1} %");
+    assert!(final_acc > raw_acc + 5.0, "{final_acc} vs {raw_acc}");
+    assert!(e["segmentation"]["metrics"]["pixel_accuracy"].as_f64() > Some(0.6));
+    // The same run again: the same bytes, keyframe maps included.
+    run(&data, &b, &["--depth", "degraded-gt"]);
+    for file in [
+        "trajectory.txt",
+        "keyframes.txt",
+        "tracking.txt",
+        "run.json",
+    ] {
+        assert_eq!(
+            fs::read(a.join(file)).ok(),
+            fs::read(b.join(file)).ok(),
+            "{file}"
+        );
+    }
+    for (x, y) in files(&kf, ".png")
+        .iter()
+        .zip(files(&b.join("keyframes"), ".png"))
+    {
+        assert_eq!(fs::read(x).ok(), fs::read(&y).ok(), "{}", x.display());
+    }
+}
+
+#[test]
+fn baselines_and_the_focal_ablation() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("seq");
+    synth("living0", "30", &data);
+    // No refinement: each keyframe's depth is its prediction.
+    let plain = tmp.path().join("plain");
+    run(&data, &plain, &["--depth", "degraded-gt", "--no-refine"]);
+    let kf = plain.join("keyframes");
+    for (d, p) in files(&kf, "_depth.png").iter().zip(files(&kf, "_pred.png")) {
+        // Equal up to the rounding of 1/(1/d) to the 16-bit unit.
+        let largest = units(d)
+            .iter()
+            .zip(units(&p))
+            .map(|(a, b)| a.abs_diff(b))
+            .max();
+        assert!(largest <= Some(1), "{}: {largest:?}", d.display());
+    }
+    // Without the focal-length rescale the predictions keep the training camera's scale:
+    // f_train / f_cur times larger (518.8579 at 640 px; the preset's fx at 320 px).
+    let unscaled = tmp.path().join("unscaled");
+    run(
+        &data,
+        &unscaled,
+        &[
+            "--depth",
+            "degraded-gt",
+            "--no-refine",
+            "--no-focal-rescale",
+        ],
+    );
+    let first = |dir: &Path| units(&files(&dir.join("keyframes"), "_pred.png")[0]);
+    let (scaled, raw) = (first(&plain), first(&unscaled));
+    let ratio: f64 = raw
+        .iter()
+        .zip(&scaled)
+        .filter(|(r, s)| **r > 0 && **s > 0)
+        .map(|(r, s)| f64::from(*r) / f64::from(*s))
+        .sum::<f64>()
+        / raw.len() as f64;
+    let (ok, info, err) = cnnslam(&["info", s(&data)]);
+    assert!(ok, "{err}");
+    let fx: f64 = info
+        .split("fx ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.trim_end_matches(',').parse().ok())
+        .unwrap_or_else(|| panic!("fx in `cnnslam info`: {info}"));
+    let expected = 518.8579 * 0.5 / fx;
+    assert!(
+        (ratio - expected).abs() < 0.01,
+        "ratio {ratio}, expected {expected}"
+    );
+    // Stereo only, from a random start.
+    let lsd = tmp.path().join("lsd");
+    let report = run(&data, &lsd, &["--depth", "degraded-gt", "--no-cnn"]);
+    assert_eq!(report["config"]["mapping"]["cnn"].as_bool(), Some(false));
+    assert!(!files(&lsd.join("keyframes"), "_depth.png").is_empty());
+}
+
+#[test]
+fn predictions_from_files() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("seq");
+    synth("office0", "20", &data);
+    // The ground truth as "network output": named like the colour images, with a scale.
+    let predictions = tmp.path().join("pred");
+    fs::create_dir_all(&predictions).expect("mkdir");
+    for f in files(&data.join("depth"), ".png") {
+        fs::copy(&f, predictions.join(f.file_name().expect("name"))).expect("copy");
+    }
+    fs::write(predictions.join("prediction.toml"), "depth_scale = 5000\n").expect("toml");
+    let out = tmp.path().join("run");
+    let spec = format!("files:{}", s(&predictions));
+    run(&data, &out, &["--depth", &spec, "--no-refine"]);
+    let e = scores(&data, &out);
+    let acc = e["prediction_depth"]["accurate_percent"]
+        .as_f64()
+        .expect("acc");
+    assert!(acc > 99.0, "the files were the ground truth: {acc}");
+    // Without them: a clear error naming the frame and the folder, and no panic.
+    let empty = tmp.path().join("none");
+    fs::create_dir_all(&empty).expect("mkdir");
+    let spec = format!("files:{}", s(&empty));
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&tmp.path().join("r2")),
+        "--depth",
+        &spec,
+        "--quiet",
+    ]);
+    assert!(!ok, "must fail");
+    assert!(
+        err.contains("no prediction for frame 0") && err.contains("none"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
