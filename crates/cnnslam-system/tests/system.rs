@@ -109,7 +109,7 @@ fn lock_step_runs_repeat_exactly() {
 #[test]
 fn refining_runs_end_cleanly_and_lock_step_repeats() {
     let mut config = SlamConfig::defaults().expect("defaults");
-    config.keyframes.threshold = 0.3;
+    config.keyframes.threshold = 0.02;
     let predictor = || {
         Box::new(DegradedGroundTruth {
             config: SlamConfig::defaults().expect("defaults").degraded_gt,
