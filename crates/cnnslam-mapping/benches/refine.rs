@@ -1,13 +1,22 @@
-//! Stereo refinement speed (`cargo bench -p cnnslam-mapping`): one tracked 640×480 frame of
-//! `office0` refining the keyframe's depth (a wrong prior, as a CNN gives), on both cores, as
-//! the mapping thread runs it; then the regularisation that follows each refinement.
+//! The mapping thread's work per tracked frame (`cargo bench -p cnnslam-mapping`), on frames
+//! 1–11 of `office0` at 640×480 refining the depth of frame 0 (a prior 10 % off with a 15 %
+//! standard deviation, as a CNN's): stereo, hole filling, regularisation
+//! and the new tracking points — everything between two keyframe hand-overs — with rayon on
+//! all cores, as in a run. At 30 frames/s input the budget is 33 ms per frame.
 
 use std::time::Instant;
 
+use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::stereo::{refine, StereoConfig, StereoKeyframe};
-use cnnslam_mapping::{regularise, InverseDepthMap};
+use cnnslam_mapping::InverseDepthMap;
 use cnnslam_synth::{preset, Synthesizer};
-use cnnslam_tracking::Plane;
+use cnnslam_tracking::{KeyframeReference, Plane, Pyramid, TrackerConfig};
+
+fn ms(started: Instant, n: usize) -> f64 {
+    #[allow(clippy::cast_precision_loss)]
+    let per = started.elapsed().as_secs_f64() * 1e3 / n as f64;
+    per
+}
 
 fn main() {
     let mut c = preset("office0").expect("preset");
@@ -21,10 +30,18 @@ fn main() {
         if d.0[0] > 0.0 {
             prior.inverse_depth[i] = 1.1 / d.0[0];
             prior.variance[i] = (0.15 / d.0[0]).powi(2);
-            prior.validity[i] = 1;
+            prior.validity[i] = 5;
         }
     }
-    let key = StereoKeyframe::new(Plane::from_rgb(&key.rgb));
+    let tracker = TrackerConfig::default();
+    let grey = Plane::from_rgb(&key.rgb);
+    let pyramid = Pyramid::with_detail(
+        grey.clone(),
+        &k,
+        tracker.pyramid_levels,
+        tracker.finest_width,
+    );
+    let key = StereoKeyframe::new(grey);
     let frames: Vec<_> = (1..12)
         .map(|i| {
             (
@@ -35,25 +52,35 @@ fn main() {
         .collect();
     let config = StereoConfig::default();
     let rounds = 3;
+    let n = rounds * frames.len();
+    let (mut stereo_ms, mut fill_ms, mut smooth_ms, mut points_ms) = (0.0, 0.0, 0.0, 0.0);
     let mut searched = 0;
-    let started = Instant::now();
+    let all = Instant::now();
     for _ in 0..rounds {
         let mut map = prior.clone();
         for (frame, pose) in &frames {
+            let t = Instant::now();
             searched += refine(&mut map, &key, frame, &k, pose, &config).searched;
+            stereo_ms += ms(t, n);
+            let t = Instant::now();
+            fill_holes(&mut map, 8);
+            fill_ms += ms(t, n);
+            let t = Instant::now();
+            let smoothed = smooth(&map);
+            smooth_ms += ms(t, n);
+            let t = Instant::now();
+            std::hint::black_box(KeyframeReference::new(
+                &pyramid,
+                &smoothed.inverse_depth,
+                &smoothed.variance,
+                &tracker,
+            ));
+            points_ms += ms(t, n);
         }
     }
-    let n = rounds * frames.len();
-    #[allow(clippy::cast_precision_loss)]
-    let refine_ms = started.elapsed().as_secs_f64() * 1e3 / n as f64;
-    let smooth_started = Instant::now();
-    for _ in 0..n {
-        std::hint::black_box(regularise::smooth(&prior));
-    }
-    #[allow(clippy::cast_precision_loss)]
-    let smooth_ms = smooth_started.elapsed().as_secs_f64() * 1e3 / n as f64;
     println!(
-        "office0 refine 640x480: {refine_ms:.2} ms/frame ({} pixels searched per frame), smooth {smooth_ms:.2} ms, threads {}",
+        "office0 mapping step 640x480: {:.1} ms/frame (stereo {stereo_ms:.1} with {} pixels searched, hole filling {fill_ms:.1}, smoothing {smooth_ms:.1}, tracking points {points_ms:.1}); {} threads",
+        ms(all, n),
         searched / n,
         rayon::current_num_threads()
     );
