@@ -50,6 +50,13 @@ pub struct StereoConfig {
     pub max_inverse_depth: f32,
     /// Largest validity counter.
     pub max_validity: i16,
+    /// Compare the five samples with their means removed: the match then ignores a brightness
+    /// offset between keyframe and frame (exposure changes). LSD-SLAM compares them as they are.
+    pub zero_mean: bool,
+    /// An observation with a variance above this factor times the hypothesis' is dropped: it
+    /// could move the hypothesis only a little, and such observations come from baselines so
+    /// small that the tracking error, which their variance does not include, dominates them.
+    pub max_observation_variance_ratio: f32,
 }
 
 impl Default for StereoConfig {
@@ -71,6 +78,8 @@ impl Default for StereoConfig {
             consistency_factor: 1.0,
             max_inverse_depth: 20.0,
             max_validity: 20,
+            max_observation_variance_ratio: f32::INFINITY,
+            zero_mean: false,
         }
     }
 }
@@ -88,6 +97,8 @@ pub struct RefineStats {
     pub inconsistent: usize,
     /// Searches without an unambiguous match.
     pub unmatched: usize,
+    /// Observations too uncertain to use.
+    pub dropped: usize,
 }
 
 impl std::ops::AddAssign for RefineStats {
@@ -97,6 +108,7 @@ impl std::ops::AddAssign for RefineStats {
         self.created += o.created;
         self.inconsistent += o.inconsistent;
         self.unmatched += o.unmatched;
+        self.dropped += o.dropped;
     }
 }
 
@@ -366,9 +378,19 @@ fn observe(
     }
     let mut ssd = [0.0f32; 36];
     let (mut best, mut best_i) = (f32::INFINITY, 0usize);
+    let key_mean = if c.zero_mean {
+        key_samples.iter().sum::<f32>() / 5.0
+    } else {
+        0.0
+    };
     for (p, e) in ssd.iter_mut().take(positions).enumerate() {
+        let offset = if c.zero_mean {
+            samples[p..p + 5].iter().sum::<f32>() / 5.0 - key_mean
+        } else {
+            0.0
+        };
         *e = (0..5)
-            .map(|k| (samples[p + k] - key_samples[k]).powi(2))
+            .map(|k| (samples[p + k] - offset - key_samples[k]).powi(2))
             .sum();
         if *e < best {
             (best, best_i) = (*e, p);
@@ -459,26 +481,38 @@ pub fn observe_pixel(
 /// ```text
 /// ρ = (σ_obs² ρ + σ² ρ_obs) / (σ² + σ_obs²),   σ² ← σ² σ_obs² / (σ² + σ_obs²)
 /// ```
-/// Returns whether the observation was consistent.
+/// An observation much less certain than the hypothesis is dropped (see
+/// [`StereoConfig::max_observation_variance_ratio`]).
 pub fn update_hypothesis(
     rho: &mut f32,
     var: &mut f32,
     validity: &mut i16,
     obs: Observation,
     c: &StereoConfig,
-) -> bool {
+) -> Update {
     let prior_var = *var * c.variance_growth;
+    if obs.variance > c.max_observation_variance_ratio * prior_var {
+        return Update::Dropped;
+    }
     let diff = obs.inverse_depth - *rho;
     if diff * diff > c.consistency_factor * (obs.variance + prior_var) {
         *var *= c.failed_variance_growth;
         *validity = validity.saturating_sub(1);
-        return false;
+        return Update::Inconsistent;
     }
     let total = prior_var + obs.variance;
     *rho = (obs.variance * *rho + prior_var * obs.inverse_depth) / total;
     *var = prior_var * obs.variance / total;
     *validity = (*validity + 1).min(c.max_validity);
-    true
+    Update::Fused
+}
+
+/// What [`update_hypothesis`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Update {
+    Fused,
+    Inconsistent,
+    Dropped,
 }
 
 /// Refines `map` (the keyframe's hypotheses) with one tracked `frame` at `frame_from_keyframe`,
@@ -519,16 +553,18 @@ pub fn refine(
                             (rho_row[x], var_row[x], valid_row[x]) =
                                 (obs.inverse_depth, obs.variance, 1);
                             stats.created += 1;
-                        } else if update_hypothesis(
-                            &mut rho_row[x],
-                            &mut var_row[x],
-                            &mut valid_row[x],
-                            obs,
-                            c,
-                        ) {
-                            stats.fused += 1;
                         } else {
-                            stats.inconsistent += 1;
+                            match update_hypothesis(
+                                &mut rho_row[x],
+                                &mut var_row[x],
+                                &mut valid_row[x],
+                                obs,
+                                c,
+                            ) {
+                                Update::Fused => stats.fused += 1,
+                                Update::Inconsistent => stats.inconsistent += 1,
+                                Update::Dropped => stats.dropped += 1,
+                            }
                         }
                     }
                 }

@@ -69,6 +69,9 @@ pub struct TrackingConfig {
     pub quality_drop: f64,
     /// Weight of each new frame in the running mean of the good ratio.
     pub quality_smoothing: f64,
+    /// A pose further than this (metres) from the constant-velocity prediction is a wrong
+    /// minimum: the frame is tracked again from other starts, or keeps the prediction.
+    pub max_jump: f64,
 }
 
 /// Everything a run is configured by.

@@ -58,6 +58,7 @@ pub struct KeyframeDepthRecord {
     pub stereo_created: usize,
     pub stereo_inconsistent: usize,
     pub stereo_unmatched: usize,
+    pub stereo_dropped: usize,
 }
 
 impl KeyframeDepth {
@@ -76,6 +77,7 @@ impl KeyframeDepth {
             stereo_created: self.stereo.created,
             stereo_inconsistent: self.stereo.inconsistent,
             stereo_unmatched: self.stereo.unmatched,
+            stereo_dropped: self.stereo.dropped,
         }
     }
 }

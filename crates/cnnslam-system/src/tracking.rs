@@ -50,6 +50,9 @@ struct Tracking<'a> {
     skipped_refinements: usize,
     /// Running mean of the good ratio of tracked frames (see [`crate::config::TrackingConfig`]).
     quality: Option<f64>,
+    /// Frames since the last one that tracked well, and its pose (the plausibility check).
+    frames_since_ok: usize,
+    last_good: Option<Pose>,
     motion: MotionModel,
     brightness: Brightness,
 }
@@ -72,6 +75,8 @@ pub fn run(
         next_id: 0,
         skipped_refinements: 0,
         quality: None,
+        frames_since_ok: 0,
+        last_good: None,
         motion: MotionModel::default(),
         brightness: Brightness::default(),
     };
@@ -201,23 +206,54 @@ impl Tracking<'_> {
                 &self.config.tracker,
             )
         };
+        // A result that puts the camera implausibly far from the constant-velocity prediction
+        // (or, after frames that did not track well, from the last one that did) converged to
+        // a wrong minimum, whatever its residuals say. The allowance grows with each frame
+        // since that last good one, so that the track can be found again.
+        let anchor = match (self.frames_since_ok, self.last_good) {
+            (0, _) | (_, None) => predicted,
+            (_, Some(good)) => good,
+        };
+        #[allow(clippy::cast_precision_loss)]
+        let max_jump = self.config.tracking.max_jump * (1 + self.frames_since_ok) as f64;
+        let plausible = |r: &TrackResult| {
+            let world_from_frame = keyframe.world_from_keyframe * r.pose.inverse();
+            (world_from_frame.translation.vector - anchor.translation.vector).norm() <= max_jump
+        };
         let mut result = track_from(&guess, self.brightness);
-        if !result.ok || self.is_drop(&result) {
+        let mut jumped = !plausible(&result);
+        if !result.ok || jumped || self.is_drop(&result) {
             // Retry from the previous pose (no motion) and from the keyframe's own pose; take
-            // a retry only if it passes the checks (a lower error alone can mean fewer points
-            // in view, not a better pose) and its residuals are better.
+            // a plausible retry only if it passes the checks (a lower error alone can mean
+            // fewer points in view, not a better pose) and its residuals are better.
             let mut starts = vec![Pose::identity()];
             if let Some(last) = self.motion.last() {
                 starts.insert(0, last.inverse() * keyframe.world_from_keyframe);
             }
             for start in starts {
                 let retry = track_from(&start, self.brightness);
-                if retry.ok && (!result.ok || retry.good_ratio > result.good_ratio) {
+                if retry.ok
+                    && plausible(&retry)
+                    && (jumped || !result.ok || retry.good_ratio > result.good_ratio)
+                {
                     result = retry;
+                    jumped = false;
                 }
             }
         }
+        if jumped {
+            // Nothing plausible: the frame stays where the last good one was, untrusted.
+            result.pose = anchor.inverse() * keyframe.world_from_keyframe;
+            result.ok = false;
+            result.good_ratio = 0.0;
+        }
         let dropped = self.is_drop(&result);
+        if result.ok && !dropped {
+            self.frames_since_ok = 0;
+            self.last_good = Some(keyframe.world_from_keyframe * result.pose.inverse());
+        } else {
+            self.frames_since_ok += 1;
+        }
         if result.ok {
             let q = self.config.tracking.quality_smoothing;
             self.quality = Some(
