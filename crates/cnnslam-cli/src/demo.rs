@@ -1,5 +1,6 @@
 //! `cnnslam demo`: the main job on an embedded default — render a synthetic sequence, run SLAM
-//! on it (ground-truth depth keyframes until the network lands) and score the trajectory.
+//! on it (keyframe depth from the degraded ground truth until the network lands, fused and
+//! refined by stereo) and score the trajectory and the keyframe depth.
 
 use std::path::{Path, PathBuf};
 
@@ -57,18 +58,30 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         format: None,
         calib: None,
         out: out.join("run"),
-        depth: DepthArg::Gt,
+        depth: DepthArg::DegradedGt,
         no_refine: false,
         no_cnn: false,
         no_focal_rescale: false,
         config: None,
-        deterministic: false,
+        // Lock-step, so that every frame refines its keyframe and the figures repeat.
+        deterministic: true,
+        realtime: false,
         affine_brightness: false,
         max_frames: None,
         quiet: false,
     };
     eprintln!("demo: running SLAM on it into {}", run.out.display());
     run_to_folder(&run)?;
+    let report = crate::eval::score_run(&sequence, &run.out)?;
+    if let (Some(refined), Some(raw)) = (&report.depth, &report.prediction_depth) {
+        crate::say!(
+            "demo: keyframe depth {:.1} % within 10 % of the truth (rel {:.3}); the raw predictions {:.1} % (rel {:.3})",
+            refined.accurate_percent,
+            refined.rel,
+            raw.accurate_percent,
+            raw.rel
+        );
+    }
     crate::say!(
         "demo: score it again or plot it with `cnnslam eval --dataset {} --run {} --plots {}`",
         sequence.display(),

@@ -411,6 +411,37 @@ fn write_new(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// The scores of a run folder against its dataset with the default options (the demo's
+/// summary).
+pub fn score_run(dataset: &Path, run: &Path) -> Result<Report> {
+    let args = EvalArgs {
+        gt: None,
+        est: None,
+        dataset: Some(dataset.to_owned()),
+        run: Some(run.to_owned()),
+        align: AlignArg::Se3,
+        association: AssociationArg::Tum,
+        max_dt: 0.02,
+        offset: 0.0,
+        rpe_delta: 1.0,
+        json: None,
+        markdown: None,
+        plots: None,
+    };
+    let mut report = Report {
+        ground_truth: String::new(),
+        estimate: String::new(),
+        ate: None,
+        rpe: Vec::new(),
+        depth: None,
+        prediction_depth: None,
+        segmentation: None,
+        warnings: Vec::new(),
+    };
+    run_scores(dataset, run, &args, &mut report)?;
+    Ok(report)
+}
+
 pub fn run(args: &EvalArgs) -> Result<()> {
     let plot_files = args
         .plots

@@ -9,7 +9,7 @@ use cnnslam_core::Pose;
 use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
 use cnnslam_eval::{ate, Alignment, AteOptions};
 use cnnslam_predict::{DegradedGroundTruth, DepthPredictor, FilePredictor, GroundTruth};
-use cnnslam_system::{Event, RunOutput, SlamConfig};
+use cnnslam_system::{Event, Mode, RunOutput, SlamConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -79,8 +79,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Run tracking and mapping in lock-step: identical input gives byte-identical output.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "realtime")]
     pub deterministic: bool,
+    /// Release frames at their timestamps, as a live camera would (otherwise as fast as they
+    /// can be read).
+    #[arg(long)]
+    pub realtime: bool,
     /// Estimate affine brightness changes (overrides the config).
     #[arg(long)]
     pub affine_brightness: bool,
@@ -100,6 +104,7 @@ struct RunReport<'a> {
     frames: usize,
     depth_source: &'static str,
     deterministic: bool,
+    realtime: bool,
     config: &'a SlamConfig,
     keyframe_depths: &'a [cnnslam_system::KeyframeDepthRecord],
     tracking_failures: usize,
@@ -226,7 +231,13 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         }),
         predictor,
         &config,
-        args.deterministic,
+        if args.deterministic {
+            Mode::Deterministic
+        } else if args.realtime {
+            Mode::Realtime
+        } else {
+            Mode::FreeRunning
+        },
         |e| match e {
             Event::Frame(f) => {
                 quality = f.good_ratio;
@@ -310,6 +321,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         frames: output.frames.len(),
         depth_source: args.depth.name(),
         deterministic: args.deterministic,
+        realtime: args.realtime,
         config: &config,
         keyframe_depths: &output.keyframe_depths,
         tracking_failures: failures,

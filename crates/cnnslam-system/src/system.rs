@@ -51,6 +51,18 @@ pub enum Event {
     KeyframeDepth(Box<KeyframeDepth>),
 }
 
+/// How the threads are scheduled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Frames as fast as they can be read; a busy mapping thread misses frames for refinement.
+    FreeRunning,
+    /// Frames released at their timestamps, as a live camera delivers them (a busy mapping
+    /// thread still misses frames, but only when it cannot keep up with the camera).
+    Realtime,
+    /// Tracking and mapping in lock-step: identical input gives identical output.
+    Deterministic,
+}
+
 /// Wall-clock figures of a run (not reproducible between runs).
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Timings {
@@ -89,16 +101,16 @@ fn spawn<T: Send + 'static>(
         .map_err(|_| SystemError::Thread("spawn"))
 }
 
-/// Runs the system over `sequence`, keyframe depth from `predictor`. `deterministic` runs
-/// tracking and mapping in lock-step (the tracker waits for each keyframe it asks for and for
-/// each refinement), so identical input gives identical output. `on_event` sees every frame
-/// and keyframe as it is reported (progress display, writing keyframe depth maps).
+/// Runs the system over `sequence`, keyframe depth from `predictor`, scheduled by `mode`
+/// ([`Mode::Deterministic`]: the tracker waits for each keyframe it asks for and for each
+/// refinement). `on_event` sees every frame and keyframe as it is reported (progress display,
+/// writing keyframe depth maps).
 #[allow(clippy::too_many_lines)]
 pub fn run(
     mut sequence: Box<dyn Sequence>,
     predictor: Box<dyn DepthPredictor>,
     config: &SlamConfig,
-    deterministic: bool,
+    mode: Mode,
     mut on_event: impl FnMut(&Event),
 ) -> Result<RunOutput, SystemError> {
     let started = Instant::now();
@@ -111,7 +123,16 @@ pub fn run(
     let (event_tx, event_rx) = bounded::<Event>(256);
 
     let reader = spawn("reader", move || {
+        let mut clock: Option<(Instant, f64)> = None;
         while let Some(frame) = sequence.next_frame() {
+            if let (Mode::Realtime, Ok(f)) = (mode, &frame) {
+                // Release each frame at its timestamp after the first one's.
+                let (start, t0) = *clock.get_or_insert((Instant::now(), f.timestamp));
+                let due = std::time::Duration::from_secs_f64((f.timestamp - t0).max(0.0));
+                if let Some(wait) = due.checked_sub(start.elapsed()) {
+                    thread::sleep(wait);
+                }
+            }
             let failed = frame.is_err();
             if frame_tx.send(frame.map_err(SystemError::from)).is_err() || failed {
                 break;
@@ -128,7 +149,12 @@ pub fn run(
             keyframes: keyframe_rx,
             events: tracking_events,
         };
-        tracking::run(&tracking_config, intrinsics, deterministic, channels)
+        tracking::run(
+            &tracking_config,
+            intrinsics,
+            mode == Mode::Deterministic,
+            channels,
+        )
     })?;
     let predicting = spawn("predictor", move || {
         let started = Instant::now();

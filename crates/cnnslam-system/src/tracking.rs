@@ -300,7 +300,7 @@ impl Tracking<'_> {
             if self.deterministic {
                 self.receive_pending()?;
             }
-        } else if trusted && self.config.mapping.refine {
+        } else if trusted && self.config.mapping.refine && !keyframe.exact_depth {
             self.send_for_refinement(keyframe.id, pyramid, result.pose)?;
         }
         Ok(())

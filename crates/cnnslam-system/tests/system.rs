@@ -5,7 +5,7 @@ use cnnslam_core::{Calibration, Frame};
 use cnnslam_dataset::{Format, Sequence, SequenceInfo};
 use cnnslam_predict::{DegradedGroundTruth, GroundTruth};
 use cnnslam_synth::{preset, Synthesizer};
-use cnnslam_system::{run, SlamConfig};
+use cnnslam_system::{run, Mode, SlamConfig};
 
 /// Rendered frames as a sequence.
 struct Rendered {
@@ -78,8 +78,14 @@ fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
     let mut config = SlamConfig::defaults().expect("defaults");
     config.keyframes.exact_depth_threshold = 1e-9;
     for _ in 0..3 {
-        let out =
-            run(Box::new(rendered(12)), depth(), &config, false, |_| {}).expect("clean shutdown");
+        let out = run(
+            Box::new(rendered(12)),
+            depth(),
+            &config,
+            Mode::FreeRunning,
+            |_| {},
+        )
+        .expect("clean shutdown");
         assert_eq!(out.frames.len(), 12);
         assert!(out.keyframes.len() >= 3);
         for (i, k) in out.keyframes.iter().enumerate() {
@@ -93,8 +99,22 @@ fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
 fn lock_step_runs_repeat_exactly() {
     let mut config = SlamConfig::defaults().expect("defaults");
     config.keyframes.exact_depth_threshold = 0.05;
-    let a = run(Box::new(rendered(20)), depth(), &config, true, |_| {}).expect("run");
-    let b = run(Box::new(rendered(20)), depth(), &config, true, |_| {}).expect("run");
+    let a = run(
+        Box::new(rendered(20)),
+        depth(),
+        &config,
+        Mode::Deterministic,
+        |_| {},
+    )
+    .expect("run");
+    let b = run(
+        Box::new(rendered(20)),
+        depth(),
+        &config,
+        Mode::Deterministic,
+        |_| {},
+    )
+    .expect("run");
     assert!(a.keyframes.len() >= 2);
     assert_eq!(a.keyframes, b.keyframes);
     for (x, y) in a.frames.iter().zip(&b.frames) {
@@ -105,7 +125,7 @@ fn lock_step_runs_repeat_exactly() {
 
 /// With predicted depth the mapping thread refines every tracked frame: the predictor worker,
 /// the refinement hand-shake and a keyframe pending at the end must all shut down cleanly, in
-/// lock-step and free-running, and lock-step runs repeat exactly.
+/// lock-step and at the camera's pace, and lock-step runs repeat exactly.
 #[test]
 fn refining_runs_end_cleanly_and_lock_step_repeats() {
     let mut config = SlamConfig::defaults().expect("defaults");
@@ -116,15 +136,9 @@ fn refining_runs_end_cleanly_and_lock_step_repeats() {
         })
     };
     let mut runs = Vec::new();
-    for deterministic in [false, true, true] {
-        let out = run(
-            Box::new(rendered(16)),
-            predictor(),
-            &config,
-            deterministic,
-            |_| {},
-        )
-        .expect("clean shutdown");
+    for mode in [Mode::Realtime, Mode::Deterministic, Mode::Deterministic] {
+        let out = run(Box::new(rendered(16)), predictor(), &config, mode, |_| {})
+            .expect("clean shutdown");
         assert_eq!(out.frames.len(), 16);
         assert!(out.keyframes.len() >= 2, "{}", out.keyframes.len());
         assert_eq!(out.keyframe_depths.len(), out.keyframes.len());
