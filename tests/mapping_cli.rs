@@ -4,31 +4,10 @@
 
 mod common;
 
-use common::{cnnslam, s};
+use common::{assert_same_run_files, cnnslam, json, s, synth_small as synth};
 
 use std::fs;
 use std::path::{Path, PathBuf};
-
-fn synth(preset: &str, frames: &str, out: &Path) {
-    let (ok, _, err) = cnnslam(&[
-        "synth",
-        "--preset",
-        preset,
-        "--frames",
-        frames,
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--out",
-        s(out),
-    ]);
-    assert!(ok, "{err}");
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&fs::read_to_string(path).expect("json file")).expect("json")
-}
 
 fn run(data: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
@@ -113,18 +92,7 @@ fn refined_keyframes_beat_the_predictions_and_runs_repeat_exactly() {
     assert!(e["segmentation"]["metrics"]["pixel_accuracy"].as_f64() > Some(0.6));
     // The same run again: the same bytes, keyframe maps included.
     run(&data, &b, &["--depth", "degraded-gt"]);
-    for file in [
-        "trajectory.txt",
-        "keyframes.txt",
-        "tracking.txt",
-        "run.json",
-    ] {
-        assert_eq!(
-            fs::read(a.join(file)).ok(),
-            fs::read(b.join(file)).ok(),
-            "{file}"
-        );
-    }
+    assert_same_run_files(&a, &b);
     for (x, y) in files(&kf, ".png")
         .iter()
         .zip(files(&b.join("keyframes"), ".png"))

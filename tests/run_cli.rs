@@ -3,31 +3,9 @@
 
 mod common;
 
-use common::{cnnslam, s};
+use common::{assert_same_run_files, cnnslam, json, s, synth_small as synth};
 
 use std::fs;
-use std::path::Path;
-
-fn synth(preset: &str, frames: &str, out: &Path) {
-    let (ok, _, err) = cnnslam(&[
-        "synth",
-        "--preset",
-        preset,
-        "--frames",
-        frames,
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--out",
-        s(out),
-    ]);
-    assert!(ok, "{err}");
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&fs::read_to_string(path).expect("run.json")).expect("json")
-}
 
 /// `office1` (seed 1001), 90 frames at 320×240: every frame tracked, ATE under 1 cm.
 #[test]
@@ -85,18 +63,7 @@ fn deterministic_runs_are_byte_identical() {
         ]);
         assert!(ok, "{err}");
     }
-    for file in [
-        "trajectory.txt",
-        "keyframes.txt",
-        "tracking.txt",
-        "run.json",
-    ] {
-        assert_eq!(
-            fs::read(a.join(file)).expect("a"),
-            fs::read(b.join(file)).expect("b"),
-            "{file} differs"
-        );
-    }
+    assert_same_run_files(&a, &b);
     assert!(
         a.join("timings.json").is_file(),
         "wall-clock timings are kept apart in deterministic mode"

@@ -22,3 +22,42 @@ pub fn cnnslam(args: &[&str]) -> (bool, String, String) {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
+
+/// Renders `frames` frames of `preset` at 320×240 into `out` (TUM layout).
+pub fn synth_small(preset: &str, frames: &str, out: &Path) {
+    let (ok, _, err) = cnnslam(&[
+        "synth",
+        "--preset",
+        preset,
+        "--frames",
+        frames,
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--out",
+        s(out),
+    ]);
+    assert!(ok, "{err}");
+}
+
+/// A JSON file (run.json, an eval report).
+pub fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).expect("json")
+}
+
+/// Two run folders hold byte-identical trajectory, keyframe, tracking and run files.
+pub fn assert_same_run_files(a: &Path, b: &Path) {
+    for file in [
+        "trajectory.txt",
+        "keyframes.txt",
+        "tracking.txt",
+        "run.json",
+    ] {
+        let read = |dir: &Path| {
+            std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        };
+        assert!(read(a) == read(b), "{file} differs");
+    }
+}

@@ -75,7 +75,7 @@ pub struct EvalArgs {
 }
 
 /// Every figure of an evaluation (the JSON report).
-#[derive(Debug, Serialize)]
+#[derive(Debug, Default, Serialize)]
 pub struct Report {
     pub ground_truth: String,
     pub estimate: String,
@@ -428,16 +428,7 @@ pub fn score_run(dataset: &Path, run: &Path) -> Result<Report> {
         markdown: None,
         plots: None,
     };
-    let mut report = Report {
-        ground_truth: String::new(),
-        estimate: String::new(),
-        ate: None,
-        rpe: Vec::new(),
-        depth: None,
-        prediction_depth: None,
-        segmentation: None,
-        warnings: Vec::new(),
-    };
+    let mut report = Report::default();
     run_scores(dataset, run, &args, &mut report)?;
     Ok(report)
 }
@@ -463,16 +454,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     if !(positive(args.max_dt) && positive(args.rpe_delta) && args.offset.is_finite()) {
         bail!("--max-dt and --rpe-delta must be positive and --offset finite");
     }
-    let mut report = Report {
-        ground_truth: String::new(),
-        estimate: String::new(),
-        ate: None,
-        rpe: Vec::new(),
-        depth: None,
-        prediction_depth: None,
-        segmentation: None,
-        warnings: Vec::new(),
-    };
+    let mut report = Report::default();
     match (&args.gt, &args.est, &args.dataset, &args.run) {
         (Some(gt), Some(est), None, None) => {
             report.ground_truth = gt.display().to_string();

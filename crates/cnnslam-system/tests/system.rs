@@ -99,22 +99,17 @@ fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
 fn lock_step_runs_repeat_exactly() {
     let mut config = SlamConfig::defaults().expect("defaults");
     config.keyframes.exact_depth_threshold = 0.05;
-    let a = run(
-        Box::new(rendered(20)),
-        depth(),
-        &config,
-        Mode::Deterministic,
-        |_| {},
-    )
-    .expect("run");
-    let b = run(
-        Box::new(rendered(20)),
-        depth(),
-        &config,
-        Mode::Deterministic,
-        |_| {},
-    )
-    .expect("run");
+    let lock_step = || {
+        run(
+            Box::new(rendered(20)),
+            depth(),
+            &config,
+            Mode::Deterministic,
+            |_| {},
+        )
+        .expect("run")
+    };
+    let (a, b) = (lock_step(), lock_step());
     assert!(a.keyframes.len() >= 2);
     assert_eq!(a.keyframes, b.keyframes);
     for (x, y) in a.frames.iter().zip(&b.frames) {
