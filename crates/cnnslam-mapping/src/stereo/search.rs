@@ -1,140 +1,12 @@
-//! Semi-dense small-baseline stereo (ALGORITHM.md §4; Engel et al., ICCV 2013): every tracked
-//! frame refines the keyframe's inverse depth along epipolar lines.
+//! The epipolar search of one keyframe pixel in one frame (LSD-SLAM's `doLineStereo`) and the
+//! observation it gives: geometry of the pair, SSD matching, sub-pixel refinement,
+//! triangulation and the observation's variance.
 
 use cnnslam_core::{Intrinsics, Pose};
 use cnnslam_tracking::Plane;
 use nalgebra::{Matrix3, Vector3};
-use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-use crate::depth_map::InverseDepthMap;
-
-/// Constants of the search and the update (`configs/slam.toml`, section `[stereo]`); the
-/// defaults are LSD-SLAM's.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StereoConfig {
-    /// A keyframe pixel is searched when its gradient reaches this (0–255 scale) …
-    pub min_gradient: f32,
-    /// … the epipolar direction vector (pixels × metres of baseline) is at least this long,
-    /// squared (no baseline, no stereo: this rejects pure rotation) …
-    pub min_epipolar_length_squared: f32,
-    /// … the squared gradient along the epipolar line reaches this …
-    pub min_epipolar_gradient_squared: f32,
-    /// … and that is at least this share of the squared gradient (the line is not along an
-    /// edge).
-    pub min_epipolar_angle_squared: f32,
-    /// The search segment in the frame is cropped to this many pixels …
-    pub max_search_pixels: f32,
-    /// … and extended to at least this many.
-    pub min_search_pixels: f32,
-    /// A match is rejected when its SSD over the 5 samples exceeds this …
-    pub max_ssd: f32,
-    /// … or when the second-best match (more than one step away) is within this factor of it.
-    pub ambiguity_ratio: f32,
-    /// Image noise variance σ_I² (intensity units²), for the photometric disparity error.
-    pub photometric_variance: f32,
-    /// Standard deviation of the epipolar line's position (pixels), from the tracking error,
-    /// for the geometric disparity error.
-    pub epipolar_line_sigma: f32,
-    /// Sub-pixel matching leaves this share of the squared sample spacing as error.
-    pub subpixel_error_factor: f32,
-    /// A hypothesis' variance grows by this factor before each fusion …
-    pub variance_growth: f32,
-    /// … and by this factor after an inconsistent observation.
-    pub failed_variance_growth: f32,
-    /// An observation is consistent when its squared difference from the hypothesis is at most
-    /// this factor times the sum of their variances.
-    pub consistency_factor: f32,
-    /// Inverse depths searched for pixels without a hypothesis, 1/m.
-    pub max_inverse_depth: f32,
-    /// Largest validity counter.
-    pub max_validity: i16,
-    /// Compare the five samples with their means removed: the match then ignores a brightness
-    /// offset between keyframe and frame (exposure changes). LSD-SLAM compares them as they are.
-    pub zero_mean: bool,
-    /// An observation with a variance above this factor times the hypothesis' is dropped: it
-    /// could move the hypothesis only a little, and such observations come from baselines so
-    /// small that the tracking error, which their variance does not include, dominates them.
-    pub max_observation_variance_ratio: f32,
-}
-
-impl Default for StereoConfig {
-    fn default() -> Self {
-        Self {
-            min_gradient: 5.0,
-            min_epipolar_length_squared: 1.0,
-            min_epipolar_gradient_squared: 4.0,
-            min_epipolar_angle_squared: 0.09,
-            max_search_pixels: 30.0,
-            min_search_pixels: 3.0,
-            max_ssd: 5200.0,
-            ambiguity_ratio: 1.5,
-            photometric_variance: 16.0,
-            epipolar_line_sigma: 0.5,
-            subpixel_error_factor: 0.05,
-            variance_growth: 1.01,
-            failed_variance_growth: 1.1,
-            consistency_factor: 1.0,
-            max_inverse_depth: 20.0,
-            max_validity: 20,
-            max_observation_variance_ratio: f32::INFINITY,
-            zero_mean: false,
-        }
-    }
-}
-
-/// What one refinement did, pixel by pixel.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct RefineStats {
-    /// Pixels that passed the gradient and epipolar checks and were searched.
-    pub searched: usize,
-    /// Observations fused into an existing hypothesis.
-    pub fused: usize,
-    /// Hypotheses made from an observation where there was none.
-    pub created: usize,
-    /// Observations that disagreed with the hypothesis (its variance grew instead).
-    pub inconsistent: usize,
-    /// Searches without an unambiguous match.
-    pub unmatched: usize,
-    /// Observations too uncertain to use.
-    pub dropped: usize,
-}
-
-impl std::ops::AddAssign for RefineStats {
-    fn add_assign(&mut self, o: Self) {
-        self.searched += o.searched;
-        self.fused += o.fused;
-        self.created += o.created;
-        self.inconsistent += o.inconsistent;
-        self.unmatched += o.unmatched;
-        self.dropped += o.dropped;
-    }
-}
-
-/// The keyframe as stereo sees it: its grey image and gradients at the map's resolution.
-#[derive(Clone, Debug)]
-pub struct StereoKeyframe {
-    pub image: Plane,
-    gx: Vec<f32>,
-    gy: Vec<f32>,
-}
-
-impl StereoKeyframe {
-    #[must_use]
-    pub fn new(image: Plane) -> Self {
-        let (w, h) = (image.width, image.height);
-        let (mut gx, mut gy) = (vec![0.0; w * h], vec![0.0; w * h]);
-        for y in 1..h.saturating_sub(1) {
-            for x in 1..w - 1 {
-                let i = y * w + x;
-                gx[i] = 0.5 * (image.data[i + 1] - image.data[i - 1]);
-                gy[i] = 0.5 * (image.data[i + w] - image.data[i - w]);
-            }
-        }
-        Self { image, gx, gy }
-    }
-}
+use super::{StereoConfig, StereoKeyframe};
 
 /// Bilinear intensity at `(x, y)`; the caller keeps `0 ≤ x < width − 1`, `0 ≤ y < height − 1`.
 #[inline]
@@ -154,7 +26,7 @@ fn bilinear(p: &Plane, x: f32, y: f32) -> f32 {
 }
 
 /// The fixed geometry of one keyframe–frame pair.
-struct Geometry {
+pub(super) struct Geometry {
     fx: f32,
     fy: f32,
     cx: f32,
@@ -167,7 +39,7 @@ struct Geometry {
 }
 
 impl Geometry {
-    fn new(k: &Intrinsics, frame_from_keyframe: &Pose) -> Self {
+    pub(super) fn new(k: &Intrinsics, frame_from_keyframe: &Pose) -> Self {
         #[allow(clippy::cast_possible_truncation)]
         let r = frame_from_keyframe
             .rotation
@@ -237,14 +109,10 @@ pub struct Observation {
 /// Searches keyframe pixel `(x, y)` along its epipolar line in `frame` (LSD-SLAM's
 /// `doLineStereo`): five keyframe samples spaced one pixel along the line against five frame
 /// samples slid along the segment of inverse depths `prior ± 2σ` (or `[0, max]` without a
-/// prior); the best SSD, refined to sub-pixel by a parabola through its neighbours (the zero
-/// of the SSD's gradient), triangulated to an inverse depth with variance
-///
-/// ```text
-/// σ_ρ² = α² (c · spacing² + σ_l² ‖g‖² / (g·ê)² + 4 σ_I² / Σ(ΔI along the line)²),   α = ∂ρ/∂disparity
-/// ```
+/// prior); the best SSD, refined by [`subpixel_offset`], [`triangulate`]d to an inverse depth
+/// with the variance of [`observation_variance`].
 #[allow(clippy::too_many_lines, clippy::too_many_arguments)]
-fn observe(
+pub(super) fn observe(
     key: &StereoKeyframe,
     frame: &Plane,
     g: &Geometry,
@@ -256,7 +124,7 @@ fn observe(
 ) -> Result<Observation, Rejected> {
     let (w, h) = (key.image.width, key.image.height);
     let i = y * w + x;
-    let (gx, gy) = (key.gx[i], key.gy[i]);
+    let (gx, gy) = key.gradient(i);
     let g2 = gx * gx + gy * gy;
     #[allow(clippy::cast_precision_loss)]
     let (xf, yf) = (x as f32, y as f32);
@@ -403,21 +271,49 @@ fn observe(
     if best > c.max_ssd || second < c.ambiguity_ratio * best {
         return Err(Rejected::NoMatch);
     }
-    // Sub-pixel: the vertex of the parabola through the best and its neighbours.
-    let mut offset = 0.0;
-    if best_i > 0 && best_i + 1 < positions {
-        let (a, b, cc) = (ssd[best_i - 1], ssd[best_i], ssd[best_i + 1]);
-        let curvature = a - 2.0 * b + cc;
-        if curvature > 0.0 {
-            offset = (0.5 * (a - cc) / curvature).clamp(-0.5, 0.5);
-        }
-    }
+    let offset = if best_i > 0 && best_i + 1 < positions {
+        subpixel_offset(ssd[best_i - 1], ssd[best_i], ssd[best_i + 1])
+    } else {
+        0.0
+    };
     #[allow(clippy::cast_precision_loss)]
     let (mx, my) = at(best_i as f32 + offset);
-    // Triangulation: x' = (a_x + ρ t_x) / (a_z + ρ t_z) solved for ρ, along the image axis the
-    // line runs closer to.
+    let (rho, alpha) = triangulate(g, &a, (mx, my), (dx, dy));
+    if !(rho > 0.0 && rho.is_finite() && alpha.is_finite()) {
+        return Err(Rejected::NoMatch);
+    }
+    let grad_along_line: f32 = key_samples
+        .windows(2)
+        .map(|p| (p[1] - p[0]) * (p[1] - p[0]))
+        .sum();
+    Ok(Observation {
+        inverse_depth: rho,
+        variance: observation_variance(alpha, spacing, g2, along2, grad_along_line, c),
+    })
+}
+
+/// The sub-pixel offset of an SSD minimum `b` between neighbours `a` and `c`: the vertex of the
+/// parabola through them (where its gradient is zero), within half a step.
+fn subpixel_offset(a: f32, b: f32, c: f32) -> f32 {
+    let curvature = a - 2.0 * b + c;
+    if curvature > 0.0 {
+        (0.5 * (a - c) / curvature).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// The inverse depth of the keyframe ray `a = R K⁻¹ p` matched at frame pixel `(mx, my)`:
+/// `x' = (a_x + ρ t_x) / (a_z + ρ t_z)` solved for `ρ` along the image axis the epipolar line
+/// `(dx, dy)` runs closer to, and `α = |∂ρ/∂(pixel along the line)|`.
+fn triangulate(
+    g: &Geometry,
+    a: &Vector3<f32>,
+    (mx, my): (f32, f32),
+    (dx, dy): (f32, f32),
+) -> (f32, f32) {
     let t = &g.t;
-    let (rho, alpha) = if dx.abs() > dy.abs() {
+    if dx.abs() > dy.abs() {
         let xn = (mx - g.cx) / g.fx;
         let denominator = xn * t.z - t.x;
         let rho = (a.x - xn * a.z) / denominator;
@@ -429,21 +325,29 @@ fn observe(
         let rho = (a.y - yn * a.z) / denominator;
         let d_rho = (a.z * t.y - a.y * t.z) / (denominator * denominator);
         (rho, (d_rho * dy / g.fy).abs())
-    };
-    if !(rho > 0.0 && rho.is_finite() && alpha.is_finite()) {
-        return Err(Rejected::NoMatch);
     }
-    let grad_along_line: f32 = key_samples
-        .windows(2)
-        .map(|p| (p[1] - p[0]) * (p[1] - p[0]))
-        .sum();
+}
+
+/// An observation's inverse-depth variance (ALGORITHM.md §4, LSD-SLAM):
+///
+/// ```text
+/// σ_ρ² = α² (c · spacing² + σ_l² ‖g‖² / (g·ê)² + 4 σ_I² / Σ(ΔI along the line)²)
+/// ```
+///
+/// sampling, geometric (the epipolar line's position error seen across the gradient) and
+/// photometric (image noise over the gradient along the line) disparity errors.
+fn observation_variance(
+    alpha: f32,
+    spacing: f32,
+    gradient2: f32,
+    along2: f32,
+    grad_along_line: f32,
+    c: &StereoConfig,
+) -> f32 {
     let photometric = 4.0 * c.photometric_variance / (grad_along_line + 1e-6);
-    let geometric = c.epipolar_line_sigma * c.epipolar_line_sigma * g2 / along2.max(1e-6);
+    let geometric = c.epipolar_line_sigma * c.epipolar_line_sigma * gradient2 / along2.max(1e-6);
     let sampling = c.subpixel_error_factor * spacing * spacing;
-    Ok(Observation {
-        inverse_depth: rho,
-        variance: alpha * alpha * (sampling + geometric + photometric),
-    })
+    alpha * alpha * (sampling + geometric + photometric)
 }
 
 /// One search of keyframe pixel `(x, y)` in `frame` (see `observe`), with or without a prior
@@ -471,125 +375,6 @@ pub fn observe_pixel(
         typical_inverse_depth,
         c,
     )
-}
-
-/// The uncertainty-weighted update of one hypothesis by one observation (LSD-SLAM's
-/// `observeDepthUpdate`, the rule of eq. 5.9–5.10 in inverse depth): the prior's variance grows
-/// by `variance_growth`; an observation further than `consistency_factor` combined variances
-/// away only grows it by `failed_variance_growth`; otherwise
-///
-/// ```text
-/// ρ = (σ_obs² ρ + σ² ρ_obs) / (σ² + σ_obs²),   σ² ← σ² σ_obs² / (σ² + σ_obs²)
-/// ```
-/// An observation much less certain than the hypothesis is dropped (see
-/// [`StereoConfig::max_observation_variance_ratio`]).
-pub fn update_hypothesis(
-    rho: &mut f32,
-    var: &mut f32,
-    validity: &mut i16,
-    obs: Observation,
-    c: &StereoConfig,
-) -> Update {
-    let prior_var = *var * c.variance_growth;
-    if obs.variance > c.max_observation_variance_ratio * prior_var {
-        return Update::Dropped;
-    }
-    let diff = obs.inverse_depth - *rho;
-    if diff * diff > c.consistency_factor * (obs.variance + prior_var) {
-        *var *= c.failed_variance_growth;
-        *validity = validity.saturating_sub(1);
-        return Update::Inconsistent;
-    }
-    let total = prior_var + obs.variance;
-    *rho = (obs.variance * *rho + prior_var * obs.inverse_depth) / total;
-    *var = prior_var * obs.variance / total;
-    *validity = (*validity + 1).min(c.max_validity);
-    Update::Fused
-}
-
-/// What [`update_hypothesis`] did.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Update {
-    Fused,
-    Inconsistent,
-    Dropped,
-}
-
-/// Refines `map` (the keyframe's hypotheses) with one tracked `frame` at `frame_from_keyframe`,
-/// in parallel over rows. Hypotheses are updated by [`update_hypothesis`]; pixels without one
-/// get one from a full-range search.
-pub fn refine(
-    map: &mut InverseDepthMap,
-    key: &StereoKeyframe,
-    frame: &Plane,
-    k: &Intrinsics,
-    frame_from_keyframe: &Pose,
-    c: &StereoConfig,
-) -> RefineStats {
-    let g = Geometry::new(k, frame_from_keyframe);
-    let w = map.width;
-    let typical = mean_inverse_depth(map).unwrap_or(0.5);
-    map.inverse_depth
-        .par_chunks_mut(w)
-        .zip(map.variance.par_chunks_mut(w))
-        .zip(map.validity.par_chunks_mut(w))
-        .enumerate()
-        .map(|(y, ((rho_row, var_row), valid_row))| {
-            let mut stats = RefineStats::default();
-            if y < 3 || y + 3 >= map_height(key) {
-                return stats;
-            }
-            for x in 3..w - 3 {
-                let prior = (rho_row[x] > 0.0).then(|| (rho_row[x], var_row[x]));
-                match observe(key, frame, &g, x, y, prior, typical, c) {
-                    Err(Rejected::NotSearchable | Rejected::OutOfImage) => {}
-                    Err(Rejected::NoMatch) => {
-                        stats.searched += 1;
-                        stats.unmatched += 1;
-                    }
-                    Ok(obs) => {
-                        stats.searched += 1;
-                        if prior.is_none() {
-                            (rho_row[x], var_row[x], valid_row[x]) =
-                                (obs.inverse_depth, obs.variance, 1);
-                            stats.created += 1;
-                        } else {
-                            match update_hypothesis(
-                                &mut rho_row[x],
-                                &mut var_row[x],
-                                &mut valid_row[x],
-                                obs,
-                                c,
-                            ) {
-                                Update::Fused => stats.fused += 1,
-                                Update::Inconsistent => stats.inconsistent += 1,
-                                Update::Dropped => stats.dropped += 1,
-                            }
-                        }
-                    }
-                }
-            }
-            stats
-        })
-        .reduce(RefineStats::default, |mut a, b| {
-            a += b;
-            a
-        })
-}
-
-fn map_height(key: &StereoKeyframe) -> usize {
-    key.image.height
-}
-
-/// The mean of the map's hypotheses, if it has any.
-fn mean_inverse_depth(map: &InverseDepthMap) -> Option<f32> {
-    let (sum, n) = map
-        .inverse_depth
-        .iter()
-        .filter(|&&r| r > 0.0)
-        .fold((0.0f64, 0usize), |(s, n), &r| (s + f64::from(r), n + 1));
-    #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
-    (n > 0).then(|| (sum / n as f64) as f32)
 }
 
 /// The part `[lo, hi]` of the segment `origin + s · direction`, `0 ≤ s ≤ length`, inside the
