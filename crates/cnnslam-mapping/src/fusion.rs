@@ -20,6 +20,42 @@ pub struct FusionConfig {
     /// prediction which agrees with the propagated depth by chance (eq. 5.7 then gives 0) does
     /// not claim perfect certainty. Not in the dissertation.
     pub min_prediction_sigma: f32,
+    /// Give the map the mean scale of all predictions so far ([`scale_offset`]). Not in the
+    /// dissertation.
+    pub scale_averaging: bool,
+}
+
+/// How much larger, in log scale, a new prediction is than the depth propagated into its
+/// keyframe: the median of `ln(D_init / D_kj(p′))` over the pixels where both exist (at least
+/// a twentieth of the image), or `None`.
+///
+/// Monocular stereo cannot observe scale: refined depth keeps the scale of the prediction it
+/// started from, and eq. 5.9 hands it on, since refined depth is far more certain than a new
+/// prediction. Each prediction's global scale error (a network's bias and per-image jitter)
+/// would thus fix the map's scale once and for all. Moving the propagated depth by
+/// `offset / k` at the k-th keyframe keeps the map at the mean log scale of the k predictions
+/// instead, so that per-keyframe scale errors average out. Not in the dissertation.
+#[must_use]
+pub fn scale_offset(prediction: &[f32], propagated: &DepthMap) -> Option<f32> {
+    let mut logs: Vec<f32> = prediction
+        .iter()
+        .zip(&propagated.depth)
+        .filter(|(&d, &p)| d > 0.0 && p > 0.0)
+        .map(|(&d, &p)| (d / p).ln())
+        .collect();
+    if logs.is_empty() || logs.len() < prediction.len() / 20 {
+        return None;
+    }
+    let mid = logs.len() / 2;
+    let (_, median, _) = logs.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(*median)
+}
+
+/// `map` (depth and variance) scaled by `exp(log_scale)`.
+pub fn rescale(map: &mut DepthMap, log_scale: f32) {
+    let factor = log_scale.exp();
+    map.depth.iter_mut().for_each(|d| *d *= factor);
+    map.variance.iter_mut().for_each(|v| *v *= factor * factor);
 }
 
 /// Eq. 5.5: `D_init = (f_cur / f_train) · CNN(I)`. A network trained on a camera of focal
@@ -121,7 +157,29 @@ mod tests {
             propagation_noise: 0.0004,
             unpropagated_sigma: 0.2,
             min_prediction_sigma: 0.0,
+            scale_averaging: false,
         }
+    }
+
+    #[test]
+    fn scale_offset_is_the_median_log_ratio_and_rescale_applies_it() {
+        let prediction = [1.1, 2.2, 4.4, 1.0, 0.0];
+        let mut propagated = DepthMap {
+            width: 5,
+            height: 1,
+            depth: vec![1.0, 2.0, 4.0, 0.0, 3.0],
+            variance: vec![0.01, 0.0, 0.0, 0.0, 0.0],
+        };
+        let offset = scale_offset(&prediction, &propagated).expect("overlap");
+        assert!((offset - 1.1f32.ln()).abs() < 1e-6);
+        rescale(&mut propagated, offset);
+        assert!((propagated.depth[1] - 2.2).abs() < 1e-6);
+        assert!((propagated.variance[0] - 0.0121).abs() < 1e-7);
+        let empty = DepthMap {
+            depth: vec![0.0; 5],
+            ..propagated
+        };
+        assert_eq!(scale_offset(&prediction, &empty), None);
     }
 
     #[test]

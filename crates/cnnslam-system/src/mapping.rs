@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Intrinsics, Pose};
-use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth};
+use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth, rescale, scale_offset};
 use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::stereo::{refine, RefineStats, StereoKeyframe};
 use cnnslam_mapping::{propagate, DepthMap, InverseDepthMap};
@@ -66,6 +66,8 @@ struct Mapping<'a> {
     events: &'a Sender<Event>,
     current: Option<Current>,
     times: MappingTimes,
+    /// Predictions whose scale the map averages (the first keyframe's included).
+    predictions_fused: usize,
 }
 
 /// Runs until both the predictor and the tracker have stopped sending.
@@ -84,6 +86,7 @@ pub fn run(
         events,
         current: None,
         times: MappingTimes::default(),
+        predictions_fused: 1,
     };
     let (closed_predictions, closed_frames) = (never(), never());
     let (mut predictions_open, mut frames_open) = (true, true);
@@ -147,11 +150,24 @@ impl Mapping<'_> {
         } else {
             prediction.depth.clone()
         };
-        let previous = self.current.as_ref().map(|p| {
+        let mut previous = self.current.as_ref().map(|p| {
             let new_from_previous =
                 request.world_from_frame.inverse() * p.keyframe.world_from_keyframe;
             propagate(&p.smoothed.to_depth(), k, &new_from_previous)
         });
+        let fused =
+            c.mapping.cnn && c.mapping.refine && prediction.exact_inverse_depth_sigma.is_none();
+        if let Some(p) = previous
+            .as_mut()
+            .filter(|_| fused && c.fusion.scale_averaging)
+        {
+            if let Some(offset) = scale_offset(&d_init, p) {
+                // The map holds the mean log scale of the predictions so far.
+                self.predictions_fused += 1;
+                #[allow(clippy::cast_precision_loss)]
+                rescale(p, offset / self.predictions_fused as f32);
+            }
+        }
         let (map, refine) = if let Some(sigma) = prediction.exact_inverse_depth_sigma {
             (exact(&d_init, w, h, sigma), false)
         } else if !c.mapping.cnn {
