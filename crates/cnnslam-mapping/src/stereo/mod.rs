@@ -14,14 +14,15 @@ use search::{observe, Geometry};
 pub use search::{observe_pixel, Observation, Rejected};
 
 /// Constants of the search and the update (`configs/slam.toml`, section `[stereo]`); the
-/// defaults are LSD-SLAM's.
+/// defaults are LSD-SLAM's but for the shortest epipolar line.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StereoConfig {
     /// A keyframe pixel is searched when its gradient reaches this (0–255 scale) …
     pub min_gradient: f32,
     /// … the epipolar direction vector (pixels × metres of baseline) is at least this long,
-    /// squared (no baseline, no stereo: this rejects pure rotation) …
+    /// squared (no baseline, no stereo: this rejects pure rotation; LSD-SLAM's 1 lets in
+    /// baselines of a few millimetres, which tracking noise dominates) …
     pub min_epipolar_length_squared: f32,
     /// … the squared gradient along the epipolar line reaches this …
     pub min_epipolar_gradient_squared: f32,
@@ -67,7 +68,7 @@ impl Default for StereoConfig {
     fn default() -> Self {
         Self {
             min_gradient: 5.0,
-            min_epipolar_length_squared: 1.0,
+            min_epipolar_length_squared: 25.0,
             min_epipolar_gradient_squared: 4.0,
             min_epipolar_angle_squared: 0.09,
             max_search_pixels: 30.0,
