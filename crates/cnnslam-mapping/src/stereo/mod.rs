@@ -11,7 +11,7 @@ use crate::depth_map::InverseDepthMap;
 mod search;
 
 use search::{observe, Geometry};
-pub use search::{observe_pixel, Observation, Rejected};
+pub use search::{Observation, Rejected};
 
 /// Constants of the search and the update (`configs/slam.toml`, section `[stereo]`); the
 /// defaults are LSD-SLAM's but for the shortest epipolar line.

@@ -350,33 +350,6 @@ fn observation_variance(
     alpha * alpha * (sampling + geometric + photometric)
 }
 
-/// One search of keyframe pixel `(x, y)` in `frame` (see `observe`), with or without a prior
-/// `(ρ, σ²)`; `typical_inverse_depth` stands in for the prior's in the check of the change of
-/// scale between the views when there is none.
-#[allow(clippy::too_many_arguments)]
-pub fn observe_pixel(
-    key: &StereoKeyframe,
-    frame: &Plane,
-    k: &Intrinsics,
-    frame_from_keyframe: &Pose,
-    x: usize,
-    y: usize,
-    prior: Option<(f32, f32)>,
-    typical_inverse_depth: f32,
-    c: &StereoConfig,
-) -> Result<Observation, Rejected> {
-    observe(
-        key,
-        frame,
-        &Geometry::new(k, frame_from_keyframe),
-        x,
-        y,
-        prior,
-        typical_inverse_depth,
-        c,
-    )
-}
-
 /// The part `[lo, hi]` of the segment `origin + s · direction`, `0 ≤ s ≤ length`, inside the
 /// rectangle `min`–`max` (Liang–Barsky clipping), if any.
 fn clip_to_rectangle(
