@@ -1,7 +1,7 @@
 //! Gauss-Newton / Levenberg-Marquardt photometric alignment on SE(3), coarse to fine.
 
 use cnnslam_core::{se3, Pose};
-use nalgebra::{SMatrix, SVector, Vector6};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
 
 use crate::config::TrackerConfig;
 use crate::pyramid::{Level, Pyramid};
@@ -111,6 +111,40 @@ fn huber_weight(residual: f32, sigma2: f32, k: f32) -> f32 {
     }
 }
 
+/// A level's intrinsics and the pose, in the f32 the residuals are computed in, and the largest
+/// coordinates a bilinear look-up with its gradient may start from.
+struct LevelCamera {
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+    r: Matrix3<f32>,
+    t: Vector3<f32>,
+    max_x: f32,
+    max_y: f32,
+}
+
+impl LevelCamera {
+    #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
+    fn new(level: &Level, pose: &Pose) -> Self {
+        let k = &level.intrinsics;
+        Self {
+            fx: k.fx as f32,
+            fy: k.fy as f32,
+            cx: k.cx as f32,
+            cy: k.cy as f32,
+            r: pose
+                .rotation
+                .to_rotation_matrix()
+                .into_inner()
+                .map(|v| v as f32),
+            t: pose.translation.vector.map(|v| v as f32),
+            max_x: (level.image.width - 2) as f32,
+            max_y: (level.image.height - 2) as f32,
+        }
+    }
+}
+
 /// Residuals, weights and normal equations of one level at `pose`, `brightness` (eq. of
 /// ALGORITHM.md §2):
 ///
@@ -130,22 +164,16 @@ fn linearise(
     brightness: Brightness,
     config: &TrackerConfig,
 ) -> Linearisation {
-    let k = &level.intrinsics;
-    #[allow(clippy::cast_possible_truncation)]
-    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
-    #[allow(clippy::cast_possible_truncation)]
-    let r = pose
-        .rotation
-        .to_rotation_matrix()
-        .into_inner()
-        .map(|v| v as f32);
-    #[allow(clippy::cast_possible_truncation)]
-    let t = pose.translation.vector.map(|v| v as f32);
-    #[allow(clippy::cast_precision_loss)]
-    let (max_x, max_y) = (
-        (level.image.width - 2) as f32,
-        (level.image.height - 2) as f32,
-    );
+    let LevelCamera {
+        fx,
+        fy,
+        cx,
+        cy,
+        r,
+        t,
+        max_x,
+        max_y,
+    } = LevelCamera::new(level, pose);
     let two_sigma_i2 = 2.0 * config.photometric_variance;
     let huber = config.huber_threshold;
     let n = if config.affine_brightness { 8 } else { 6 };
@@ -303,21 +331,16 @@ fn linearise_scalar(
     brightness: Brightness,
     config: &TrackerConfig,
 ) -> Linearisation {
-    let k = &level.intrinsics;
-    #[allow(clippy::cast_possible_truncation)]
-    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
-    let r = pose.rotation.to_rotation_matrix().into_inner().map(|v| {
-        #[allow(clippy::cast_possible_truncation)]
-        let v = v as f32;
-        v
-    });
-    #[allow(clippy::cast_possible_truncation)]
-    let t = pose.translation.vector.map(|v| v as f32);
-    #[allow(clippy::cast_precision_loss)]
-    let (max_x, max_y) = (
-        (level.image.width - 2) as f32,
-        (level.image.height - 2) as f32,
-    );
+    let LevelCamera {
+        fx,
+        fy,
+        cx,
+        cy,
+        r,
+        t,
+        max_x,
+        max_y,
+    } = LevelCamera::new(level, pose);
     let two_sigma_i2 = 2.0 * config.photometric_variance;
     // Sums are kept in f32 over blocks of points (fast, vectorisable) and flushed into f64 (so
     // that tens of thousands of terms do not lose precision).
