@@ -13,6 +13,31 @@ use plotters::style::colors::colormaps::ViridisRGB;
 /// not depend on what fonts a machine has.
 const FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
+/// A plot's chart: metres against metres, or seconds against metres.
+type Chart<'a> = ChartContext<
+    'a,
+    BitMapBackend<'a>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws the legend box in the upper right corner and writes the picture to `path`.
+fn legend_and_save(
+    chart: &mut Chart<'_>,
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    path: &Path,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
 fn register_font() -> Result<()> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| anyhow!("the embedded font is invalid"))
@@ -99,16 +124,7 @@ pub fn trajectory(r: &AteResult, gt_path: &[Vector3<f64>], path: &Path) -> Resul
         }))?
         .label("aligned estimate")
         .legend(|(x, y)| Circle::new((x + 10, y), 4, ViridisRGB.get_color(0.6).filled()));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    legend_and_save(&mut chart, &root, path)
 }
 
 /// The translation error of every matched pose over time, with its rmse, mean and median.
@@ -155,14 +171,5 @@ pub fn error_over_time(r: &AteResult, path: &Path) -> Result<()> {
             .label(format!("{name} {value:.4} m"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    legend_and_save(&mut chart, &root, path)
 }
