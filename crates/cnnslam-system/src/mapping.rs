@@ -197,7 +197,8 @@ impl Mapping<'_> {
         }
         let smoothed = if refine { smooth(&map) } else { map.clone() };
         let stereo = StereoKeyframe::new(request.pyramid.levels[0].image.clone());
-        let keyframe = Arc::new(self.keyframe_from(
+        let keyframe = Arc::new(keyframe_from(
+            self.config,
             KeyframeMeta {
                 id: request.id,
                 frame_index: request.frame.index,
@@ -277,15 +278,6 @@ impl Mapping<'_> {
         }
         let _ = self.keyframes.send(Ok(Arc::clone(&c.keyframe)));
         Ok(())
-    }
-
-    fn keyframe_from(
-        &self,
-        meta: KeyframeMeta,
-        pyramid: &Pyramid,
-        map: &InverseDepthMap,
-    ) -> Keyframe {
-        keyframe_from(self.config, meta, pyramid, map)
     }
 
     fn finest_points(&self, reference: &KeyframeReference, pyramid: &Pyramid) -> usize {

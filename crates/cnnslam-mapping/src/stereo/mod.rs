@@ -200,7 +200,7 @@ pub fn refine(
     c: &StereoConfig,
 ) -> RefineStats {
     let g = Geometry::new(k, frame_from_keyframe);
-    let w = map.width;
+    let (w, h) = (map.width, map.height);
     let typical = mean_inverse_depth(map).unwrap_or(0.5);
     map.inverse_depth
         .par_chunks_mut(w)
@@ -209,7 +209,7 @@ pub fn refine(
         .enumerate()
         .map(|(y, ((rho_row, var_row), valid_row))| {
             let mut stats = RefineStats::default();
-            if y < 3 || y + 3 >= map_height(key) {
+            if y < 3 || y + 3 >= h {
                 return stats;
             }
             for x in 3..w - 3 {
@@ -248,10 +248,6 @@ pub fn refine(
             a += b;
             a
         })
-}
-
-fn map_height(key: &StereoKeyframe) -> usize {
-    key.image.height
 }
 
 /// The mean of the map's hypotheses, if it has any.
