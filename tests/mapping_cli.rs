@@ -90,6 +90,21 @@ fn refined_keyframes_beat_the_predictions_and_runs_repeat_exactly() {
     eprintln!("accurate depth: final {final_acc:.1} %, raw predictions {raw_acc:.1} %");
     assert!(final_acc > raw_acc + 5.0, "{final_acc} vs {raw_acc}");
     assert!(e["segmentation"]["metrics"]["pixel_accuracy"].as_f64() > Some(0.6));
+    // Without carrying stereo's corrections into the pixels it did not observe, the maps are
+    // less accurate.
+    let uncorrected = tmp.path().join("uncorrected");
+    let config = tmp.path().join("no-correction.toml");
+    fs::write(&config, "[correction]\ncells_across = 0\n").expect("config");
+    run(
+        &data,
+        &uncorrected,
+        &["--depth", "degraded-gt", "--config", s(&config)],
+    );
+    let plain_acc = scores(&data, &uncorrected)["depth"]["accurate_percent"]
+        .as_f64()
+        .expect("uncorrected");
+    eprintln!("without carried corrections {plain_acc:.1} %");
+    assert!(final_acc > plain_acc + 2.0, "{final_acc} vs {plain_acc}");
     // The same run again: the same bytes, keyframe maps included.
     run(&data, &b, &["--depth", "degraded-gt"]);
     assert_same_run_files(&a, &b);

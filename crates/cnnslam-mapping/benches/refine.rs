@@ -2,10 +2,12 @@
 //! 1–11 of `office0` at 640×480 refining the depth of frame 0 (a prior 10 % off with a 15 %
 //! standard deviation, as a CNN's): stereo, hole filling, regularisation
 //! and the new tracking points — everything between two keyframe hand-overs — with rayon on
-//! all cores, as in a run. At 30 frames/s input the budget is 33 ms per frame.
+//! all cores, as in a run. At 30 frames/s input the budget is 33 ms per frame. Also timed: what
+//! is done once per keyframe when it is finished, carrying the corrections.
 
 use std::time::Instant;
 
+use cnnslam_mapping::correction::{carry_correction, CorrectionConfig};
 use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::stereo::{refine, StereoConfig, StereoKeyframe};
 use cnnslam_mapping::InverseDepthMap;
@@ -55,7 +57,12 @@ fn main() {
     let n = rounds * frames.len();
     let (mut stereo_ms, mut fill_ms, mut smooth_ms, mut points_ms) = (0.0, 0.0, 0.0, 0.0);
     let mut searched = 0;
-    let all = Instant::now();
+    let correction = CorrectionConfig {
+        cells_across: 8,
+        min_samples: 50,
+        max_spread: 0.05,
+    };
+    let mut carry_ms = 0.0;
     for _ in 0..rounds {
         let mut map = prior.clone();
         for (frame, pose) in &frames {
@@ -77,10 +84,13 @@ fn main() {
             ));
             points_ms += ms(t, n);
         }
+        let t = Instant::now();
+        carry_correction(&prior, &mut map, &correction);
+        carry_ms += ms(t, rounds);
     }
+    let all_ms = stereo_ms + fill_ms + smooth_ms + points_ms;
     println!(
-        "office0 mapping step 640x480: {:.1} ms/frame (stereo {stereo_ms:.1} with {} pixels searched, hole filling {fill_ms:.1}, smoothing {smooth_ms:.1}, tracking points {points_ms:.1}); {} threads",
-        ms(all, n),
+        "office0 mapping step 640x480: {all_ms:.1} ms/frame (stereo {stereo_ms:.1} with {} pixels searched, hole filling {fill_ms:.1}, smoothing {smooth_ms:.1}, tracking points {points_ms:.1}); once per keyframe, carrying corrections {carry_ms:.1} ms; {} threads",
         searched / n,
         rayon::current_num_threads()
     );

@@ -9,6 +9,7 @@
 //! Stereo works in inverse depth, as LSD-SLAM does; the CNN fusion is written in depth in the
 //! dissertation and is computed in depth here ([`DepthMap`] converts).
 
+pub mod correction;
 mod depth_map;
 pub mod fusion;
 mod propagate;

@@ -1,6 +1,7 @@
 //! Settings of a run, read from `configs/slam.toml` (embedded as the defaults) and overridden by
 //! a user's file and the command line.
 
+use cnnslam_mapping::correction::CorrectionConfig;
 use cnnslam_mapping::fusion::FusionConfig;
 use cnnslam_mapping::stereo::StereoConfig;
 use cnnslam_predict::DegradedConfig;
@@ -84,6 +85,7 @@ pub struct SlamConfig {
     pub mapping: MappingConfig,
     pub fusion: FusionConfig,
     pub stereo: StereoConfig,
+    pub correction: CorrectionConfig,
     pub gt_depth: GroundTruthDepthConfig,
     pub degraded_gt: DegradedConfig,
     /// Frames the reader may decode ahead of tracking.

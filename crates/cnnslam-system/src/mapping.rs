@@ -10,6 +10,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_mapping::correction::carry_correction;
 use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth, rescale, scale_offset};
 use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::stereo::{refine, RefineStats, StereoKeyframe};
@@ -43,6 +44,9 @@ struct Current {
     /// the outputs use).
     map: InverseDepthMap,
     smoothed: InverseDepthMap,
+    /// The hypotheses before the first refinement (stereo's corrections are measured
+    /// against them).
+    initial: InverseDepthMap,
     prediction: Vec<f32>,
     labels: Option<Vec<u8>>,
     refine: bool,
@@ -108,7 +112,8 @@ pub fn run(
             },
         }
     }
-    if let Some(c) = m.current.take() {
+    if let Some(mut c) = m.current.take() {
+        finish(config, &mut c);
         m.emit_depth(c)?;
     }
     Ok(m.times)
@@ -138,6 +143,9 @@ impl Mapping<'_> {
                 });
             }
         };
+        if let Some(done) = self.current.as_mut() {
+            finish(self.config, done);
+        }
         let c = &self.config;
         let k = &self.intrinsics;
         let (w, h) = (prediction.width, prediction.height);
@@ -223,6 +231,7 @@ impl Mapping<'_> {
             keyframe: Arc::clone(&keyframe),
             pyramid: request.pyramid,
             stereo,
+            initial: map.clone(),
             map,
             smoothed,
             prediction: d_init,
@@ -345,6 +354,16 @@ impl Mapping<'_> {
         self.events
             .send(Event::KeyframeDepth(Box::new(out)))
             .map_err(|_| SystemError::Thread("main"))
+    }
+}
+
+/// A keyframe that stereo will not refine any more: its corrections of the CNN depth are
+/// carried into the pixels stereo did not observe (not in the stereo-only baseline, whose
+/// initial depth is random).
+fn finish(config: &SlamConfig, c: &mut Current) {
+    if c.refine && config.mapping.cnn && c.refinements > 0 && config.correction.cells_across > 0 {
+        carry_correction(&c.initial, &mut c.map, &config.correction);
+        c.smoothed = smooth(&c.map);
     }
 }
 
