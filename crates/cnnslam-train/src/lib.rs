@@ -1,0 +1,5 @@
+//! The depth and segmentation network of CNN-SLAM (dissertation Chapter 4, ALGORITHM.md §7):
+//! an FCRN-style encoder-decoder, trained with burn on the CPU.
+
+pub mod loss;
+pub mod upprojection;
