@@ -1,5 +1,8 @@
 //! The depth and segmentation network of CNN-SLAM (dissertation Chapter 4, ALGORITHM.md §7):
 //! an FCRN-style encoder-decoder, trained with burn on the CPU.
 
+pub mod data;
 pub mod loss;
+pub mod model;
+pub mod train;
 pub mod upprojection;

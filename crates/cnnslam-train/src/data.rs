@@ -1,0 +1,327 @@
+//! Training views: rooms rendered by `cnnslam synth --rooms N --views M`, read with the
+//! project's own dataset reader, halved to the network's working resolution, and made into
+//! augmented batches (FCRN's random crops, flips, scale and colour changes).
+
+use std::path::{Path, PathBuf};
+
+use burn::prelude::*;
+use cnnslam_dataset::{open, OpenOptions, Sequence};
+use rand::Rng;
+
+/// One view at the working resolution (half the rendered one).
+#[derive(Debug, Clone)]
+pub struct View {
+    pub width: usize,
+    pub height: usize,
+    /// RGB, row-major, 0–1.
+    pub rgb: Vec<[f32; 3]>,
+    /// Metres, 0 where unknown.
+    pub depth: Vec<f32>,
+    /// Class 0–3, 255 where none.
+    pub labels: Vec<u8>,
+    /// Focal length at this resolution, pixels.
+    pub fx: f64,
+}
+
+/// Reads every sequence folder below `root` (`root` itself, or its `room-*` sub-folders) with
+/// depth and labels, halving each view. Errors name the folder and what is missing.
+pub fn load_views(root: &Path) -> Result<Vec<View>, String> {
+    let mut folders: Vec<PathBuf> = std::fs::read_dir(root)
+        .map_err(|e| format!("{}: {e}", root.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("rgb.txt").is_file())
+        .collect();
+    folders.sort();
+    if root.join("rgb.txt").is_file() {
+        folders.insert(0, root.to_path_buf());
+    }
+    if folders.is_empty() {
+        return Err(format!(
+            "{}: no sequence folders (expected rgb.txt, depth.txt and labels.txt here or in its sub-folders, as `cnnslam synth --rooms N --views M --out DIR` writes them)",
+            root.display()
+        ));
+    }
+    let mut views = Vec::new();
+    for folder in folders {
+        let mut sequence = open(&folder, &OpenOptions::default())
+            .map_err(|e| format!("{}: {e}", folder.display()))?;
+        let fx = sequence.info().calibration.intrinsics.fx;
+        while let Some(frame) = sequence.next_frame() {
+            let frame = frame.map_err(|e| format!("{}: {e}", folder.display()))?;
+            let (Some(depth), Some(labels)) = (&frame.depth, &frame.labels) else {
+                return Err(format!(
+                    "{}: frame {} has no depth or no labels; training needs both",
+                    folder.display(),
+                    frame.index
+                ));
+            };
+            views.push(halve(&frame.rgb, depth, labels, fx));
+        }
+    }
+    Ok(views)
+}
+
+/// 2×2 means of colour and of the known depths; the top-left label of each block.
+fn halve(
+    rgb: &image::RgbImage,
+    depth: &cnnslam_core::DepthImage,
+    labels: &image::GrayImage,
+    fx: f64,
+) -> View {
+    let (w, h) = (rgb.width() as usize / 2, rgb.height() as usize / 2);
+    let mut view = View {
+        width: w,
+        height: h,
+        rgb: Vec::with_capacity(w * h),
+        depth: Vec::with_capacity(w * h),
+        labels: Vec::with_capacity(w * h),
+        fx: fx / 2.0,
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let (mut colour, mut d, mut n) = ([0.0f32; 3], 0.0f32, 0.0f32);
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                #[allow(clippy::cast_possible_truncation)]
+                let (px, py) = ((2 * x + dx) as u32, (2 * y + dy) as u32);
+                let p = rgb.get_pixel(px, py).0;
+                for c in 0..3 {
+                    colour[c] += f32::from(p[c]) / (4.0 * 255.0);
+                }
+                let z = depth.get_pixel(px, py).0[0];
+                if z > 0.0 {
+                    d += z;
+                    n += 1.0;
+                }
+            }
+            view.rgb.push(colour);
+            view.depth.push(if n > 0.0 { d / n } else { 0.0 });
+            #[allow(clippy::cast_possible_truncation)]
+            view.labels
+                .push(labels.get_pixel((2 * x) as u32, (2 * y) as u32).0[0]);
+        }
+    }
+    view
+}
+
+/// How batches are cut and changed.
+#[derive(Debug, Clone)]
+pub struct Augmentation {
+    /// Crop size (the network input), pixels; multiples of the network's stride.
+    pub width: usize,
+    pub height: usize,
+    /// Random changes: horizontal flips, colour gains in 0.8–1.2 per channel, and zoom by
+    /// 1–`max_zoom` (the image enlarged, its depth divided by the zoom, as FCRN does: a closer
+    /// camera with the same focal length).
+    pub random: bool,
+    pub max_zoom: f32,
+}
+
+/// The image normalisation the network expects: `(v − 0.5) / 0.25` per channel, `v` in 0–1.
+#[must_use]
+pub fn normalise(v: f32) -> f32 {
+    (v - 0.5) / 0.25
+}
+
+/// A batch of `views` cut and changed by `aug`; targets at half the crop size.
+pub fn batch(
+    views: &[&View],
+    aug: &Augmentation,
+    rng: &mut impl Rng,
+    device: &Device,
+) -> crate::train::Batch {
+    let (w, h) = (aug.width, aug.height);
+    let (ow, oh) = (w / 2, h / 2);
+    let b = views.len();
+    let mut images = vec![0.0f32; b * 3 * h * w];
+    let mut depth = vec![0.0f32; b * oh * ow];
+    let mut valid = vec![0.0f32; b * oh * ow];
+    let mut labels = vec![0i64; b * oh * ow];
+    for (n, view) in views.iter().enumerate() {
+        let zoom = if aug.random {
+            rng.random_range(1.0..=aug.max_zoom.max(1.0))
+        } else {
+            1.0
+        };
+        // The crop in the view's pixels: `w / zoom` wide, at a random place.
+        let (cw, ch) = (w as f32 / zoom, h as f32 / zoom);
+        let (x0, y0) = if aug.random {
+            (
+                rng.random_range(0.0..=(view.width as f32 - cw).max(0.0)),
+                rng.random_range(0.0..=(view.height as f32 - ch).max(0.0)),
+            )
+        } else {
+            (
+                ((view.width as f32 - cw) / 2.0).max(0.0),
+                ((view.height as f32 - ch) / 2.0).max(0.0),
+            )
+        };
+        let flip = aug.random && rng.random_bool(0.5);
+        let gains: [f32; 3] = if aug.random {
+            std::array::from_fn(|_| rng.random_range(0.8..=1.2))
+        } else {
+            [1.0; 3]
+        };
+        let sample = |x: f32, y: f32| -> usize {
+            let sx = (x0 + x / zoom).clamp(0.0, view.width as f32 - 1.0);
+            let sy = (y0 + y / zoom).clamp(0.0, view.height as f32 - 1.0);
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let i = sy as usize * view.width + sx as usize;
+            i
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let xs = if flip { w - 1 - x } else { x };
+                #[allow(clippy::cast_precision_loss)]
+                let i = sample(xs as f32 + 0.5, y as f32 + 0.5);
+                for c in 0..3 {
+                    images[((n * 3 + c) * h + y) * w + x] =
+                        normalise((view.rgb[i][c] * gains[c]).min(1.0));
+                }
+            }
+        }
+        for y in 0..oh {
+            for x in 0..ow {
+                let xs = if flip { ow - 1 - x } else { x };
+                #[allow(clippy::cast_precision_loss)]
+                let i = sample(2.0 * xs as f32 + 1.0, 2.0 * y as f32 + 1.0);
+                let o = (n * oh + y) * ow + x;
+                let (d, l) = (view.depth[i], view.labels[i]);
+                if d > 0.0 {
+                    depth[o] = d / zoom;
+                    valid[o] = 1.0;
+                }
+                labels[o] = i64::from(if l < 4 { l } else { 0 });
+            }
+        }
+    }
+    crate::train::Batch {
+        images: Tensor::from_data(TensorData::new(images, [b, 3, h, w]), device),
+        depth: Tensor::from_data(TensorData::new(depth, [b, 1, oh, ow]), device),
+        valid: Tensor::from_data(TensorData::new(valid, [b, 1, oh, ow]), device),
+        labels: Tensor::from_data(TensorData::new(labels, [b, oh, ow]), device),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// A 40×30 view: left of column 15 red, 1 m away, floor (0); right of it blue, 3 m away,
+    /// wall (1).
+    fn two_halves() -> View {
+        let (w, h) = (40, 30);
+        let near = |i: usize| i % w < 15;
+        View {
+            width: w,
+            height: h,
+            rgb: (0..w * h)
+                .map(|i| {
+                    if near(i) {
+                        [1.0, 0.0, 0.0]
+                    } else {
+                        [0.0, 0.0, 1.0]
+                    }
+                })
+                .collect(),
+            depth: (0..w * h)
+                .map(|i| if near(i) { 1.0 } else { 3.0 })
+                .collect(),
+            labels: (0..w * h).map(|i| u8::from(!near(i))).collect(),
+            fx: 20.0,
+        }
+    }
+
+    #[test]
+    fn augmented_targets_stay_aligned_with_the_image() {
+        let device = Device::flex();
+        let view = two_halves();
+        let aug = Augmentation {
+            width: 32,
+            height: 16,
+            random: true,
+            max_zoom: 1.5,
+        };
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let (mut flipped, mut straight) = (0, 0);
+        for _ in 0..8 {
+            let b = batch(&[&view], &aug, &mut rng, &device);
+            let image = b.images.into_data().try_to_vec::<f32>().expect("f32");
+            let depth = b.depth.into_data().try_to_vec::<f32>().expect("f32");
+            let labels = b.labels.into_data().try_to_vec::<i32>().expect("i32");
+            let (ow, oh) = (16, 8);
+            let zoom = depth.iter().copied().fold(f32::INFINITY, f32::min).recip();
+            for y in 0..oh {
+                for x in 0..ow {
+                    let o = y * ow + x;
+                    // The 2×2 image pixels the target covers: red (channel 0 high) is near;
+                    // where they differ the target lies on the boundary.
+                    let reds: Vec<bool> = [(0, 0), (1, 0), (0, 1), (1, 1)]
+                        .iter()
+                        .map(|(dx, dy)| image[(2 * y + dy) * 32 + 2 * x + dx] > 0.0)
+                        .collect();
+                    if reds.iter().any(|&r| r != reds[0]) {
+                        continue;
+                    }
+                    let red = reds[0];
+                    assert_eq!(labels[o], i32::from(!red), "({x}, {y})");
+                    let expected = if red { 1.0 } else { 3.0 } / zoom;
+                    assert!(
+                        (depth[o] - expected).abs() < 1e-4,
+                        "{} vs {expected}",
+                        depth[o]
+                    );
+                }
+            }
+            // Red on the right of the crop means it was flipped.
+            if image[31] > 0.0 && image[0] <= 0.0 {
+                flipped += 1;
+            } else if image[0] > 0.0 {
+                straight += 1;
+            }
+        }
+        assert!(
+            flipped > 0 && straight > 0,
+            "{flipped} flipped, {straight} not"
+        );
+    }
+
+    #[test]
+    fn rendered_rooms_load_at_half_resolution() {
+        use cnnslam_dataset::{Layout, SequenceWriter};
+        let tmp = tempfile::tempdir().expect("tmp");
+        let mut config = cnnslam_synth::preset("living0").expect("preset");
+        config.frames = 2;
+        config.width = Some(64);
+        config.height = Some(48);
+        let synth = cnnslam_synth::Synthesizer::new(config, None).expect("synth");
+        let calibration = cnnslam_core::Calibration::pinhole(synth.intrinsics());
+        let room = tmp.path().join("room-000");
+        let mut writer = SequenceWriter::create(&room, Layout::Tum, "living0", "test", calibration)
+            .expect("writer");
+        for i in 0..2 {
+            let f = synth.render_frame(i);
+            writer
+                .write_frame(
+                    i,
+                    synth.timestamp(i),
+                    &f.rgb,
+                    &f.depth,
+                    &f.labels,
+                    &synth.poses()[i],
+                )
+                .expect("frame");
+        }
+        writer.finish().expect("finish");
+        let views = load_views(tmp.path()).expect("views");
+        assert_eq!(views.len(), 2);
+        let v = &views[0];
+        assert_eq!((v.width, v.height), (32, 24));
+        assert!((v.fx - synth.intrinsics().fx / 2.0).abs() < 1e-9);
+        assert!(v.depth.iter().all(|&d| d > 0.1 && d < 20.0));
+        assert!(v.labels.iter().all(|&l| l < 4));
+        let empty = tempfile::tempdir().expect("tmp");
+        let e = load_views(empty.path()).expect_err("no rooms");
+        assert!(e.contains("no sequence folders"), "{e}");
+    }
+}

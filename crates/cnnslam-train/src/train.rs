@@ -1,0 +1,140 @@
+//! One training step: the forward pass, FCRN's losses, the backward pass and an Adam update.
+
+use burn::nn::loss::CrossEntropyLossConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+
+use crate::loss::berhu;
+use crate::model::{Fcrn, FcrnOutput};
+
+/// A batch: images at the network's input resolution, targets at its output resolution (half).
+#[derive(Debug, Clone)]
+pub struct Batch {
+    /// `[b, 3, h, w]`, normalised RGB.
+    pub images: Tensor<4>,
+    /// `[b, 1, h/2, w/2]`, metres (0 where unknown).
+    pub depth: Tensor<4>,
+    /// `[b, 1, h/2, w/2]`: 1 where the depth is known.
+    pub valid: Tensor<4>,
+    /// `[b, h/2, w/2]`: the class of each pixel.
+    pub labels: Tensor<3, Int>,
+}
+
+/// The losses of one batch.
+#[derive(Debug, Clone)]
+pub struct Losses {
+    /// What is minimised: `depth + class_weight · classes`.
+    pub total: Tensor<1>,
+    pub depth: f32,
+    pub classes: f32,
+}
+
+/// BerHu on depth and cross-entropy on the classes (dissertation §4.3).
+#[must_use]
+pub fn losses(output: FcrnOutput, batch: &Batch, class_weight: f32) -> Losses {
+    let depth = berhu(output.depth, batch.depth.clone(), batch.valid.clone());
+    let [b, c, h, w] = output.logits.dims();
+    let logits = output.logits.permute([0, 2, 3, 1]).reshape([b * h * w, c]);
+    let targets = batch.labels.clone().reshape([b * h * w]);
+    let classes = CrossEntropyLossConfig::new()
+        .init(&logits.device())
+        .forward(logits, targets);
+    let (d, k) = (
+        depth.clone().into_scalar::<f32>(),
+        classes.clone().into_scalar::<f32>(),
+    );
+    Losses {
+        total: depth + classes * class_weight,
+        depth: d,
+        classes: k,
+    }
+}
+
+/// The network and its optimiser state.
+pub struct Trainer {
+    pub model: Fcrn,
+    optimizer: ModuleOptimizer,
+    pub class_weight: f32,
+}
+
+impl Trainer {
+    /// Adam with FCRN's default moments; `model` must live on an autodiff device.
+    #[must_use]
+    pub fn new(model: Fcrn, class_weight: f32) -> Self {
+        Self {
+            model,
+            optimizer: AdamConfig::new().init(),
+            class_weight,
+        }
+    }
+
+    /// One step at learning rate `lr`; returns the losses before the update.
+    pub fn step(&mut self, batch: &Batch, lr: f64) -> Losses {
+        let output = self.model.forward(batch.images.clone());
+        let l = losses(output, batch, self.class_weight);
+        let grads = GradientsParams::from_grads(l.total.backward(), &self.model);
+        let model = self.model.clone();
+        self.model = self.optimizer.step(lr, model, grads);
+        l
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::FcrnConfig;
+
+    /// Two 64×96 images whose depth and classes follow from their colour: the left half red
+    /// and near (1 m, class 0), the right half blue and far (3 m, class 1), split at different
+    /// columns.
+    fn tiny_batch(device: &Device) -> Batch {
+        let (b, h, w) = (2, 64, 96);
+        let (mut images, mut depth, mut labels) = (
+            vec![0.0f32; b * 3 * h * w],
+            vec![0.0f32; b * (h / 2) * (w / 2)],
+            vec![0i64; b * (h / 2) * (w / 2)],
+        );
+        for n in 0..b {
+            let split = 30 + 30 * n;
+            for y in 0..h {
+                for x in 0..w {
+                    let near = x < split;
+                    let channel = if near { 0 } else { 2 };
+                    images[((n * 3 + channel) * h + y) * w + x] = 1.0;
+                    if y % 2 == 0 && x % 2 == 0 {
+                        let i = (n * (h / 2) + y / 2) * (w / 2) + x / 2;
+                        depth[i] = if near { 1.0 } else { 3.0 };
+                        labels[i] = i64::from(!near);
+                    }
+                }
+            }
+        }
+        let valid = vec![1.0f32; depth.len()];
+        Batch {
+            images: Tensor::from_data(TensorData::new(images, [b, 3, h, w]), device),
+            depth: Tensor::from_data(TensorData::new(depth, [b, 1, h / 2, w / 2]), device),
+            valid: Tensor::from_data(TensorData::new(valid, [b, 1, h / 2, w / 2]), device),
+            labels: Tensor::from_data(TensorData::new(labels, [b, h / 2, w / 2]), device),
+        }
+    }
+
+    #[test]
+    fn a_few_steps_on_a_tiny_set_lower_both_losses() {
+        let device = Device::flex().autodiff();
+        device.seed(7);
+        let model = FcrnConfig::new().with_base_channels(8).init(&device);
+        let mut trainer = Trainer::new(model, 1.0);
+        let batch = tiny_batch(&device);
+        let first = trainer.step(&batch, 1e-2);
+        let mut last = first.clone();
+        for _ in 0..50 {
+            last = trainer.step(&batch, 1e-2);
+        }
+        eprintln!(
+            "depth {} → {}, classes {} → {}",
+            first.depth, last.depth, first.classes, last.classes
+        );
+        assert!(last.depth < 0.7 * first.depth, "{first:?} → {last:?}");
+        assert!(last.classes < 0.7 * first.classes, "{first:?} → {last:?}");
+    }
+}
