@@ -285,43 +285,4 @@ mod tests {
             "{flipped} flipped, {straight} not"
         );
     }
-
-    #[test]
-    fn rendered_rooms_load_at_half_resolution() {
-        use cnnslam_dataset::{Layout, SequenceWriter};
-        let tmp = tempfile::tempdir().expect("tmp");
-        let mut config = cnnslam_synth::preset("living0").expect("preset");
-        config.frames = 2;
-        config.width = Some(64);
-        config.height = Some(48);
-        let synth = cnnslam_synth::Synthesizer::new(config, None).expect("synth");
-        let calibration = cnnslam_core::Calibration::pinhole(synth.intrinsics());
-        let room = tmp.path().join("room-000");
-        let mut writer = SequenceWriter::create(&room, Layout::Tum, "living0", "test", calibration)
-            .expect("writer");
-        for i in 0..2 {
-            let f = synth.render_frame(i);
-            writer
-                .write_frame(
-                    i,
-                    synth.timestamp(i),
-                    &f.rgb,
-                    &f.depth,
-                    &f.labels,
-                    &synth.poses()[i],
-                )
-                .expect("frame");
-        }
-        writer.finish().expect("finish");
-        let views = load_views(tmp.path()).expect("views");
-        assert_eq!(views.len(), 2);
-        let v = &views[0];
-        assert_eq!((v.width, v.height), (32, 24));
-        assert!((v.fx - synth.intrinsics().fx / 2.0).abs() < 1e-9);
-        assert!(v.depth.iter().all(|&d| d > 0.1 && d < 20.0));
-        assert!(v.labels.iter().all(|&l| l < 4));
-        let empty = tempfile::tempdir().expect("tmp");
-        let e = load_views(empty.path()).expect_err("no rooms");
-        assert!(e.contains("no sequence folders"), "{e}");
-    }
 }

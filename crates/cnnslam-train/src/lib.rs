@@ -2,6 +2,7 @@
 //! an FCRN-style encoder-decoder, trained with burn on the CPU.
 
 pub mod data;
+pub mod evaluate;
 pub mod loss;
 pub mod model;
 pub mod train;

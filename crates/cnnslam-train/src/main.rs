@@ -1,0 +1,212 @@
+//! `cnnslam-train`: trains the depth and segmentation network on rooms rendered by
+//! `cnnslam synth --rooms N --views M` and scores it on held-out rooms after every epoch.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use burn::prelude::*;
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use clap::Parser;
+use cnnslam_train::data::{batch, load_views, Augmentation, View};
+use cnnslam_train::evaluate::score;
+use cnnslam_train::model::FcrnConfig;
+use cnnslam_train::train::Trainer;
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+
+/// Train the FCRN-style depth and segmentation network on synthetic rooms.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Training rooms (`cnnslam synth --rooms N --views M --out DIR`; use seeds the evaluation
+    /// presets do not use).
+    #[arg(long)]
+    data: PathBuf,
+    /// Held-out rooms, scored after every epoch.
+    #[arg(long)]
+    holdout: Option<PathBuf>,
+    /// Output folder (created; must not exist): checkpoints and the loss log.
+    #[arg(long)]
+    out: PathBuf,
+    /// Weights to start from (a checkpoint of an earlier run).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    #[arg(long, default_value_t = 10)]
+    epochs: usize,
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// Adam's learning rate, halved every `--halve-every` epochs.
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    #[arg(long, default_value_t = 4)]
+    halve_every: usize,
+    /// Weight of the class loss against the depth loss.
+    #[arg(long, default_value_t = 0.5)]
+    class_weight: f32,
+    /// Channels of the first encoder stage (doubling per stage).
+    #[arg(long, default_value_t = 32)]
+    base_channels: usize,
+    /// Network input (random crops of the halved views), pixels; multiples of 32.
+    #[arg(long, default_value_t = 288)]
+    crop_width: usize,
+    #[arg(long, default_value_t = 224)]
+    crop_height: usize,
+    /// Seed of the initial weights, the order of the views and the augmentations.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn main() {
+    if let Err(e) = run(&Args::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: &Args) -> Result<()> {
+    if args.out.exists() {
+        bail!(
+            "{} exists; choose a new --out folder (nothing was overwritten)",
+            args.out.display()
+        );
+    }
+    let stride = cnnslam_train::model::STRIDE;
+    if !args.crop_width.is_multiple_of(stride)
+        || !args.crop_height.is_multiple_of(stride)
+        || args.batch == 0
+    {
+        bail!("--crop-width and --crop-height must be multiples of 32, --batch at least 1");
+    }
+    let views = load_views(&args.data).map_err(anyhow::Error::msg)?;
+    let holdout = match &args.holdout {
+        Some(dir) => load_views(dir).map_err(anyhow::Error::msg)?,
+        None => Vec::new(),
+    };
+    if let Some(v) = views.first() {
+        if v.width < args.crop_width || v.height < args.crop_height {
+            bail!(
+                "views are {}x{} after halving, smaller than the {}x{} crop",
+                v.width,
+                v.height,
+                args.crop_width,
+                args.crop_height
+            );
+        }
+    }
+    fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let device = Device::flex().autodiff();
+    device.seed(args.seed);
+    let mut model = FcrnConfig::new()
+        .with_base_channels(args.base_channels)
+        .init(&device);
+    if let Some(path) = &args.resume {
+        let mut store = BurnpackStore::from_file(path);
+        let loaded = model.load_from(&mut store).map_err(|e| {
+            let detail: String = e.to_string().chars().take(240).collect();
+            anyhow::anyhow!(
+                "{}: not a checkpoint of this network (was it trained with another --base-channels?): {detail}…",
+                path.display()
+            )
+        })?;
+        if !(loaded.missing.is_empty() && loaded.unused.is_empty() && loaded.errors.is_empty()) {
+            bail!(
+                "{}: not a checkpoint of this network ({} weights missing, {} unused, {} mismatched; was it trained with another --base-channels?)",
+                path.display(),
+                loaded.missing.len(),
+                loaded.unused.len(),
+                loaded.errors.len()
+            );
+        }
+    }
+    let mut trainer = Trainer::new(model, args.class_weight);
+    let aug = Augmentation {
+        width: args.crop_width,
+        height: args.crop_height,
+        random: true,
+        max_zoom: 1.5,
+    };
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
+    let log_path = args.out.join("losses.csv");
+    let mut log = fs::File::create(&log_path)
+        .with_context(|| format!("cannot create {}", log_path.display()))?;
+    writeln!(
+        log,
+        "epoch,step,depth_loss,class_loss,holdout_rel,holdout_delta1,holdout_rmse,holdout_accurate_percent,holdout_pixel_accuracy,holdout_mean_iou"
+    )?;
+    eprintln!(
+        "{} training views, {} held out; {} epochs of {} batches",
+        views.len(),
+        holdout.len(),
+        args.epochs,
+        views.len().div_ceil(args.batch)
+    );
+    let mut order: Vec<usize> = (0..views.len()).collect();
+    let mut step = 0usize;
+    for epoch in 1..=args.epochs {
+        order.shuffle(&mut rng);
+        #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+        let lr = args.lr * 0.5f64.powi(((epoch - 1) / args.halve_every.max(1)) as i32);
+        let bar = ProgressBar::new(order.len().div_ceil(args.batch) as u64).with_style(
+            ProgressStyle::with_template(
+                "epoch {prefix} {bar:30} {pos}/{len} batches {per_sec} {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(epoch.to_string());
+        for chunk in order.chunks(args.batch) {
+            let members: Vec<&View> = chunk.iter().map(|&i| &views[i]).collect();
+            let b = batch(&members, &aug, &mut rng, &device);
+            let l = trainer.step(&b, lr);
+            step += 1;
+            writeln!(log, "{epoch},{step},{},{},,,,,,", l.depth, l.classes)?;
+            bar.set_message(format!("depth {:.3} classes {:.3}", l.depth, l.classes));
+            bar.inc(1);
+        }
+        bar.finish();
+        save(
+            &trainer,
+            &args.out.join(format!("model-epoch-{epoch:03}.bpk")),
+        )?;
+        if !holdout.is_empty() {
+            let inference = trainer.model.valid();
+            let s = score(&inference, &holdout, &Device::flex()).map_err(anyhow::Error::msg)?;
+            let (d, g) = (&s.depth, &s.segmentation);
+            eprintln!(
+                "epoch {epoch}: held out (depth on {:.1} % of pixels) rel {:.3}, δ1 {:.3}, rmse {:.3} m, {:.1} % within 10 %; pixel accuracy {:.1} %, mean IoU {:.1} %",
+                coverage(d),
+                d.rel,
+                d.delta1,
+                d.rmse,
+                d.accurate_percent,
+                100.0 * g.pixel_accuracy,
+                100.0 * g.mean_iou
+            );
+            writeln!(
+                log,
+                "{epoch},{step},,,{},{},{},{},{},{}",
+                d.rel, d.delta1, d.rmse, d.accurate_percent, g.pixel_accuracy, g.mean_iou
+            )?;
+        }
+    }
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The share of ground-truth pixels the network gave a positive depth, %.
+fn coverage(d: &cnnslam_eval::DepthMetrics) -> f64 {
+    #[allow(clippy::cast_precision_loss)]
+    let share = 100.0 * d.valid_pixels as f64 / d.gt_pixels.max(1) as f64;
+    share
+}
+
+fn save(trainer: &Trainer, path: &Path) -> Result<()> {
+    let mut store = BurnpackStore::from_file(path);
+    trainer
+        .model
+        .save_into(&mut store)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}

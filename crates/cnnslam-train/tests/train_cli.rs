@@ -1,0 +1,114 @@
+//! `cnnslam-train` end to end on two tiny rendered rooms: checkpoints, the loss log and
+//! held-out scores are written; existing output and missing data are clear errors.
+
+use std::path::Path;
+use std::process::Command;
+
+use cnnslam_dataset::{Layout, SequenceWriter};
+
+/// Renders `frames` views of `preset` at 128×96 into `dir` (TUM layout).
+fn render(preset: &str, frames: usize, dir: &Path) {
+    let mut config = cnnslam_synth::preset(preset).expect("preset");
+    config.frames = frames;
+    config.width = Some(128);
+    config.height = Some(96);
+    let synth = cnnslam_synth::Synthesizer::new(config, None).expect("synth");
+    let calibration = cnnslam_core::Calibration::pinhole(synth.intrinsics());
+    let mut writer =
+        SequenceWriter::create(dir, Layout::Tum, preset, "test", calibration).expect("writer");
+    for i in 0..frames {
+        let f = synth.render_frame(i);
+        writer
+            .write_frame(
+                i,
+                synth.timestamp(i),
+                &f.rgb,
+                &f.depth,
+                &f.labels,
+                &synth.poses()[i],
+            )
+            .expect("frame");
+    }
+    writer.finish().expect("finish");
+}
+
+fn train(args: &[&str]) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_cnnslam-train"))
+        .args(args)
+        .output()
+        .expect("runs cnnslam-train");
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn trains_scores_and_refuses_to_overwrite() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (data, holdout, out) = (
+        tmp.path().join("data"),
+        tmp.path().join("holdout"),
+        tmp.path().join("out"),
+    );
+    render("living0", 3, &data.join("room-000"));
+    render("office0", 2, &holdout.join("room-000"));
+    let s = |p: &Path| p.to_str().expect("utf-8").to_owned();
+    let args = [
+        "--data".to_owned(),
+        s(&data),
+        "--holdout".to_owned(),
+        s(&holdout),
+        "--out".to_owned(),
+        s(&out),
+        "--epochs".to_owned(),
+        "2".to_owned(),
+        "--batch".to_owned(),
+        "2".to_owned(),
+        "--base-channels".to_owned(),
+        "8".to_owned(),
+        "--crop-width".to_owned(),
+        "64".to_owned(),
+        "--crop-height".to_owned(),
+        "32".to_owned(),
+    ];
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (ok, err) = train(&refs);
+    assert!(ok, "{err}");
+    assert!(err.contains("3 training views, 2 held out"), "{err}");
+    assert!(err.contains("epoch 2: held out"), "{err}");
+    for epoch in 1..=2 {
+        assert!(out.join(format!("model-epoch-{epoch:03}.bpk")).is_file());
+    }
+    let log = std::fs::read_to_string(out.join("losses.csv")).expect("log");
+    // A header, two steps per epoch and one held-out row per epoch.
+    assert_eq!(log.lines().count(), 1 + 2 * 2 + 2, "{log}");
+    // Resuming from a checkpoint into the same folder is refused; into a new one it works.
+    let checkpoint = s(&out.join("model-epoch-002.bpk"));
+    let mut again = refs.clone();
+    again.extend(["--resume", &checkpoint]);
+    let (ok, err) = train(&again);
+    assert!(!ok && err.contains("exists"), "{err}");
+    let resumed = s(&tmp.path().join("resumed"));
+    let position = again.iter().position(|a| *a == "--out").expect("--out") + 1;
+    again[position] = &resumed;
+    let (ok, err) = train(&again);
+    assert!(ok, "{err}");
+    // A checkpoint of another network size is refused by name.
+    let other = s(&tmp.path().join("other"));
+    again[position] = &other;
+    let width = again
+        .iter()
+        .position(|a| *a == "--base-channels")
+        .expect("--base-channels")
+        + 1;
+    again[width] = "16";
+    let (ok, err) = train(&again);
+    assert!(
+        !ok && err.contains("not a checkpoint of this network"),
+        "{err}"
+    );
+    // No rooms: a clear error naming the folder.
+    let (ok, err) = train(&["--data", &s(tmp.path()), "--out", &s(&tmp.path().join("x"))]);
+    assert!(!ok && err.contains("no sequence folders"), "{err}");
+}
