@@ -21,13 +21,13 @@ use rand::SeedableRng;
 #[derive(Parser, Debug)]
 #[command(version)]
 struct Args {
-    /// Training rooms (`cnnslam synth --rooms N --views M --out DIR`; use seeds the evaluation
-    /// presets do not use).
-    #[arg(long)]
-    data: PathBuf,
-    /// Held-out rooms, scored after every epoch.
-    #[arg(long)]
-    holdout: Option<PathBuf>,
+    /// Folders of training rooms (`cnnslam synth --rooms N --views M --out DIR`; use seeds the
+    /// evaluation presets do not use), one or more.
+    #[arg(long, num_args = 1.., required = true)]
+    data: Vec<PathBuf>,
+    /// Folders of held-out rooms, scored after every epoch.
+    #[arg(long, num_args = 1..)]
+    holdout: Vec<PathBuf>,
     /// Output folder (created; must not exist): checkpoints and the loss log.
     #[arg(long)]
     out: PathBuf,
@@ -80,11 +80,8 @@ fn run(args: &Args) -> Result<()> {
     {
         bail!("--crop-width and --crop-height must be multiples of 32, --batch at least 1");
     }
-    let views = load_views(&args.data).map_err(anyhow::Error::msg)?;
-    let holdout = match &args.holdout {
-        Some(dir) => load_views(dir).map_err(anyhow::Error::msg)?,
-        None => Vec::new(),
-    };
+    let views = load_all(&args.data)?;
+    let holdout = load_all(&args.holdout)?;
     if let Some(v) = views.first() {
         if v.width < args.crop_width || v.height < args.crop_height {
             bail!(
@@ -138,7 +135,8 @@ fn run(args: &Args) -> Result<()> {
         "epoch,step,depth_loss,class_loss,holdout_rel,holdout_delta1,holdout_rmse,holdout_accurate_percent,holdout_pixel_accuracy,holdout_mean_iou"
     )?;
     eprintln!(
-        "{} training views, {} held out; {} epochs of {} batches",
+        "network: {} parameters; {} training views, {} held out; {} epochs of {} batches",
+        trainer.model.num_params(),
         views.len(),
         holdout.len(),
         args.epochs,
@@ -194,6 +192,14 @@ fn run(args: &Args) -> Result<()> {
     }
     eprintln!("wrote {}", args.out.display());
     Ok(())
+}
+
+fn load_all(folders: &[PathBuf]) -> Result<Vec<View>> {
+    let mut views = Vec::new();
+    for folder in folders {
+        views.extend(load_views(folder).map_err(anyhow::Error::msg)?);
+    }
+    Ok(views)
 }
 
 /// The share of ground-truth pixels the network gave a positive depth, %.
