@@ -95,6 +95,10 @@ fn run(args: &Args) -> Result<()> {
     }
     fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // The exact command, so that a checkpoint can be reproduced.
+    let command: Vec<String> = std::env::args().collect();
+    fs::write(args.out.join("command.txt"), command.join(" ") + "\n")
+        .with_context(|| format!("cannot write {}", args.out.join("command.txt").display()))?;
     let device = Device::flex().autodiff();
     device.seed(args.seed);
     let mut model = FcrnConfig::new()

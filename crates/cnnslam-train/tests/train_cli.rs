@@ -80,6 +80,8 @@ fn trains_scores_and_refuses_to_overwrite() {
     for epoch in 1..=2 {
         assert!(out.join(format!("model-epoch-{epoch:03}.bpk")).is_file());
     }
+    let command = std::fs::read_to_string(out.join("command.txt")).expect("command");
+    assert!(command.contains("--base-channels 8"), "{command}");
     let log = std::fs::read_to_string(out.join("losses.csv")).expect("log");
     // A header, two steps per epoch and one held-out row per epoch.
     assert_eq!(log.lines().count(), 1 + 2 * 2 + 2, "{log}");
