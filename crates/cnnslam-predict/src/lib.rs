@@ -15,6 +15,7 @@ mod degraded;
 mod error;
 mod files;
 mod ground_truth;
+pub mod model_card;
 
 pub use degraded::{DegradedConfig, DegradedGroundTruth};
 pub use error::PredictError;

@@ -1,0 +1,279 @@
+//! The model card beside an ONNX network (issue 6): what the network takes and gives, so that
+//! a user's own model plugs in without code. TOML, checked when it is read, so that a wrong
+//! card fails at start-up and not at the first keyframe.
+//!
+//! ```toml
+//! [model]
+//! file = "fcrn-small.onnx"      # relative to the card
+//! [input]
+//! width = 320
+//! height = 256
+//! layout = "nchw"               # or "nhwc"
+//! channels = "rgb"              # or "bgr"
+//! mean = [0.5, 0.5, 0.5]        # subtracted from 0–1 values …
+//! std = [0.25, 0.25, 0.25]      # … then divided by these
+//! [depth]
+//! output = 0                    # index of the output tensor
+//! kind = "metric"               # metres; "inverse" (1/m) or "relative" (times `scale`)
+//! f_train = 240.6               # focal length of the training camera at the input width, px
+//! [labels]                      # optional: a segmentation output
+//! output = 1
+//! classes = [0, 1, 2, 3]        # the network's class k is floor 0, wall 1, large 2, small 3 or 255 (none)
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::PredictError;
+
+/// How the network's depth output is to be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DepthKind {
+    /// Metres.
+    Metric,
+    /// 1 / metres.
+    Inverse,
+    /// Metres up to a known factor, `scale`.
+    Relative,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Layout {
+    Nchw,
+    Nhwc,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChannelOrder {
+    Rgb,
+    Bgr,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSection {
+    /// The ONNX file, relative to the card (made absolute by [`ModelCard::read`]).
+    pub file: PathBuf,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputSection {
+    pub width: usize,
+    pub height: usize,
+    pub layout: Layout,
+    pub channels: ChannelOrder,
+    pub mean: [f32; 3],
+    pub std: [f32; 3],
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DepthSection {
+    pub output: usize,
+    pub kind: DepthKind,
+    /// For `relative` depth: metres per output unit.
+    #[serde(default)]
+    pub scale: Option<f64>,
+    pub f_train: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabelSection {
+    pub output: usize,
+    /// The project class (0–3, or 255 for none) of each of the network's classes.
+    pub classes: Vec<u8>,
+}
+
+/// A parsed and checked model card.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelCard {
+    pub model: ModelSection,
+    pub input: InputSection,
+    pub depth: DepthSection,
+    #[serde(default)]
+    pub labels: Option<LabelSection>,
+}
+
+impl ModelCard {
+    /// Reads and checks the card at `path`; the model file is resolved against its folder.
+    pub fn read(path: &Path) -> Result<Self, PredictError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PredictError::file(path, format!("cannot read the model card: {e}")))?;
+        let mut card = Self::parse(&text).map_err(|m| PredictError::file(path, m))?;
+        if card.model.file.is_relative() {
+            let dir = path.parent().unwrap_or_else(|| Path::new("."));
+            card.model.file = dir.join(&card.model.file);
+        }
+        Ok(card)
+    }
+
+    /// Parses and checks a card's text; the message names the key that is wrong.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let card: Self =
+            toml::from_str(text).map_err(|e| format!("not a valid model card: {e}"))?;
+        card.check()?;
+        Ok(card)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let i = &self.input;
+        if i.width == 0 || i.height == 0 {
+            return Err(format!(
+                "input.width and input.height must be positive, got {}×{}",
+                i.width, i.height
+            ));
+        }
+        if let Some(k) = i.std.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(format!("input.std[{k}] must be positive, got {}", i.std[k]));
+        }
+        let d = &self.depth;
+        if !(d.f_train.is_finite() && d.f_train > 0.0) {
+            return Err(format!(
+                "depth.f_train must be positive pixels, got {}",
+                d.f_train
+            ));
+        }
+        match (d.kind, d.scale) {
+            (DepthKind::Relative, None) => {
+                return Err("depth.kind = \"relative\" needs depth.scale (metres per unit)".into())
+            }
+            (DepthKind::Relative, Some(s)) if !(s.is_finite() && s > 0.0) => {
+                return Err(format!("depth.scale must be positive, got {s}"))
+            }
+            (DepthKind::Metric | DepthKind::Inverse, Some(_)) => {
+                return Err("depth.scale is only for depth.kind = \"relative\"".into())
+            }
+            _ => {}
+        }
+        if let Some(l) = &self.labels {
+            if l.classes.is_empty() {
+                return Err(
+                    "labels.classes must list the project class of each network class".into(),
+                );
+            }
+            if let Some(k) = l.classes.iter().position(|&c| c > 3 && c != 255) {
+                return Err(format!(
+                    "labels.classes[{k}] is {}: expected 0 floor, 1 wall, 2 large structure, 3 small structure or 255 none",
+                    l.classes[k]
+                ));
+            }
+            if l.output == d.output {
+                return Err(format!(
+                    "labels.output and depth.output are both output {}",
+                    d.output
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Metres from one depth output value.
+    #[must_use]
+    pub fn metres(&self, value: f32) -> f32 {
+        match self.depth.kind {
+            DepthKind::Metric => value,
+            DepthKind::Inverse => {
+                if value > 0.0 {
+                    1.0 / value
+                } else {
+                    0.0
+                }
+            }
+            #[allow(clippy::cast_possible_truncation)]
+            DepthKind::Relative => value * self.depth.scale.unwrap_or(1.0) as f32,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CARD: &str = r#"
+[model]
+file = "net.onnx"
+[input]
+width = 320
+height = 256
+layout = "nchw"
+channels = "rgb"
+mean = [0.5, 0.5, 0.5]
+std = [0.25, 0.25, 0.25]
+[depth]
+output = 0
+kind = "metric"
+f_train = 240.6
+[labels]
+output = 1
+classes = [0, 1, 2, 3, 255]
+"#;
+
+    #[test]
+    fn a_card_parses_and_resolves_its_model_file() {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let path = tmp.path().join("net.toml");
+        std::fs::write(&path, CARD).expect("write");
+        let card = ModelCard::read(&path).expect("card");
+        assert_eq!(card.model.file, tmp.path().join("net.onnx"));
+        assert_eq!((card.input.width, card.input.height), (320, 256));
+        assert_eq!(card.labels.as_ref().map(|l| l.classes.len()), Some(5));
+        assert_eq!(card.metres(2.5), 2.5);
+    }
+
+    #[test]
+    fn depth_kinds_convert_to_metres() {
+        let inverse =
+            ModelCard::parse(&CARD.replace("\"metric\"", "\"inverse\"")).expect("inverse");
+        assert_eq!(inverse.metres(0.5), 2.0);
+        assert_eq!(inverse.metres(0.0), 0.0);
+        let relative = ModelCard::parse(
+            &CARD.replace("kind = \"metric\"", "kind = \"relative\"\nscale = 0.001"),
+        )
+        .expect("relative");
+        assert!((relative.metres(1500.0) - 1.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn wrong_cards_name_what_is_wrong() {
+        for (from, to, expected) in [
+            ("width = 320", "width = 0", "input.width"),
+            (
+                "std = [0.25, 0.25, 0.25]",
+                "std = [0.25, 0.0, 0.25]",
+                "input.std[1]",
+            ),
+            ("f_train = 240.6", "f_train = -1.0", "depth.f_train"),
+            ("kind = \"metric\"", "kind = \"relative\"", "depth.scale"),
+            (
+                "kind = \"metric\"",
+                "kind = \"disparity\"",
+                "unknown variant",
+            ),
+            (
+                "classes = [0, 1, 2, 3, 255]",
+                "classes = [0, 7]",
+                "labels.classes[1] is 7",
+            ),
+            ("output = 1", "output = 0", "both output 0"),
+            (
+                "layout = \"nchw\"",
+                "layout = \"nchw\"\nbatch = 4",
+                "unknown field",
+            ),
+            ("f_train = 240.6", "", "f_train"),
+        ] {
+            let text = CARD.replace(from, to);
+            let e = ModelCard::parse(&text).expect_err(expected);
+            assert!(e.contains(expected), "{expected}: {e}");
+        }
+        let e = ModelCard::read(Path::new("/nonexistent/net.toml")).expect_err("missing");
+        assert!(e.to_string().contains("/nonexistent/net.toml"), "{e}");
+    }
+}
