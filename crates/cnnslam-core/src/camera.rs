@@ -21,6 +21,18 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
+    /// `(fx, fy, cx, cy)` in the f32 that per-pixel loops compute in.
+    #[must_use]
+    #[allow(clippy::cast_possible_truncation)]
+    pub fn f32_parts(&self) -> (f32, f32, f32, f32) {
+        (
+            self.fx as f32,
+            self.fy as f32,
+            self.cx as f32,
+            self.cy as f32,
+        )
+    }
+
     /// Projects a point in the camera frame to pixel coordinates: `(fx·x/z + cx, fy·y/z + cy)`.
     #[must_use]
     pub fn project(&self, point_in_camera: &Vector3<f64>) -> Point2<f64> {

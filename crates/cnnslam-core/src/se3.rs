@@ -75,6 +75,19 @@ pub fn log(pose: &Pose) -> Vector6<f64> {
     Vector6::new(rho.x, rho.y, rho.z, omega.x, omega.y, omega.z)
 }
 
+/// `pose`'s rotation matrix and translation in the f32 that per-pixel loops compute in.
+#[must_use]
+#[allow(clippy::cast_possible_truncation)]
+pub fn to_f32(pose: &Pose) -> (Matrix3<f32>, Vector3<f32>) {
+    (
+        pose.rotation
+            .to_rotation_matrix()
+            .into_inner()
+            .map(|v| v as f32),
+        pose.translation.vector.map(|v| v as f32),
+    )
+}
+
 /// `pose` with its quaternion scaled back to unit norm. Composing poses multiplies the
 /// quaternions' rounding errors; a chain such as `b · (a⁻¹ · b)` repeated every frame makes them
 /// grow geometrically (seen: norm 11 after 40 frames), so every long-lived composition ends here.

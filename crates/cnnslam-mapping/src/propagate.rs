@@ -25,8 +25,7 @@ pub fn propagate(previous: &DepthMap, k: &Intrinsics, new_from_previous: &Pose) 
     let m = new_from_previous.to_homogeneous();
     #[allow(clippy::cast_possible_truncation)]
     let r = |i: usize, j: usize| m[(i, j)] as f32;
-    #[allow(clippy::cast_possible_truncation)]
-    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let (fx, fy, cx, cy) = k.f32_parts();
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;

@@ -72,13 +72,8 @@ pub fn render(
     noise_seed: u64,
 ) -> RenderedFrame {
     let (w, h) = (k.width as usize, k.height as usize);
-    let rotation = world_from_camera.rotation.to_rotation_matrix();
-    #[allow(clippy::cast_possible_truncation)]
-    let r: nalgebra::Matrix3<f32> = rotation.matrix().map(|v| v as f32);
-    #[allow(clippy::cast_possible_truncation)]
-    let origin: Vec3 = world_from_camera.translation.vector.map(|v| v as f32);
-    #[allow(clippy::cast_possible_truncation)]
-    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let (r, origin) = cnnslam_core::se3::to_f32(world_from_camera);
+    let (fx, fy, cx, cy) = k.f32_parts();
     let ray_through =
         |u: f32, v: f32| Ray::new(origin, r * Vec3::new((u - cx) / fx, (v - cy) / fy, 1.0));
     let offsets: &[(f32, f32)] = if config.supersample {

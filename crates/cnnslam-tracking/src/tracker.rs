@@ -125,20 +125,17 @@ struct LevelCamera {
 }
 
 impl LevelCamera {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
+    #[allow(clippy::cast_precision_loss)]
     fn new(level: &Level, pose: &Pose) -> Self {
-        let k = &level.intrinsics;
+        let (fx, fy, cx, cy) = level.intrinsics.f32_parts();
+        let (r, t) = se3::to_f32(pose);
         Self {
-            fx: k.fx as f32,
-            fy: k.fy as f32,
-            cx: k.cx as f32,
-            cy: k.cy as f32,
-            r: pose
-                .rotation
-                .to_rotation_matrix()
-                .into_inner()
-                .map(|v| v as f32),
-            t: pose.translation.vector.map(|v| v as f32),
+            fx,
+            fy,
+            cx,
+            cy,
+            r,
+            t,
             max_x: (level.image.width - 2) as f32,
             max_y: (level.image.height - 2) as f32,
         }

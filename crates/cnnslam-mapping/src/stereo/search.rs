@@ -2,7 +2,7 @@
 //! observation it gives: geometry of the pair, SSD matching, sub-pixel refinement,
 //! triangulation and the observation's variance.
 
-use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_core::{se3, Intrinsics, Pose};
 use cnnslam_tracking::Plane;
 use nalgebra::{Matrix3, Vector3};
 
@@ -40,20 +40,13 @@ pub(super) struct Geometry {
 
 impl Geometry {
     pub(super) fn new(k: &Intrinsics, frame_from_keyframe: &Pose) -> Self {
-        #[allow(clippy::cast_possible_truncation)]
-        let r = frame_from_keyframe
-            .rotation
-            .to_rotation_matrix()
-            .into_inner()
-            .map(|v| v as f32);
-        #[allow(clippy::cast_possible_truncation)]
-        let t = frame_from_keyframe.translation.vector.map(|v| v as f32);
-        #[allow(clippy::cast_possible_truncation)]
+        let (r, t) = se3::to_f32(frame_from_keyframe);
+        let (fx, fy, cx, cy) = k.f32_parts();
         Self {
-            fx: k.fx as f32,
-            fy: k.fy as f32,
-            cx: k.cx as f32,
-            cy: k.cy as f32,
+            fx,
+            fy,
+            cx,
+            cy,
             r,
             t,
             centre: -(r.transpose() * t),
