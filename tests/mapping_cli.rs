@@ -4,10 +4,10 @@
 
 mod common;
 
-use common::{assert_same_run_files, cnnslam, json, s, synth_small as synth};
+use common::{assert_same_run_files, cnnslam, files, json, s, synth_small as synth};
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 fn run(data: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
@@ -47,16 +47,6 @@ fn units(path: &Path) -> Vec<u16> {
         image::DynamicImage::ImageLuma16(d) => d.into_raw(),
         _ => panic!("{}: not 16-bit", path.display()),
     }
-}
-
-fn files(dir: &Path, suffix: &str) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = fs::read_dir(dir)
-        .expect("keyframes")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.to_string_lossy().ends_with(suffix))
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]

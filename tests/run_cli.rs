@@ -108,7 +108,7 @@ fn bad_input_is_refused_clearly() {
         "cnn2",
     ]);
     assert!(
-        !ok && err.contains("expected gt, degraded-gt or files:DIR"),
+        !ok && err.contains("expected gt, degraded-gt, cnn, onnx:MODEL.onnx or files:DIR"),
         "{err}"
     );
     // An output folder with files in it.

@@ -9,7 +9,8 @@ use clap::Args;
 use cnnslam_dataset::Layout;
 use cnnslam_synth::{preset, Synthesizer};
 
-use crate::run::{run_to_folder, DepthArg, RunArgs};
+use crate::predictors::{Labels, Source};
+use crate::run::{run_to_folder, RunArgs};
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
@@ -58,7 +59,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         format: None,
         calib: None,
         out: out.join("run"),
-        depth: DepthArg::DegradedGt,
+        depth: Source::DegradedGt,
+        labels: Labels::Auto,
         no_refine: false,
         no_cnn: false,
         no_focal_rescale: false,

@@ -40,9 +40,13 @@ pub struct EvalArgs {
     /// Estimated trajectory (TUM format).
     #[arg(long)]
     pub est: Option<PathBuf>,
-    /// A dataset folder whose ground truth to score a run against.
-    #[arg(long, requires = "run")]
+    /// A dataset folder whose ground truth to score a run (or predictions) against.
+    #[arg(long)]
     pub dataset: Option<PathBuf>,
+    /// A folder of predictions as `cnnslam predict` writes them (`<name>.png` depth in the TUM
+    /// convention, `<name>_labels.png`, named like the dataset's colour images), scored alone.
+    #[arg(long, requires = "dataset", conflicts_with = "run")]
+    pub predictions: Option<PathBuf>,
     /// A finished run folder (trajectory.txt, keyframes/<t>_depth.png, <t>_pred.png, <t>_labels.png).
     #[arg(long)]
     pub run: Option<PathBuf>,
@@ -291,6 +295,57 @@ fn run_scores(dataset: &Path, run: &Path, args: &EvalArgs, report: &mut Report) 
     Ok(())
 }
 
+/// Depth and labels predicted per frame (`cnnslam predict`), matched to the dataset's frames
+/// by name, against its ground truth.
+fn prediction_scores(dataset: &Path, dir: &Path, report: &mut Report) -> Result<()> {
+    if !dir.is_dir() {
+        bail!("{}: not a folder of predictions", dir.display());
+    }
+    let sequence = open(dataset, &OpenOptions::default())?;
+    report.ground_truth = dataset.display().to_string();
+    report.estimate = dir.display().to_string();
+    let (mut depth, mut confusion) = (DepthAccumulator::default(), ConfusionMatrix::default());
+    let (mut depth_maps, mut label_maps) = (0usize, 0usize);
+    for (i, name) in sequence.names().iter().enumerate() {
+        let (d, l) = (
+            dir.join(format!("{name}.png")),
+            dir.join(format!("{name}_labels.png")),
+        );
+        if !d.is_file() && !l.is_file() {
+            continue;
+        }
+        let frame = sequence.frame(i)?;
+        if let (true, Some(truth)) = (d.is_file(), &frame.depth) {
+            let predicted =
+                depth_to_metres(&load_depth_raw(&d)?, crate::keyframe_maps::DEPTH_SCALE);
+            depth.add(&predicted, truth, &d.display().to_string())?;
+            depth_maps += 1;
+        }
+        if let (true, Some(truth)) = (l.is_file(), &frame.labels) {
+            confusion.add(&load_labels(&l)?, truth, &l.display().to_string())?;
+            label_maps += 1;
+        }
+    }
+    if depth_maps + label_maps == 0 {
+        bail!(
+            "{}: no predictions named like the frames of {} (expected e.g. {}.png)",
+            dir.display(),
+            dataset.display(),
+            sequence.names().first().map_or("NAME", String::as_str)
+        );
+    }
+    if depth_maps > 0 {
+        report.prediction_depth = Some(depth.metrics());
+    }
+    if label_maps > 0 {
+        report.segmentation = Some(SegmentationReport {
+            metrics: confusion.metrics(),
+            confusion,
+        });
+    }
+    Ok(())
+}
+
 /// The human-readable table (also the body of the Markdown report).
 pub fn table(report: &Report, markdown: bool) -> String {
     let mut s = String::new();
@@ -418,6 +473,7 @@ pub fn score_run(dataset: &Path, run: &Path) -> Result<Report> {
         gt: None,
         est: None,
         dataset: Some(dataset.to_owned()),
+        predictions: None,
         run: Some(run.to_owned()),
         align: AlignArg::Se3,
         association: AssociationArg::Tum,
@@ -464,7 +520,13 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             trajectory_scores(&g, &e, args, &mut report)?;
         }
         (None, None, Some(dataset), Some(run)) => run_scores(dataset, run, args, &mut report)?,
-        _ => bail!("give --gt GT.txt --est EST.txt, or --dataset DIR --run RUN_DIR"),
+        (None, None, Some(dataset), None) if args.predictions.is_some() => {
+            let dir = args.predictions.as_deref().unwrap_or(Path::new("."));
+            prediction_scores(dataset, dir, &mut report)?;
+        }
+        _ => bail!(
+            "give --gt GT.txt --est EST.txt, --dataset DIR --run RUN_DIR or --dataset DIR --predictions DIR"
+        ),
     }
     for w in &report.warnings {
         eprintln!("warning: {w}");

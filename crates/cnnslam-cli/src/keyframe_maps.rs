@@ -13,7 +13,8 @@ use image::{GrayImage, Luma};
 /// Depth units per metre of the keyframe maps (the TUM convention).
 pub const DEPTH_SCALE: f64 = 5000.0;
 
-fn depth_png(values: &[f32], w: usize, h: usize, path: &Path) -> Result<()> {
+/// Writes metres as a 16-bit TUM depth PNG.
+pub fn depth_png(values: &[f32], w: usize, h: usize, path: &Path) -> Result<()> {
     let (w32, h32) = (u32::try_from(w)?, u32::try_from(h)?);
     let image = DepthImage::from_fn(w32, h32, |x, y| Luma([values[y as usize * w + x as usize]]));
     save(&depth_from_metres(&image, DEPTH_SCALE), path)?;
@@ -44,11 +45,20 @@ pub fn write(dir: &Path, d: &KeyframeDepth) -> Result<()> {
         &dir.join(format!("{stem}_pred.png")),
     )?;
     if let Some(labels) = &d.labels {
-        let (w32, h32) = (u32::try_from(d.width)?, u32::try_from(d.height)?);
-        let image = GrayImage::from_fn(w32, h32, |x, y| {
-            Luma([labels[y as usize * d.width + x as usize]])
-        });
-        save(&image, &dir.join(format!("{stem}_labels.png")))?;
+        labels_png(
+            labels,
+            d.width,
+            d.height,
+            &dir.join(format!("{stem}_labels.png")),
+        )?;
     }
+    Ok(())
+}
+
+/// Writes class ids (0–3, 255 none) as an 8-bit PNG.
+pub fn labels_png(labels: &[u8], w: usize, h: usize, path: &Path) -> Result<()> {
+    let (w32, h32) = (u32::try_from(w)?, u32::try_from(h)?);
+    let image = GrayImage::from_fn(w32, h32, |x, y| Luma([labels[y as usize * w + x as usize]]));
+    save(&image, path)?;
     Ok(())
 }

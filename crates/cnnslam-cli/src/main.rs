@@ -19,6 +19,8 @@ mod eval;
 mod info;
 mod keyframe_maps;
 mod plots;
+mod predict;
+mod predictors;
 mod preview;
 mod run;
 mod synth;
@@ -46,6 +48,9 @@ enum Command {
     Info(info::InfoArgs),
     /// Run SLAM on a dataset: track every frame, make keyframes, write the trajectory.
     Run(run::RunArgs),
+    /// Run a depth/label predictor (the shipped network, an ONNX model, …) on images or a
+    /// dataset and write its depth and label maps.
+    Predict(predict::PredictArgs),
     /// Score a trajectory (ATE, RPE), depth maps and labels against ground truth.
     Eval(eval::EvalArgs),
     /// The main job on an embedded default: generate a synthetic sequence and read it back.
@@ -60,6 +65,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Predict(args) => predict::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

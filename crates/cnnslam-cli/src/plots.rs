@@ -3,45 +3,12 @@
 
 use std::path::Path;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::Result;
 use cnnslam_eval::AteResult;
+use cnnslam_plot::{legend_and_save, register_font};
 use nalgebra::Vector3;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
-
-/// DejaVu Sans (see `assets/fonts/LICENSE-DejaVu.txt`): plots need a font, and the binary must
-/// not depend on what fonts a machine has.
-const FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
-
-/// A plot's chart: metres against metres, or seconds against metres.
-type Chart<'a> = ChartContext<
-    'a,
-    BitMapBackend<'a>,
-    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
->;
-
-/// Draws the legend box in the upper right corner and writes the picture to `path`.
-fn legend_and_save(
-    chart: &mut Chart<'_>,
-    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    path: &Path,
-) -> Result<()> {
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
-}
-
-fn register_font() -> Result<()> {
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| anyhow!("the embedded font is invalid"))
-}
 
 /// The two world axes along which the ground truth spreads most: a top view for any world frame.
 fn plane(r: &AteResult) -> (usize, usize) {

@@ -8,44 +8,13 @@ use clap::Args;
 use cnnslam_core::Pose;
 use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
 use cnnslam_eval::{ate, Alignment, AteOptions};
-use cnnslam_predict::{DegradedGroundTruth, DepthPredictor, FilePredictor, GroundTruth};
+use cnnslam_predict::DepthPredictor;
 use cnnslam_system::{Event, Mode, RunOutput, SlamConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::info::FormatArg;
-
-/// Where keyframe depth comes from (`--depth`).
-#[derive(Clone, Debug, PartialEq)]
-pub enum DepthArg {
-    /// The dataset's ground-truth depth, taken as it is (the upper bound).
-    Gt,
-    /// Ground truth with a CNN's error character (`[degraded_gt]` of the config).
-    DegradedGt,
-    /// Precomputed predictions in a folder.
-    Files(PathBuf),
-}
-
-impl DepthArg {
-    fn name(&self) -> &'static str {
-        match self {
-            Self::Gt => "gt",
-            Self::DegradedGt => "degraded-gt",
-            Self::Files(_) => "files",
-        }
-    }
-}
-
-fn parse_depth(s: &str) -> std::result::Result<DepthArg, String> {
-    match s {
-        "gt" => Ok(DepthArg::Gt),
-        "degraded-gt" => Ok(DepthArg::DegradedGt),
-        _ => match s.strip_prefix("files:") {
-            Some(dir) if !dir.is_empty() => Ok(DepthArg::Files(dir.into())),
-            _ => Err(format!("'{s}': expected gt, degraded-gt or files:DIR")),
-        },
-    }
-}
+use crate::predictors::{parse_labels, parse_source, Labels, Source};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -62,9 +31,15 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Where keyframe depth comes from: `gt` (ground truth as it is), `degraded-gt` (ground
-    /// truth with a CNN's errors) or `files:DIR` (precomputed predictions).
-    #[arg(long, default_value = "gt", value_parser = parse_depth)]
-    pub depth: DepthArg,
+    /// truth with a CNN's errors), `cnn` (the network shipped with cnnslam),
+    /// `onnx:MODEL.onnx` (your network, its model card `MODEL.toml` beside it) or `files:DIR`
+    /// (precomputed predictions).
+    #[arg(long, default_value = "gt", value_parser = parse_source)]
+    pub depth: Source,
+    /// Where keyframe labels come from: `auto` (from the depth predictor, if it gives them),
+    /// `none`, or any of the `--depth` sources.
+    #[arg(long, default_value = "auto", value_parser = parse_labels)]
+    pub labels: Labels,
     /// The raw prediction per keyframe: no fusion, no stereo (the "FCRN" baseline).
     #[arg(long)]
     pub no_refine: bool,
@@ -135,19 +110,12 @@ pub fn load_config(args: &RunArgs) -> Result<SlamConfig> {
 }
 
 fn predictor(args: &RunArgs, config: &SlamConfig) -> Result<Box<dyn DepthPredictor>> {
-    Ok(match &args.depth {
-        DepthArg::Gt => Box::new(GroundTruth {
-            #[allow(clippy::cast_possible_truncation)]
-            inverse_depth_sigma: config.gt_depth.inverse_depth_sigma as f32,
-        }),
-        DepthArg::DegradedGt => Box::new(DegradedGroundTruth {
-            config: config.degraded_gt.clone(),
-        }),
-        DepthArg::Files(dir) => Box::new(FilePredictor::open(dir)?),
-    })
+    #[allow(clippy::cast_possible_truncation)]
+    let sigma = config.gt_depth.inverse_depth_sigma as f32;
+    crate::predictors::open(&args.depth, &args.labels, sigma, &config.degraded_gt)
 }
 
-fn check_out(out: &Path) -> Result<()> {
+pub(crate) fn check_out(out: &Path) -> Result<()> {
     if out.exists()
         && std::fs::read_dir(out)
             .with_context(|| format!("cannot read {}", out.display()))?
@@ -193,18 +161,23 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         ..OpenOptions::default()
     };
     let mut sequence = open(&args.dataset, &options)?;
-    let needs_truth = args.no_cnn || matches!(args.depth, DepthArg::Gt | DepthArg::DegradedGt);
+    let needs_truth = args.no_cnn || args.depth.needs_truth() || args.labels.needs_truth();
     if needs_truth && !sequence.info().has_depth {
+        let who = if args.depth.needs_truth() {
+            format!("--depth {}", args.depth.name())
+        } else if args.no_cnn {
+            "--no-cnn".to_owned()
+        } else {
+            "--labels gt/degraded-gt".to_owned()
+        };
         bail!(
-            "{}: --depth {}{} needs ground-truth depth, and the dataset has none",
+            "{}: {who} needs ground-truth depth, and the dataset has none",
             args.dataset.display(),
-            args.depth.name(),
-            if args.no_cnn { " with --no-cnn" } else { "" }
         );
     }
     sequence.set_load(Load {
         depth: needs_truth,
-        labels: matches!(args.depth, DepthArg::Gt | DepthArg::DegradedGt)
+        labels: (args.depth.needs_truth() || args.labels.needs_truth())
             && sequence.info().has_labels,
     });
     let keyframe_dir = args.out.join("keyframes");

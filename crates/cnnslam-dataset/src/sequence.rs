@@ -151,6 +151,21 @@ impl FileSequence {
         self.frames.iter().map(|f| f.timestamp).collect()
     }
 
+    /// The name of every frame: its colour image's file name without extension, by which
+    /// predictions are matched (`Frame::name`).
+    #[must_use]
+    pub fn names(&self) -> Vec<String> {
+        self.frames
+            .iter()
+            .map(|f| {
+                f.rgb
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            })
+            .collect()
+    }
+
     /// The ground-truth poses associated with frames, with their frames' stamps.
     #[must_use]
     pub fn ground_truth(&self) -> Vec<(f64, Pose)> {

@@ -17,6 +17,8 @@ pub enum PredictError {
         name: String,
         timestamp: f64,
     },
+    #[error("{0}")]
+    Mismatch(String),
     #[error("{}: {message}", path.display())]
     File { path: PathBuf, message: String },
 }

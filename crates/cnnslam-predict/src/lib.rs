@@ -8,15 +8,18 @@
 //!   regions), seeded;
 //! - [`FilePredictor`] (`--depth files:DIR`): precomputed maps, e.g. a Python network's output.
 //!
-//! The network of a later issue implements the same trait.
+//! The ONNX networks (`cnnslam-net`) implement the same trait; [`WithLabels`] pairs the depth of
+//! one predictor with the labels of another.
 
 mod blur;
+mod combined;
 mod degraded;
 mod error;
 mod files;
 mod ground_truth;
 pub mod model_card;
 
+pub use combined::{LabelSource, WithLabels};
 pub use degraded::{DegradedConfig, DegradedGroundTruth};
 pub use error::PredictError;
 pub use files::{FilePredictor, FileSettings};

@@ -16,9 +16,12 @@
 //! output = 0                    # index of the output tensor
 //! kind = "metric"               # metres; "inverse" (1/m) or "relative" (times `scale`)
 //! f_train = 240.6               # focal length of the training camera at the input width, px
-//! [labels]                      # optional: a segmentation output
+//! width = 160                   # the output's resolution (checked against the network)
+//! height = 128
+//! [labels]                      # optional: a segmentation output, [1, classes, h, w]
 //! output = 1
 //! classes = [0, 1, 2, 3]        # the network's class k is floor 0, wall 1, large 2, small 3 or 255 (none)
+//! scores = "logits"             # or "probabilities" (already softmaxed)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -80,6 +83,20 @@ pub struct DepthSection {
     #[serde(default)]
     pub scale: Option<f64>,
     pub f_train: f64,
+    /// The output's resolution, pixels.
+    pub width: usize,
+    pub height: usize,
+}
+
+/// What a segmentation output's values are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScoreKind {
+    /// Unnormalised: a softmax over the classes gives the probabilities.
+    #[default]
+    Logits,
+    /// Probabilities already.
+    Probabilities,
 }
 
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -88,6 +105,8 @@ pub struct LabelSection {
     pub output: usize,
     /// The project class (0–3, or 255 for none) of each of the network's classes.
     pub classes: Vec<u8>,
+    #[serde(default)]
+    pub scores: ScoreKind,
 }
 
 /// A parsed and checked model card.
@@ -134,6 +153,12 @@ impl ModelCard {
             return Err(format!("input.std[{k}] must be positive, got {}", i.std[k]));
         }
         let d = &self.depth;
+        if d.width == 0 || d.height == 0 {
+            return Err(format!(
+                "depth.width and depth.height must be positive, got {}×{}",
+                d.width, d.height
+            ));
+        }
         if !(d.f_train.is_finite() && d.f_train > 0.0) {
             return Err(format!(
                 "depth.f_train must be positive pixels, got {}",
@@ -174,6 +199,15 @@ impl ModelCard {
         Ok(())
     }
 
+    /// The keyframe image resized to the network's input: one rule (image's triangle filter)
+    /// for training views and inference, so that a network sees at run time what it learnt on.
+    #[must_use]
+    pub fn resize_input(&self, rgb: &image::RgbImage) -> image::RgbImage {
+        #[allow(clippy::cast_possible_truncation)]
+        let (w, h) = (self.input.width as u32, self.input.height as u32);
+        resize_rgb(rgb, w, h)
+    }
+
     /// Metres from one depth output value.
     #[must_use]
     pub fn metres(&self, value: f32) -> f32 {
@@ -190,6 +224,16 @@ impl ModelCard {
             DepthKind::Relative => value * self.depth.scale.unwrap_or(1.0) as f32,
         }
     }
+}
+
+/// `rgb` resized to `width`×`height` with a triangle (linear) filter, or as it is when it has
+/// that size already. Training views and inference inputs both go through it.
+#[must_use]
+pub fn resize_rgb(rgb: &image::RgbImage, width: u32, height: u32) -> image::RgbImage {
+    if rgb.dimensions() == (width, height) {
+        return rgb.clone();
+    }
+    image::imageops::resize(rgb, width, height, image::imageops::FilterType::Triangle)
 }
 
 #[cfg(test)]
@@ -210,6 +254,8 @@ std = [0.25, 0.25, 0.25]
 output = 0
 kind = "metric"
 f_train = 240.6
+width = 160
+height = 128
 [labels]
 output = 1
 classes = [0, 1, 2, 3, 255]
@@ -268,6 +314,12 @@ classes = [0, 1, 2, 3, 255]
                 "unknown field",
             ),
             ("f_train = 240.6", "", "f_train"),
+            ("height = 128", "height = 0", "depth.height"),
+            (
+                "classes = [0, 1, 2, 3, 255]",
+                "classes = [0, 1, 2, 3, 255]\nscores = \"softmax\"",
+                "unknown variant",
+            ),
         ] {
             let text = CARD.replace(from, to);
             let e = ModelCard::parse(&text).expect_err(expected);

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use burn::prelude::*;
 use cnnslam_dataset::{open, OpenOptions, Sequence};
+use cnnslam_predict::model_card::resize_rgb;
 use rand::Rng;
 
 /// One view at the working resolution (half the rendered one).
@@ -61,7 +62,8 @@ pub fn load_views(root: &Path) -> Result<Vec<View>, String> {
     Ok(views)
 }
 
-/// 2×2 means of colour and of the known depths; the top-left label of each block.
+/// Colour resized as at inference (`cnnslam_predict::model_card::resize_rgb`); depth the mean
+/// of each 2×2 block's known depths; the top-left label of each block.
 fn halve(
     rgb: &image::RgbImage,
     depth: &cnnslam_core::DepthImage,
@@ -69,31 +71,30 @@ fn halve(
     fx: f64,
 ) -> View {
     let (w, h) = (rgb.width() as usize / 2, rgb.height() as usize / 2);
+    #[allow(clippy::cast_possible_truncation)]
+    let small = resize_rgb(rgb, w as u32, h as u32);
     let mut view = View {
         width: w,
         height: h,
-        rgb: Vec::with_capacity(w * h),
+        rgb: small
+            .pixels()
+            .map(|p| p.0.map(|v| f32::from(v) / 255.0))
+            .collect(),
         depth: Vec::with_capacity(w * h),
         labels: Vec::with_capacity(w * h),
         fx: fx / 2.0,
     };
     for y in 0..h {
         for x in 0..w {
-            let (mut colour, mut d, mut n) = ([0.0f32; 3], 0.0f32, 0.0f32);
+            let (mut d, mut n) = (0.0f32, 0.0f32);
             for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
                 #[allow(clippy::cast_possible_truncation)]
-                let (px, py) = ((2 * x + dx) as u32, (2 * y + dy) as u32);
-                let p = rgb.get_pixel(px, py).0;
-                for c in 0..3 {
-                    colour[c] += f32::from(p[c]) / (4.0 * 255.0);
-                }
-                let z = depth.get_pixel(px, py).0[0];
+                let z = depth.get_pixel((2 * x + dx) as u32, (2 * y + dy) as u32).0[0];
                 if z > 0.0 {
                     d += z;
                     n += 1.0;
                 }
             }
-            view.rgb.push(colour);
             view.depth.push(if n > 0.0 { d / n } else { 0.0 });
             #[allow(clippy::cast_possible_truncation)]
             view.labels
@@ -114,6 +115,17 @@ pub struct Augmentation {
     /// camera with the same focal length).
     pub random: bool,
     pub max_zoom: f32,
+    /// Random in-plane rotation by up to this many degrees either way (FCRN: 5°). Rotating the
+    /// camera about its optical axis leaves every depth as it is.
+    pub max_rotation_deg: f32,
+}
+
+/// The pixel of a view (or crop) whose target a network output pixel `x` (at half resolution)
+/// is trained and scored against: the lower-right pixel of its 2×2 block, the pixel under the
+/// block's centre `2x + 1` (pixel centres at `i + 0.5`). One rule for batches and held-out scores.
+#[must_use]
+pub const fn target_pixel(x: usize) -> usize {
+    2 * x + 1
 }
 
 /// The image normalisation the network expects: `(v − 0.5) / 0.25` per channel, `v` in 0–1.
@@ -155,15 +167,25 @@ pub fn batch(
                 ((view.height as f32 - ch) / 2.0).max(0.0),
             )
         };
+        let angle = if aug.random && aug.max_rotation_deg > 0.0 {
+            rng.random_range(-aug.max_rotation_deg..=aug.max_rotation_deg)
+                .to_radians()
+        } else {
+            0.0
+        };
+        let (sin, cos) = angle.sin_cos();
         let flip = aug.random && rng.random_bool(0.5);
         let gains: [f32; 3] = if aug.random {
             std::array::from_fn(|_| rng.random_range(0.8..=1.2))
         } else {
             [1.0; 3]
         };
+        // Crop pixel (x, y) → view pixel: rotated about the crop's centre, scaled, shifted.
         let sample = |x: f32, y: f32| -> usize {
-            let sx = (x0 + x / zoom).clamp(0.0, view.width as f32 - 1.0);
-            let sy = (y0 + y / zoom).clamp(0.0, view.height as f32 - 1.0);
+            let (dx, dy) = (x - w as f32 / 2.0, y - h as f32 / 2.0);
+            let (rx, ry) = (cos * dx - sin * dy, sin * dx + cos * dy);
+            let sx = (x0 + (rx + w as f32 / 2.0) / zoom).clamp(0.0, view.width as f32 - 1.0);
+            let sy = (y0 + (ry + h as f32 / 2.0) / zoom).clamp(0.0, view.height as f32 - 1.0);
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let i = sy as usize * view.width + sx as usize;
             i
@@ -183,7 +205,7 @@ pub fn batch(
             for x in 0..ow {
                 let xs = if flip { ow - 1 - x } else { x };
                 #[allow(clippy::cast_precision_loss)]
-                let i = sample(2.0 * xs as f32 + 1.0, 2.0 * y as f32 + 1.0);
+                let i = sample(target_pixel(xs) as f32, target_pixel(y) as f32);
                 let o = (n * oh + y) * ow + x;
                 let (d, l) = (view.depth[i], view.labels[i]);
                 if d > 0.0 {
@@ -241,6 +263,7 @@ mod tests {
             height: 16,
             random: true,
             max_zoom: 1.5,
+            max_rotation_deg: 5.0,
         };
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
         let (mut flipped, mut straight) = (0, 0);
@@ -250,7 +273,9 @@ mod tests {
             let depth = b.depth.into_data().try_to_vec::<f32>().expect("f32");
             let labels = b.labels.into_data().try_to_vec::<i32>().expect("i32");
             let (ow, oh) = (16, 8);
-            let zoom = depth.iter().copied().fold(f32::INFINITY, f32::min).recip();
+            // The zoom of this crop, from its first target (its label says which depth it has).
+            let zoom = if labels[0] == 0 { 1.0 } else { 3.0 } / depth[0];
+            assert!((1.0..=1.5 + 1e-4).contains(&zoom), "zoom {zoom}");
             for y in 0..oh {
                 for x in 0..ow {
                     let o = y * ow + x;

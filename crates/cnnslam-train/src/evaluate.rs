@@ -6,7 +6,7 @@ use burn::tensor::ops::PadMode;
 use cnnslam_eval::{ConfusionMatrix, DepthAccumulator, DepthMetrics, SegmentationMetrics};
 use image::{GrayImage, ImageBuffer, Luma};
 
-use crate::data::{normalise, View};
+use crate::data::{normalise, target_pixel, View};
 use crate::model::{Fcrn, STRIDE};
 
 /// Depth and segmentation scores over a set of views.
@@ -14,6 +14,28 @@ use crate::model::{Fcrn, STRIDE};
 pub struct Scores {
     pub depth: DepthMetrics,
     pub segmentation: SegmentationMetrics,
+}
+
+/// The network on a whole image of any size (`[b, 3, h, w]`, normalised): reflection-padded to
+/// a multiple of its stride, run, and its outputs cropped back to `h/2`×`w/2`: depth (m) and
+/// class logits. What the exported ONNX graph computes.
+#[must_use]
+pub fn inference_forward(model: &Fcrn, image: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
+    let [_, _, h, w] = image.dims();
+    let (pad_h, pad_w) = (
+        h.next_multiple_of(STRIDE) - h,
+        w.next_multiple_of(STRIDE) - w,
+    );
+    let (top, left) = (pad_h / 2, pad_w / 2);
+    let padded = if pad_h + pad_w > 0 {
+        image.pad((left, pad_w - left, top, pad_h - top), PadMode::Reflect)
+    } else {
+        image
+    };
+    let out = model.forward(padded);
+    let (oh, ow) = (h / 2, w / 2);
+    let crop = |t: Tensor<4>| t.slice(s![.., .., top / 2..top / 2 + oh, left / 2..left / 2 + ow]);
+    (crop(out.depth), crop(out.logits))
 }
 
 /// What the network predicts for one whole view: depth (m) and the most probable class per
@@ -28,20 +50,9 @@ pub fn predict(model: &Fcrn, view: &View, device: &Device) -> (Vec<f32>, Vec<u8>
         }
     }
     let image = Tensor::<4>::from_data(TensorData::new(data, [1, 3, h, w]), device);
-    let (pad_h, pad_w) = (
-        h.next_multiple_of(STRIDE) - h,
-        w.next_multiple_of(STRIDE) - w,
-    );
-    let (top, left) = (pad_h / 2, pad_w / 2);
-    let padded = image.pad((left, pad_w - left, top, pad_h - top), PadMode::Reflect);
-    let out = model.forward(padded);
-    let (oh, ow) = (h / 2, w / 2);
-    let crop = |t: Tensor<4>| t.slice(s![.., .., top / 2..top / 2 + oh, left / 2..left / 2 + ow]);
-    let depth = crop(out.depth)
-        .into_data()
-        .try_to_vec::<f32>()
-        .unwrap_or_default();
-    let classes = crop(out.logits)
+    let (depth, logits) = inference_forward(model, image);
+    let depth = depth.into_data().try_to_vec::<f32>().unwrap_or_default();
+    let classes = logits
         .argmax(1)
         .into_data()
         .try_to_vec::<i32>()
@@ -61,7 +72,8 @@ pub fn score(model: &Fcrn, views: &[View], device: &Device) -> Result<Scores, St
         let (mut truth_d, mut truth_l) = (vec![0.0f32; ow * oh], vec![255u8; ow * oh]);
         for y in 0..oh {
             for x in 0..ow {
-                let i = (2 * y) * view.width + 2 * x;
+                let i = target_pixel(y).min(view.height - 1) * view.width
+                    + target_pixel(x).min(view.width - 1);
                 truth_d[y * ow + x] = view.depth[i];
                 truth_l[y * ow + x] = view.labels[i];
             }

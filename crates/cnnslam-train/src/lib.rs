@@ -3,7 +3,10 @@
 
 pub mod data;
 pub mod evaluate;
+#[cfg(feature = "onnx")]
+pub mod export;
 pub mod loss;
 pub mod model;
+pub mod plot;
 pub mod train;
 pub mod upprojection;

@@ -11,8 +11,9 @@ use burn::store::{BurnpackStore, ModuleSnapshot};
 use clap::Parser;
 use cnnslam_train::data::{batch, load_views, Augmentation, View};
 use cnnslam_train::evaluate::score;
-use cnnslam_train::model::FcrnConfig;
-use cnnslam_train::train::Trainer;
+use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
+use cnnslam_train::plot::{loss_curves, EpochScores};
+use cnnslam_train::train::{Trainer, Weights};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -46,8 +47,12 @@ struct Args {
     /// Weight of the class loss against the depth loss.
     #[arg(long, default_value_t = 0.5)]
     class_weight: f32,
+    /// What to train: both heads on the shared network (`both`), or one alone (`depth`,
+    /// `labels`: two separate networks, for the comparison of docs/model.md).
+    #[arg(long, value_enum, default_value = "both")]
+    task: Task,
     /// Channels of the first encoder stage (doubling per stage).
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 16)]
     base_channels: usize,
     /// Network input (random crops of the halved views), pixels; multiples of 32.
     #[arg(long, default_value_t = 288)]
@@ -57,6 +62,13 @@ struct Args {
     /// Seed of the initial weights, the order of the views and the augmentations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Task {
+    Both,
+    Depth,
+    Labels,
 }
 
 fn main() {
@@ -99,11 +111,31 @@ fn run(args: &Args) -> Result<()> {
     let command: Vec<String> = std::env::args().collect();
     fs::write(args.out.join("command.txt"), command.join(" ") + "\n")
         .with_context(|| format!("cannot write {}", args.out.join("command.txt").display()))?;
+    let config = FcrnConfig::new().with_base_channels(args.base_channels);
+    let Some(first) = views.first() else {
+        bail!("no training views");
+    };
+    if let Some(v) = views.iter().find(|v| {
+        (v.fx - first.fx).abs() > 1e-9 || (v.width, v.height) != (first.width, first.height)
+    }) {
+        bail!(
+            "the training views mix cameras ({}x{} fx {} and {}x{} fx {}): one network learns one camera's metric depth",
+            first.width, first.height, first.fx, v.width, v.height, v.fx
+        );
+    }
+    let trained = TrainedNetwork {
+        network: config.clone(),
+        f_train: first.fx,
+        width: first.width,
+        height: first.height,
+    };
+    let info_path = args.out.join("network.json");
+    trained
+        .save(&info_path)
+        .with_context(|| format!("cannot write {}", info_path.display()))?;
     let device = Device::flex().autodiff();
     device.seed(args.seed);
-    let mut model = FcrnConfig::new()
-        .with_base_channels(args.base_channels)
-        .init(&device);
+    let mut model = config.init(&device);
     if let Some(path) = &args.resume {
         let mut store = BurnpackStore::from_file(path);
         let loaded = model.load_from(&mut store).map_err(|e| {
@@ -123,12 +155,27 @@ fn run(args: &Args) -> Result<()> {
             );
         }
     }
-    let mut trainer = Trainer::new(model, args.class_weight);
+    let weights = match args.task {
+        Task::Both => Weights {
+            depth: 1.0,
+            classes: args.class_weight,
+        },
+        Task::Depth => Weights {
+            depth: 1.0,
+            classes: 0.0,
+        },
+        Task::Labels => Weights {
+            depth: 0.0,
+            classes: 1.0,
+        },
+    };
+    let mut trainer = Trainer::new(model, weights);
     let aug = Augmentation {
         width: args.crop_width,
         height: args.crop_height,
         random: true,
         max_zoom: 1.5,
+        max_rotation_deg: 5.0,
     };
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
     let log_path = args.out.join("losses.csv");
@@ -146,6 +193,8 @@ fn run(args: &Args) -> Result<()> {
         args.epochs,
         views.len().div_ceil(args.batch)
     );
+    let (mut depth_losses, mut class_losses, mut history) = (Vec::new(), Vec::new(), Vec::new());
+    let steps_per_epoch = views.len().div_ceil(args.batch);
     let mut order: Vec<usize> = (0..views.len()).collect();
     let mut step = 0usize;
     for epoch in 1..=args.epochs {
@@ -165,6 +214,8 @@ fn run(args: &Args) -> Result<()> {
             let l = trainer.step(&b, lr);
             step += 1;
             writeln!(log, "{epoch},{step},{},{},,,,,,", l.depth, l.classes)?;
+            depth_losses.push(l.depth);
+            class_losses.push(l.classes);
             bar.set_message(format!("depth {:.3} classes {:.3}", l.depth, l.classes));
             bar.inc(1);
         }
@@ -192,7 +243,21 @@ fn run(args: &Args) -> Result<()> {
                 "{epoch},{step},,,{},{},{},{},{},{}",
                 d.rel, d.delta1, d.rmse, d.accurate_percent, g.pixel_accuracy, g.mean_iou
             )?;
+            history.push(EpochScores {
+                epoch,
+                rel: d.rel,
+                delta1: d.delta1,
+                pixel_accuracy: g.pixel_accuracy,
+                mean_iou: g.mean_iou,
+            });
         }
+        loss_curves(
+            &depth_losses,
+            &class_losses,
+            steps_per_epoch,
+            &history,
+            &args.out.join("losses.png"),
+        )?;
     }
     eprintln!("wrote {}", args.out.display());
     Ok(())

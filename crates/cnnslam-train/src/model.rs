@@ -17,14 +17,26 @@ pub const STRIDE: usize = 32;
 #[derive(Config, Debug)]
 pub struct FcrnConfig {
     /// Channels of the first encoder stage; each further stage doubles them.
-    #[config(default = 32)]
+    #[config(default = 16)]
     pub base_channels: usize,
-    /// Residual blocks per encoder stage (four stages).
-    #[config(default = "[1, 1, 1, 1]")]
+    /// Residual blocks per encoder stage (four stages), as in ResNet-18.
+    #[config(default = "[2, 2, 2, 2]")]
     pub blocks: [usize; 4],
     /// Classes of the segmentation head.
     #[config(default = 4)]
     pub classes: usize,
+}
+
+/// What a training run says about the network it trains (`network.json` beside the
+/// checkpoints): its sizes, and the camera and image size it learnt on, for export.
+#[derive(Config, Debug)]
+pub struct TrainedNetwork {
+    pub network: FcrnConfig,
+    /// Focal length of the training views at `width`, pixels (`f_train` of eq. 5.5).
+    pub f_train: f64,
+    /// The training views' size: the image size to run the network at.
+    pub width: usize,
+    pub height: usize,
 }
 
 /// What the network predicts at half the input resolution.

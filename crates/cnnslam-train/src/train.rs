@@ -23,15 +23,24 @@ pub struct Batch {
 /// The losses of one batch.
 #[derive(Debug, Clone)]
 pub struct Losses {
-    /// What is minimised: `depth + class_weight · classes`.
+    /// What is minimised: `depth_weight · depth + class_weight · classes`.
     pub total: Tensor<1>,
+    pub depth: f32,
+    pub classes: f32,
+}
+
+/// How much each loss counts: both heads on the shared decoder (FCRN's joint training), or one
+/// head alone (a depth-only or a segmentation-only network, for the shared-against-two
+/// comparison).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
     pub depth: f32,
     pub classes: f32,
 }
 
 /// BerHu on depth and cross-entropy on the classes (dissertation §4.3).
 #[must_use]
-pub fn losses(output: FcrnOutput, batch: &Batch, class_weight: f32) -> Losses {
+pub fn losses(output: FcrnOutput, batch: &Batch, weights: Weights) -> Losses {
     let depth = berhu(output.depth, batch.depth.clone(), batch.valid.clone());
     let [b, c, h, w] = output.logits.dims();
     let logits = output.logits.permute([0, 2, 3, 1]).reshape([b * h * w, c]);
@@ -44,7 +53,7 @@ pub fn losses(output: FcrnOutput, batch: &Batch, class_weight: f32) -> Losses {
         classes.clone().into_scalar::<f32>(),
     );
     Losses {
-        total: depth + classes * class_weight,
+        total: depth * weights.depth + classes * weights.classes,
         depth: d,
         classes: k,
     }
@@ -54,24 +63,24 @@ pub fn losses(output: FcrnOutput, batch: &Batch, class_weight: f32) -> Losses {
 pub struct Trainer {
     pub model: Fcrn,
     optimizer: ModuleOptimizer,
-    pub class_weight: f32,
+    pub weights: Weights,
 }
 
 impl Trainer {
     /// Adam with FCRN's default moments; `model` must live on an autodiff device.
     #[must_use]
-    pub fn new(model: Fcrn, class_weight: f32) -> Self {
+    pub fn new(model: Fcrn, weights: Weights) -> Self {
         Self {
             model,
             optimizer: AdamConfig::new().init(),
-            class_weight,
+            weights,
         }
     }
 
     /// One step at learning rate `lr`; returns the losses before the update.
     pub fn step(&mut self, batch: &Batch, lr: f64) -> Losses {
         let output = self.model.forward(batch.images.clone());
-        let l = losses(output, batch, self.class_weight);
+        let l = losses(output, batch, self.weights);
         let grads = GradientsParams::from_grads(l.total.backward(), &self.model);
         let model = self.model.clone();
         self.model = self.optimizer.step(lr, model, grads);
@@ -123,7 +132,13 @@ mod tests {
         let device = Device::flex().autodiff();
         device.seed(7);
         let model = FcrnConfig::new().with_base_channels(8).init(&device);
-        let mut trainer = Trainer::new(model, 1.0);
+        let mut trainer = Trainer::new(
+            model,
+            Weights {
+                depth: 1.0,
+                classes: 1.0,
+            },
+        );
         let batch = tiny_batch(&device);
         let first = trainer.step(&batch, 1e-2);
         let mut last = first.clone();

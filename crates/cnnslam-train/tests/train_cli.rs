@@ -85,6 +85,11 @@ fn trains_scores_and_refuses_to_overwrite() {
     let log = std::fs::read_to_string(out.join("losses.csv")).expect("log");
     // A header, two steps per epoch and one held-out row per epoch.
     assert_eq!(log.lines().count(), 1 + 2 * 2 + 2, "{log}");
+    // The loss curves as a picture, and what export needs to know about the network.
+    let plot = image::open(out.join("losses.png")).expect("losses.png");
+    assert_eq!((plot.width(), plot.height()), (900, 720));
+    let network = std::fs::read_to_string(out.join("network.json")).expect("network.json");
+    assert!(network.contains("\"base_channels\": 8"), "{network}");
     // Resuming from a checkpoint into the same folder is refused; into a new one it works.
     let checkpoint = s(&out.join("model-epoch-002.bpk"));
     let mut again = refs.clone();

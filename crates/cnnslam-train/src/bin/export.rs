@@ -1,0 +1,98 @@
+//! `cnnslam-export`: a `cnnslam-train` checkpoint as an ONNX graph and its model card, for
+//! `cnnslam run --depth onnx:FILE` (and, as `models/fcrn-small.onnx`, for `--depth cnn`).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use burn::prelude::*;
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use clap::Parser;
+use cnnslam_train::export::{model_card, onnx_graph};
+use cnnslam_train::model::TrainedNetwork;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "cnnslam-export",
+    version,
+    about = "Export a cnnslam-train checkpoint to ONNX, with its model card beside it"
+)]
+struct Args {
+    /// A checkpoint (`model-epoch-NNN.bpk`); `network.json` of its training run must be beside it.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// The ONNX file to write; the card is written beside it as the same name with `.toml`.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn main() {
+    if let Err(e) = run(&Args::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: &Args) -> Result<()> {
+    let card_path = args.out.with_extension("toml");
+    if args.out.extension().is_none_or(|e| e != "onnx") {
+        bail!("{}: --out must name a .onnx file", args.out.display());
+    }
+    for path in [&args.out, &card_path] {
+        if path.exists() {
+            bail!(
+                "{} exists; choose another --out (nothing was overwritten)",
+                path.display()
+            );
+        }
+    }
+    let info_path = args
+        .checkpoint
+        .parent()
+        .unwrap_or_else(|| Path::new("."))
+        .join("network.json");
+    let trained = TrainedNetwork::load(&info_path).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: cannot read the training run's network.json (written by cnnslam-train beside its checkpoints): {e}",
+            info_path.display()
+        )
+    })?;
+    let device = Device::flex();
+    let mut model = trained.network.init(&device);
+    let mut store = BurnpackStore::from_file(&args.checkpoint);
+    let loaded = model
+        .load_from(&mut store)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.checkpoint.display()))?;
+    if !(loaded.missing.is_empty() && loaded.unused.is_empty() && loaded.errors.is_empty()) {
+        bail!(
+            "{}: not a checkpoint of the network in {} ({} weights missing, {} unused, {} mismatched)",
+            args.checkpoint.display(),
+            info_path.display(),
+            loaded.missing.len(),
+            loaded.unused.len(),
+            loaded.errors.len()
+        );
+    }
+    let parameters = model.num_params();
+    let graph = onnx_graph(model, trained.width, trained.height).map_err(anyhow::Error::msg)?;
+    let file = args
+        .out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let provenance = format!(
+        "Exported by cnnslam-export from {} ({} parameters)",
+        args.checkpoint.display(),
+        parameters
+    );
+    fs::write(&args.out, &graph).with_context(|| format!("cannot write {}", args.out.display()))?;
+    fs::write(&card_path, model_card(&trained, &file, &provenance))
+        .with_context(|| format!("cannot write {}", card_path.display()))?;
+    eprintln!(
+        "wrote {} ({} bytes) and {}",
+        args.out.display(),
+        graph.len(),
+        card_path.display()
+    );
+    Ok(())
+}

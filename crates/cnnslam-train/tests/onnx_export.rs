@@ -1,0 +1,103 @@
+//! The exported ONNX graph, run by tract (as the SLAM binary runs it), computes what burn
+//! computes: same input, outputs within 1e-4.
+
+use burn::prelude::*;
+use cnnslam_net::OnnxNetwork;
+use cnnslam_predict::model_card::ModelCard;
+use cnnslam_train::evaluate::inference_forward;
+use cnnslam_train::export::{model_card, onnx_graph};
+use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
+use cnnslam_train::train::{Batch, Trainer, Weights};
+
+/// Deterministic pseudo-random values in −2..2.
+fn values(n: usize, seed: u32) -> Vec<f32> {
+    (0..n)
+        .map(|i| {
+            let x = (i as u32)
+                .wrapping_mul(2_654_435_761)
+                .wrapping_add(seed.wrapping_mul(40_503));
+            (x >> 8) as f32 / (1u32 << 24) as f32 * 4.0 - 2.0
+        })
+        .collect()
+}
+
+#[test]
+fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
+    let (w, h) = (64, 48); // 48 is not a multiple of 32: the graph pads and crops
+    let device = Device::flex().autodiff();
+    device.seed(3);
+    let config = FcrnConfig::new().with_base_channels(8);
+    // Two training steps, so that batch norm's running statistics are not the initial ones.
+    let weights = Weights {
+        depth: 1.0,
+        classes: 0.5,
+    };
+    let mut trainer = Trainer::new(config.init(&device), weights);
+    let batch = Batch {
+        images: Tensor::from_data(
+            TensorData::new(values(2 * 3 * 64 * 64, 1), [2, 3, 64, 64]),
+            &device,
+        ),
+        depth: Tensor::from_data(
+            TensorData::new(
+                values(2 * 32 * 32, 2)
+                    .iter()
+                    .map(|v| v.abs() + 0.5)
+                    .collect(),
+                [2, 1, 32, 32],
+            ),
+            &device,
+        ),
+        valid: Tensor::ones([2, 1, 32, 32], &device),
+        labels: Tensor::from_data(
+            TensorData::new(
+                (0..2 * 32 * 32).map(|i| (i % 4) as i64).collect(),
+                [2, 32, 32],
+            ),
+            &device,
+        ),
+    };
+    for _ in 0..2 {
+        trainer.step(&batch, 1e-2);
+    }
+    let model = trainer.model.valid();
+
+    // burn's outputs first: exporting moves the model to the capture device.
+    let input = values(3 * w * h, 9);
+    let image = Tensor::<4>::from_data(
+        TensorData::new(input.clone(), [1, 3, h, w]),
+        &Device::flex(),
+    );
+    let (depth, logits) = inference_forward(&model, image);
+
+    let trained = TrainedNetwork {
+        network: config,
+        f_train: 50.0,
+        width: w,
+        height: h,
+    };
+    let graph = onnx_graph(model, w, h).expect("export");
+    let card = ModelCard::parse(&model_card(&trained, "net.onnx", "test")).expect("card");
+    let network = OnnxNetwork::from_bytes(card, &graph, std::path::Path::new("net.onnx"))
+        .expect("tract loads the graph");
+    let outputs = network.run(&input).expect("tract runs");
+    for (k, (name, burn)) in [("depth", depth), ("logits", logits)]
+        .into_iter()
+        .enumerate()
+    {
+        assert_eq!(outputs[k].shape, burn.dims().to_vec(), "{name} shape");
+        let burn = burn.into_data().try_to_vec::<f32>().expect("f32");
+        let largest = burn
+            .iter()
+            .zip(&outputs[k].values)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        let scale = burn.iter().map(|v| v.abs()).fold(0.0f32, f32::max);
+        eprintln!("{name}: largest difference {largest:e} (values up to {scale})");
+        assert!(scale > 1e-3, "{name}: the network gives something");
+        assert!(
+            largest <= 1e-4,
+            "{name}: tract and burn differ by {largest}"
+        );
+    }
+}
