@@ -5,7 +5,9 @@
 # and prints the table of docs/mapping.md. Nothing is downloaded.
 #
 #   datasets-scripts/synthetic_suite.sh OUT_DIR [PRESET ...]
+#   DEPTH=cnn datasets-scripts/synthetic_suite.sh OUT_DIR [PRESET ...]   # the shipped network
 #
+# DEPTH (default degraded-gt) is passed to `--depth`: cnn, onnx:FILE, … (docs/model.md).
 # OUT_DIR/seq/P holds the renders (kept between calls: a preset already rendered is reused),
 # OUT_DIR/run/P-MODE the runs and their eval JSON. Needs the release binary (cargo build
 # --release) and python3 for the table. About 35 s to render and 40 s to run a preset here.
@@ -34,7 +36,7 @@ for p in "${presets[@]}"; do
         fi
         flags=()
         [ "$mode" != full ] && flags=("--$mode")
-        "$bin" run --dataset "$out/seq/$p" --out "$run" --depth degraded-gt --deterministic \
+        "$bin" run --dataset "$out/seq/$p" --out "$run" --depth "${DEPTH:-degraded-gt}" --deterministic \
             --quiet "${flags[@]}" > "$run.log"
         "$bin" eval --dataset "$out/seq/$p" --run "$run" --json "$run.json" > /dev/null
     done

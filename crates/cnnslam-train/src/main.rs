@@ -12,7 +12,7 @@ use clap::Parser;
 use cnnslam_train::data::{batch, load_views, Augmentation, View};
 use cnnslam_train::evaluate::score;
 use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
-use cnnslam_train::plot::{loss_curves, EpochScores};
+use cnnslam_train::plot::{loss_curves, parse_log, EpochScores};
 use cnnslam_train::train::{Trainer, Weights};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
@@ -24,14 +24,17 @@ use rand::SeedableRng;
 struct Args {
     /// Folders of training rooms (`cnnslam synth --rooms N --views M --out DIR`; use seeds the
     /// evaluation presets do not use), one or more.
-    #[arg(long, num_args = 1.., required = true)]
+    #[arg(long, num_args = 1.., required_unless_present = "replot")]
     data: Vec<PathBuf>,
     /// Folders of held-out rooms, scored after every epoch.
     #[arg(long, num_args = 1..)]
     holdout: Vec<PathBuf>,
     /// Output folder (created; must not exist): checkpoints and the loss log.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "replot")]
+    out: Option<PathBuf>,
+    /// Only redraw RUN/losses.png from RUN/losses.csv (a run of an older binary, or resumed).
+    #[arg(long, value_name = "RUN", conflicts_with_all = ["data", "out", "resume"])]
+    replot: Option<PathBuf>,
     /// Weights to start from (a checkpoint of an earlier run).
     #[arg(long)]
     resume: Option<PathBuf>,
@@ -79,10 +82,27 @@ fn main() {
 }
 
 fn run(args: &Args) -> Result<()> {
-    if args.out.exists() {
+    if let Some(run) = &args.replot {
+        let log = run.join("losses.csv");
+        let text =
+            fs::read_to_string(&log).with_context(|| format!("cannot read {}", log.display()))?;
+        let curves = parse_log(&text).map_err(|e| anyhow::anyhow!("{}: {e}", log.display()))?;
+        let path = run.join("losses.png");
+        loss_curves(
+            &curves.depth,
+            &curves.classes,
+            curves.steps_per_epoch,
+            &curves.scores,
+            &path,
+        )?;
+        eprintln!("wrote {}", path.display());
+        return Ok(());
+    }
+    let out = args.out.as_deref().unwrap_or(Path::new("."));
+    if out.exists() {
         bail!(
             "{} exists; choose a new --out folder (nothing was overwritten)",
-            args.out.display()
+            out.display()
         );
     }
     let stride = cnnslam_train::model::STRIDE;
@@ -105,12 +125,11 @@ fn run(args: &Args) -> Result<()> {
             );
         }
     }
-    fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     // The exact command, so that a checkpoint can be reproduced.
     let command: Vec<String> = std::env::args().collect();
-    fs::write(args.out.join("command.txt"), command.join(" ") + "\n")
-        .with_context(|| format!("cannot write {}", args.out.join("command.txt").display()))?;
+    fs::write(out.join("command.txt"), command.join(" ") + "\n")
+        .with_context(|| format!("cannot write {}", out.join("command.txt").display()))?;
     let config = FcrnConfig::new().with_base_channels(args.base_channels);
     let Some(first) = views.first() else {
         bail!("no training views");
@@ -129,7 +148,7 @@ fn run(args: &Args) -> Result<()> {
         width: first.width,
         height: first.height,
     };
-    let info_path = args.out.join("network.json");
+    let info_path = out.join("network.json");
     trained
         .save(&info_path)
         .with_context(|| format!("cannot write {}", info_path.display()))?;
@@ -178,7 +197,7 @@ fn run(args: &Args) -> Result<()> {
         max_rotation_deg: 5.0,
     };
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
-    let log_path = args.out.join("losses.csv");
+    let log_path = out.join("losses.csv");
     let mut log = fs::File::create(&log_path)
         .with_context(|| format!("cannot create {}", log_path.display()))?;
     writeln!(
@@ -220,10 +239,7 @@ fn run(args: &Args) -> Result<()> {
             bar.inc(1);
         }
         bar.finish();
-        save(
-            &trainer,
-            &args.out.join(format!("model-epoch-{epoch:03}.bpk")),
-        )?;
+        save(&trainer, &out.join(format!("model-epoch-{epoch:03}.bpk")))?;
         if !holdout.is_empty() {
             let inference = trainer.model.valid();
             let s = score(&inference, &holdout, &Device::flex()).map_err(anyhow::Error::msg)?;
@@ -256,10 +272,10 @@ fn run(args: &Args) -> Result<()> {
             &class_losses,
             steps_per_epoch,
             &history,
-            &args.out.join("losses.png"),
+            &out.join("losses.png"),
         )?;
     }
-    eprintln!("wrote {}", args.out.display());
+    eprintln!("wrote {}", out.display());
     Ok(())
 }
 

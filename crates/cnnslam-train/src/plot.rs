@@ -17,6 +17,59 @@ pub struct EpochScores {
     pub mean_iou: f64,
 }
 
+/// What `losses.csv` holds, for redrawing.
+#[derive(Clone, Debug, Default)]
+pub struct LossLog {
+    pub depth: Vec<f32>,
+    pub classes: Vec<f32>,
+    pub steps_per_epoch: usize,
+    pub scores: Vec<EpochScores>,
+}
+
+/// Reads a `losses.csv` (`epoch,step,depth_loss,class_loss,rel,δ1,rmse,accurate,pixel
+/// accuracy,mean IoU`: step rows have the losses, held-out rows the scores); errors name the line.
+pub fn parse_log(text: &str) -> Result<LossLog, String> {
+    let mut log = LossLog::default();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let bad = || {
+            format!(
+                "line {}: expected 10 comma-separated fields, got `{line}`",
+                n + 1
+            )
+        };
+        if f.len() != 10 {
+            return Err(bad());
+        }
+        let int = |s: &str| s.parse::<usize>().map_err(|_| bad());
+        let real = |s: &str| s.parse::<f64>().map_err(|_| bad());
+        let (epoch, step) = (int(f[0])?, int(f[1])?);
+        if f[2].is_empty() {
+            log.scores.push(EpochScores {
+                epoch,
+                rel: real(f[4])?,
+                delta1: real(f[5])?,
+                pixel_accuracy: real(f[8])?,
+                mean_iou: real(f[9])?,
+            });
+        } else {
+            #[allow(clippy::cast_possible_truncation)]
+            {
+                log.depth.push(real(f[2])? as f32);
+                log.classes.push(real(f[3])? as f32);
+            }
+            if epoch == 1 {
+                log.steps_per_epoch = step;
+            }
+        }
+    }
+    if log.depth.is_empty() {
+        return Err("no training steps".into());
+    }
+    log.steps_per_epoch = log.steps_per_epoch.max(1);
+    Ok(log)
+}
+
 /// One of the scores of an epoch.
 type Score = fn(&EpochScores) -> f64;
 
@@ -131,6 +184,18 @@ pub fn loss_curves(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_loss_log_reads_back_and_bad_lines_are_named() {
+        let text = "header\n1,1,0.5,1.5,,,,,,\n1,2,0.4,1.4,,,,,,\n1,2,,,0.3,0.6,0.7,20,0.8,0.4\n2,3,0.3,1.2,,,,,,\n";
+        let log = parse_log(text).expect("log");
+        assert_eq!(log.depth, vec![0.5, 0.4, 0.3]);
+        assert_eq!(log.steps_per_epoch, 2);
+        assert_eq!(log.scores.len(), 1);
+        assert!((log.scores[0].pixel_accuracy - 0.8).abs() < 1e-12);
+        let e = parse_log("header\n1,x,0.5,1.5,,,,,,\n").expect_err("bad");
+        assert!(e.starts_with("line 2"), "{e}");
+    }
 
     #[test]
     fn the_moving_mean_averages_what_it_has() {
