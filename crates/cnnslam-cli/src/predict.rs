@@ -9,7 +9,9 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use cnnslam_core::{Frame, Intrinsics};
-use cnnslam_dataset::{open, Format, Load, OpenOptions, Sequence};
+use cnnslam_dataset::{
+    frame_name, image_files, load_rgb, open, Format, Load, OpenOptions, Sequence,
+};
 use cnnslam_predict::most_probable;
 use cnnslam_system::SlamConfig;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -20,7 +22,8 @@ use crate::predictors::{parse_labels, parse_source, Labels, Source};
 
 #[derive(Args, Debug)]
 pub struct PredictArgs {
-    /// A folder of colour images (PNG or JPEG), predicted in name order.
+    /// A folder of colour images (PNG or JPEG; or its `rgb/` sub-folder), predicted in the
+    /// order `cnnslam run` reads an image folder.
     #[arg(long, required_unless_present = "dataset", conflicts_with = "dataset")]
     pub images: Option<PathBuf>,
     /// A dataset folder (any format `cnnslam info` reads).
@@ -56,17 +59,9 @@ struct ImageFolder {
 }
 
 impl ImageFolder {
+    /// The images in the order `cnnslam run` reads an image folder (`image_files`).
     fn open(dir: &Path) -> Result<Self> {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .with_context(|| format!("cannot read {}", dir.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-                    matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")
-                })
-            })
-            .collect();
-        files.sort();
+        let files = image_files(dir)?;
         if files.is_empty() {
             bail!("{}: no PNG or JPEG images", dir.display());
         }
@@ -78,17 +73,14 @@ impl ImageFolder {
         let index = self.next;
         self.next += 1;
         Some(
-            image::open(&path)
-                .with_context(|| format!("{}: not a readable image", path.display()))
-                .map(|img| Frame {
+            load_rgb(&path)
+                .map_err(anyhow::Error::from)
+                .map(|rgb| Frame {
                     index,
                     #[allow(clippy::cast_precision_loss)]
                     timestamp: index as f64,
-                    name: path
-                        .file_stem()
-                        .map(|s| s.to_string_lossy().into_owned())
-                        .unwrap_or_default(),
-                    rgb: img.to_rgb8(),
+                    name: frame_name(&path),
+                    rgb,
                     depth: None,
                     labels: None,
                     world_from_camera: None,
@@ -107,10 +99,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
             "--images has no ground truth or camera: use --depth cnn or onnx:MODEL.onnx, or --dataset"
         );
     }
-    let config = SlamConfig::defaults()?;
-    #[allow(clippy::cast_possible_truncation)]
-    let sigma = config.gt_depth.inverse_depth_sigma as f32;
-    let predictor = crate::predictors::open(&args.depth, &args.labels, sigma, &config.degraded_gt)?;
+    let predictor = crate::predictors::open(&args.depth, &args.labels, &SlamConfig::defaults()?)?;
     crate::run::check_out(&args.out)?;
 
     let mut images = args.images.as_deref().map(ImageFolder::open).transpose()?;

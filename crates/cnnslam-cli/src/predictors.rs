@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use cnnslam_net::OnnxNetwork;
 use cnnslam_predict::{
-    DegradedConfig, DegradedGroundTruth, DepthPredictor, FilePredictor, GroundTruth, LabelSource,
-    WithLabels,
+    DegradedGroundTruth, DepthPredictor, FilePredictor, GroundTruth, LabelSource, WithLabels,
 };
+use cnnslam_system::SlamConfig;
 
 /// A predictor named on the command line.
 #[derive(Clone, Debug, PartialEq)]
@@ -41,17 +41,14 @@ impl Source {
     }
 
     /// Opens the predictor; networks are loaded and checked here, before the first frame.
-    pub fn open(
-        &self,
-        gt_inverse_depth_sigma: f32,
-        degraded: &DegradedConfig,
-    ) -> Result<Box<dyn DepthPredictor>> {
+    pub fn open(&self, config: &SlamConfig) -> Result<Box<dyn DepthPredictor>> {
         Ok(match self {
             Self::Gt => Box::new(GroundTruth {
-                inverse_depth_sigma: gt_inverse_depth_sigma,
+                #[allow(clippy::cast_possible_truncation)]
+                inverse_depth_sigma: config.gt_depth.inverse_depth_sigma as f32,
             }),
             Self::DegradedGt => Box::new(DegradedGroundTruth {
-                config: degraded.clone(),
+                config: config.degraded_gt.clone(),
             }),
             Self::Files(dir) => Box::new(FilePredictor::open(dir)?),
             Self::Cnn => Box::new(
@@ -112,14 +109,14 @@ impl Labels {
     }
 }
 
-/// The depth predictor with its labels source.
+/// The depth predictor with its labels source, set up by `config` (`[gt_depth]`,
+/// `[degraded_gt]`).
 pub fn open(
     depth: &Source,
     labels: &Labels,
-    gt_inverse_depth_sigma: f32,
-    degraded: &DegradedConfig,
+    config: &SlamConfig,
 ) -> Result<Box<dyn DepthPredictor>> {
-    let depth_predictor = depth.open(gt_inverse_depth_sigma, degraded)?;
+    let depth_predictor = depth.open(config)?;
     Ok(match labels {
         Labels::Auto => depth_predictor,
         Labels::None => Box::new(WithLabels {
@@ -129,7 +126,7 @@ pub fn open(
         Labels::From(s) if s == depth => depth_predictor,
         Labels::From(s) => Box::new(WithLabels {
             depth: depth_predictor,
-            labels: LabelSource::Other(s.open(gt_inverse_depth_sigma, degraded)?),
+            labels: LabelSource::Other(s.open(config)?),
         }),
     })
 }

@@ -8,7 +8,6 @@ use clap::Args;
 use cnnslam_core::Pose;
 use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
 use cnnslam_eval::{ate, Alignment, AteOptions};
-use cnnslam_predict::DepthPredictor;
 use cnnslam_system::{Event, Mode, RunOutput, SlamConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -109,12 +108,6 @@ pub fn load_config(args: &RunArgs) -> Result<SlamConfig> {
     Ok(config)
 }
 
-fn predictor(args: &RunArgs, config: &SlamConfig) -> Result<Box<dyn DepthPredictor>> {
-    #[allow(clippy::cast_possible_truncation)]
-    let sigma = config.gt_depth.inverse_depth_sigma as f32;
-    crate::predictors::open(&args.depth, &args.labels, sigma, &config.degraded_gt)
-}
-
 pub(crate) fn check_out(out: &Path) -> Result<()> {
     if out.exists()
         && std::fs::read_dir(out)
@@ -153,7 +146,7 @@ impl Sequence for Limited {
 /// Runs the system and writes the run folder; returns the output and the ATE (SE(3)) if known.
 pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     let config = load_config(args)?;
-    let predictor = predictor(args, &config)?;
+    let predictor = crate::predictors::open(&args.depth, &args.labels, &config)?;
     check_out(&args.out)?;
     let options = OpenOptions {
         format: args.format.map(Format::from),

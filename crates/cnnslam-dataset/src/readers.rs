@@ -344,8 +344,9 @@ fn open_icl(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
     )
 }
 
-/// Image files of a folder (or of its `rgb/` subfolder), in natural order.
-fn image_files(root: &Path) -> Result<Vec<PathBuf>> {
+/// Image files of a folder (or of its `rgb/` subfolder), in natural order: by the number a file
+/// name is when all are numbers, else by name.
+pub fn image_files(root: &Path) -> Result<Vec<PathBuf>> {
     let dir = if root.join("rgb").is_dir() {
         root.join("rgb")
     } else {

@@ -155,15 +155,7 @@ impl FileSequence {
     /// predictions are matched (`Frame::name`).
     #[must_use]
     pub fn names(&self) -> Vec<String> {
-        self.frames
-            .iter()
-            .map(|f| {
-                f.rgb
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default()
-            })
-            .collect()
+        self.frames.iter().map(|f| frame_name(&f.rgb)).collect()
     }
 
     /// The ground-truth poses associated with frames, with their frames' stamps.
@@ -222,17 +214,21 @@ impl FileSequence {
         Ok(Frame {
             index,
             timestamp: files.timestamp,
-            name: files
-                .rgb
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
+            name: frame_name(&files.rgb),
             rgb,
             depth,
             labels,
             world_from_camera: files.pose,
         })
     }
+}
+
+/// A frame's name: its colour image's file name without extension.
+#[must_use]
+pub fn frame_name(rgb: &Path) -> String {
+    rgb.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 fn check_size(path: &Path, found: (u32, u32), expected: (u32, u32)) -> Result<()> {

@@ -72,6 +72,15 @@ pub fn card_path(path: &Path) -> PathBuf {
     }
 }
 
+/// The input tensor's shape for `card`: one image of its size and layout.
+fn input_shape(card: &ModelCard) -> [usize; 4] {
+    let (w, h) = (card.input.width, card.input.height);
+    match card.input.layout {
+        Layout::Nchw => [1, 3, h, w],
+        Layout::Nhwc => [1, h, w, 3],
+    }
+}
+
 impl OnnxNetwork {
     /// Opens `MODEL.onnx` with its card `MODEL.toml` beside it (or the card itself, whose
     /// `model.file` names the graph).
@@ -116,10 +125,7 @@ impl OnnxNetwork {
             .model_for_read(&mut &*graph)
             .map_err(|e| load(format!("tract cannot read this ONNX graph: {e:#}")))?;
         let (w, h) = (card.input.width, card.input.height);
-        let shape: [usize; 4] = match card.input.layout {
-            Layout::Nchw => [1, 3, h, w],
-            Layout::Nhwc => [1, h, w, 3],
-        };
+        let shape = input_shape(&card);
         let declared = model
             .input_fact(0)
             .map_err(|e| load(format!("the graph has no input: {e}")))?
@@ -200,11 +206,7 @@ impl OnnxNetwork {
             name: self.name.clone(),
             message,
         };
-        let i = &self.card.input;
-        let shape: [usize; 4] = match i.layout {
-            Layout::Nchw => [1, 3, i.height, i.width],
-            Layout::Nhwc => [1, i.height, i.width, 3],
-        };
+        let shape = input_shape(&self.card);
         let tensor = Tensor::from_shape(&shape, input).map_err(|e| {
             run(format!(
                 "input of {} values for {shape:?}: {e}",

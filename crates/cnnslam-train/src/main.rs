@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use burn::prelude::*;
-use burn::store::{BurnpackStore, ModuleSnapshot};
 use clap::Parser;
+use cnnslam_train::checkpoint;
 use cnnslam_train::data::{batch, load_views, Augmentation, View};
 use cnnslam_train::evaluate::score;
 use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
@@ -156,23 +156,7 @@ fn run(args: &Args) -> Result<()> {
     device.seed(args.seed);
     let mut model = config.init(&device);
     if let Some(path) = &args.resume {
-        let mut store = BurnpackStore::from_file(path);
-        let loaded = model.load_from(&mut store).map_err(|e| {
-            let detail: String = e.to_string().chars().take(240).collect();
-            anyhow::anyhow!(
-                "{}: not a checkpoint of this network (was it trained with another --base-channels?): {detail}…",
-                path.display()
-            )
-        })?;
-        if !(loaded.missing.is_empty() && loaded.unused.is_empty() && loaded.errors.is_empty()) {
-            bail!(
-                "{}: not a checkpoint of this network ({} weights missing, {} unused, {} mismatched; was it trained with another --base-channels?)",
-                path.display(),
-                loaded.missing.len(),
-                loaded.unused.len(),
-                loaded.errors.len()
-            );
-        }
+        checkpoint::load(&mut model, path).map_err(anyhow::Error::msg)?;
     }
     let weights = match args.task {
         Task::Both => Weights {
@@ -204,23 +188,22 @@ fn run(args: &Args) -> Result<()> {
         log,
         "epoch,step,depth_loss,class_loss,holdout_rel,holdout_delta1,holdout_rmse,holdout_accurate_percent,holdout_pixel_accuracy,holdout_mean_iou"
     )?;
+    let steps_per_epoch = views.len().div_ceil(args.batch);
     eprintln!(
-        "network: {} parameters; {} training views, {} held out; {} epochs of {} batches",
+        "network: {} parameters; {} training views, {} held out; {} epochs of {steps_per_epoch} batches",
         trainer.model.num_params(),
         views.len(),
         holdout.len(),
         args.epochs,
-        views.len().div_ceil(args.batch)
     );
     let (mut depth_losses, mut class_losses, mut history) = (Vec::new(), Vec::new(), Vec::new());
-    let steps_per_epoch = views.len().div_ceil(args.batch);
     let mut order: Vec<usize> = (0..views.len()).collect();
     let mut step = 0usize;
     for epoch in 1..=args.epochs {
         order.shuffle(&mut rng);
         #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
         let lr = args.lr * 0.5f64.powi(((epoch - 1) / args.halve_every.max(1)) as i32);
-        let bar = ProgressBar::new(order.len().div_ceil(args.batch) as u64).with_style(
+        let bar = ProgressBar::new(steps_per_epoch as u64).with_style(
             ProgressStyle::with_template(
                 "epoch {prefix} {bar:30} {pos}/{len} batches {per_sec} {msg}",
             )
@@ -239,7 +222,11 @@ fn run(args: &Args) -> Result<()> {
             bar.inc(1);
         }
         bar.finish();
-        save(&trainer, &out.join(format!("model-epoch-{epoch:03}.bpk")))?;
+        checkpoint::save(
+            &trainer.model,
+            &out.join(format!("model-epoch-{epoch:03}.bpk")),
+        )
+        .map_err(anyhow::Error::msg)?;
         if !holdout.is_empty() {
             let inference = trainer.model.valid();
             let s = score(&inference, &holdout, &Device::flex()).map_err(anyhow::Error::msg)?;
@@ -292,12 +279,4 @@ fn coverage(d: &cnnslam_eval::DepthMetrics) -> f64 {
     #[allow(clippy::cast_precision_loss)]
     let share = 100.0 * d.valid_pixels as f64 / d.gt_pixels.max(1) as f64;
     share
-}
-
-fn save(trainer: &Trainer, path: &Path) -> Result<()> {
-    let mut store = BurnpackStore::from_file(path);
-    trainer
-        .model
-        .save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }

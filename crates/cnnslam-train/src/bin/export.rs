@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use burn::prelude::*;
-use burn::store::{BurnpackStore, ModuleSnapshot};
 use clap::Parser;
+use cnnslam_train::checkpoint;
 use cnnslam_train::export::{model_card, onnx_graph};
 use cnnslam_train::model::TrainedNetwork;
 
@@ -59,20 +59,8 @@ fn run(args: &Args) -> Result<()> {
     })?;
     let device = Device::flex();
     let mut model = trained.network.init(&device);
-    let mut store = BurnpackStore::from_file(&args.checkpoint);
-    let loaded = model
-        .load_from(&mut store)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.checkpoint.display()))?;
-    if !(loaded.missing.is_empty() && loaded.unused.is_empty() && loaded.errors.is_empty()) {
-        bail!(
-            "{}: not a checkpoint of the network in {} ({} weights missing, {} unused, {} mismatched)",
-            args.checkpoint.display(),
-            info_path.display(),
-            loaded.missing.len(),
-            loaded.unused.len(),
-            loaded.errors.len()
-        );
-    }
+    checkpoint::load(&mut model, &args.checkpoint)
+        .map_err(|e| anyhow::anyhow!("{e} (network of {})", info_path.display()))?;
     let parameters = model.num_params();
     let graph = onnx_graph(model, trained.width, trained.height).map_err(anyhow::Error::msg)?;
     let file = args
