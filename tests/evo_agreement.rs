@@ -11,6 +11,8 @@
 //! runs); `CNNSLAM_EVO_PYTHON` may name an interpreter that already has it. If neither works
 //! the test fails with the reason — it is never skipped.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -20,55 +22,14 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn has_evo(python: &Path) -> bool {
-    Command::new(python)
-        .args(["-c", "import evo.core.metrics"])
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
-/// A Python with evo, made on first use.
+/// A Python with evo.
 fn evo_python() -> PathBuf {
-    if let Ok(p) = std::env::var("CNNSLAM_EVO_PYTHON") {
-        let p = PathBuf::from(p);
-        assert!(
-            has_evo(&p),
-            "CNNSLAM_EVO_PYTHON={} cannot import evo",
-            p.display()
-        );
-        return p;
-    }
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("evo-venv");
-    let python = venv.join("bin/python");
-    if has_evo(&python) {
-        return python;
-    }
-    let made = Command::new("python3")
-        .args(["-m", "venv"])
-        .arg(&venv)
-        .output();
-    assert!(
-        made.as_ref().is_ok_and(|o| o.status.success()),
-        "cannot make a virtualenv at {} for evo: {made:?}",
-        venv.display()
-    );
-    let pip = Command::new(&python)
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            &format!("evo=={EVO_VERSION}"),
-        ])
-        .output()
-        .expect("runs pip");
-    assert!(
-        pip.status.success(),
-        "pip install evo=={EVO_VERSION} failed (is PyPI reachable?):\n{}",
-        String::from_utf8_lossy(&pip.stderr)
-    );
-    assert!(has_evo(&python), "evo installed but cannot be imported");
-    python
+    common::python_with(
+        "evo-venv",
+        &[&format!("evo=={EVO_VERSION}")],
+        "evo.core.metrics",
+        "CNNSLAM_EVO_PYTHON",
+    )
 }
 
 fn json_number(text: &str, key: &str) -> f64 {

@@ -72,3 +72,53 @@ pub fn files(dir: &Path, suffix: &str) -> Vec<PathBuf> {
     v.sort();
     v
 }
+
+/// A Python interpreter that can `import check`: `$override_var` if set (it must), otherwise a
+/// virtualenv `name` under Cargo's target directory (kept between runs), made and filled with
+/// `requirements` from PyPI on first use. Fails loudly, never skips.
+pub fn python_with(name: &str, requirements: &[&str], check: &str, override_var: &str) -> PathBuf {
+    let can_import = |python: &Path| {
+        Command::new(python)
+            .args(["-c", &format!("import {check}")])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if let Ok(p) = std::env::var(override_var) {
+        let p = PathBuf::from(p);
+        assert!(
+            can_import(&p),
+            "{override_var}={} cannot import {check}",
+            p.display()
+        );
+        return p;
+    }
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let python = venv.join("bin/python");
+    if can_import(&python) {
+        return python;
+    }
+    let made = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .output();
+    assert!(
+        made.as_ref().is_ok_and(|o| o.status.success()),
+        "cannot make a virtualenv at {}: {made:?}",
+        venv.display()
+    );
+    let pip = Command::new(&python)
+        .args(["-m", "pip", "install", "--quiet"])
+        .args(requirements)
+        .output()
+        .expect("runs pip");
+    assert!(
+        pip.status.success(),
+        "pip install {requirements:?} failed (is PyPI reachable?):\n{}",
+        String::from_utf8_lossy(&pip.stderr)
+    );
+    assert!(
+        can_import(&python),
+        "{requirements:?} installed but `import {check}` fails"
+    );
+    python
+}

@@ -71,6 +71,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         affine_brightness: false,
         max_frames: None,
         quiet: false,
+        viz: crate::visualise::VizArgs::default(),
     };
     eprintln!("demo: running SLAM on it into {}", run.out.display());
     run_to_folder(&run)?;

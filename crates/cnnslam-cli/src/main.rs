@@ -24,6 +24,7 @@ mod predictors;
 mod preview;
 mod run;
 mod synth;
+mod visualise;
 
 use std::process::ExitCode;
 

@@ -8,7 +8,7 @@ use clap::Args;
 use cnnslam_core::Pose;
 use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
 use cnnslam_eval::{ate, Alignment, AteOptions};
-use cnnslam_system::{Event, Mode, RunOutput, SlamConfig};
+use cnnslam_system::{Event, Mode, RunOptions, RunOutput, SlamConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -68,6 +68,8 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub viz: crate::visualise::VizArgs,
 }
 
 /// `run.json`: settings and results; timings unless deterministic (then in `timings.json`).
@@ -123,26 +125,6 @@ pub(crate) fn check_out(out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))
 }
 
-/// A sequence that stops after `limit` frames.
-struct Limited {
-    inner: cnnslam_dataset::FileSequence,
-    left: usize,
-}
-
-impl Sequence for Limited {
-    fn info(&self) -> &cnnslam_dataset::SequenceInfo {
-        self.inner.info()
-    }
-
-    fn next_frame(&mut self) -> Option<cnnslam_dataset::Result<cnnslam_core::Frame>> {
-        if self.left == 0 {
-            return None;
-        }
-        self.left -= 1;
-        self.inner.next_frame()
-    }
-}
-
 /// Runs the system and writes the run folder; returns the output and the ATE (SE(3)) if known.
 pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     let config = load_config(args)?;
@@ -190,21 +172,28 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let (mut keyframes, mut quality) = (0usize, 0.0f64);
-    let output = cnnslam_system::run(
-        Box::new(Limited {
-            inner: sequence,
-            left: total,
-        }),
-        predictor,
-        &config,
-        if args.deterministic {
-            Mode::Deterministic
-        } else if args.realtime {
-            Mode::Realtime
-        } else {
-            Mode::FreeRunning
-        },
-        |e| match e {
+    let viz = crate::visualise::start(&args.viz, &info, ground_truth.clone(), args.deterministic)?;
+    let mut options = RunOptions::new(if args.deterministic {
+        Mode::Deterministic
+    } else if args.realtime {
+        Mode::Realtime
+    } else {
+        Mode::FreeRunning
+    });
+    if viz.is_some() {
+        options.keyframe_updates = crate::visualise::KEYFRAME_UPDATES;
+    }
+    let (tap, sink) = viz.unzip();
+    let feed = crate::visualise::Feed {
+        inner: Box::new(sequence),
+        left: total,
+        tap: tap.clone(),
+    };
+    let output = cnnslam_system::run(Box::new(feed), predictor, &config, options, |e| {
+        if let Some(v) = &tap {
+            v.event(e);
+        }
+        match e {
             Event::Frame(f) => {
                 quality = f.good_ratio;
                 bar.inc(1);
@@ -216,8 +205,14 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
                     write_error = crate::keyframe_maps::write(&keyframe_dir, d).err();
                 }
             }
-        },
-    )?;
+            Event::KeyframeUpdate(_) | Event::Refinement(_) => {}
+        }
+    });
+    // The sink closes when the last handle is gone (the feed's went with the run).
+    drop(tap);
+    let sink_report = sink.map(cnnslam_viz::SinkThread::finish).transpose();
+    let output = output?;
+    let sink_report = sink_report?;
     bar.finish_and_clear();
     if let Some(e) = write_error {
         return Err(e);
@@ -327,6 +322,18 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             b.stats.rmse,
             b.transform.scale
         );
+    }
+    if let Some(r) = sink_report {
+        crate::say!(
+            "visualisation: {} frame images, {} events; dropped {} images and {} live keyframe updates (the viewer was behind)",
+            r.images,
+            r.events,
+            r.dropped_images,
+            r.dropped_updates
+        );
+    }
+    for w in crate::visualise::written(&args.viz) {
+        crate::say!("wrote {w}");
     }
     crate::say!("wrote {}", args.out.display());
     Ok((output, se3.map(|r| r.stats.rmse)))

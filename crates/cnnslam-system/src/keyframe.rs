@@ -1,8 +1,11 @@
 //! Keyframes and the criterion that makes them (ALGORITHM.md §3).
 
+use std::sync::Arc;
+
 use cnnslam_core::Pose;
 use cnnslam_mapping::stereo::RefineStats;
 use cnnslam_tracking::KeyframeReference;
+use image::RgbImage;
 use serde::Serialize;
 
 use crate::config::KeyframeConfig;
@@ -25,12 +28,19 @@ pub struct Keyframe {
     pub exact_depth: bool,
 }
 
-/// A keyframe's depth when the mapping thread is done with it (the next keyframe replaced it,
-/// or the run ended): what `RUN_DIR/keyframes/` holds.
+/// A keyframe's depth: when the mapping thread is done with it (the next keyframe replaced it,
+/// or the run ended), what `RUN_DIR/keyframes/` holds; or as it is during refinement.
 #[derive(Clone, Debug)]
 pub struct KeyframeDepth {
     pub id: usize,
     pub timestamp: f64,
+    /// The keyframe's own frame.
+    pub keyframe_frame: usize,
+    /// The last frame that refined it (its own frame before the first refinement).
+    pub frame_index: usize,
+    pub world_from_keyframe: Pose,
+    /// The keyframe's colour image (shared, not copied, between reports).
+    pub rgb: Arc<RgbImage>,
     pub width: usize,
     pub height: usize,
     /// Final depth (m, 0 = none) and its standard deviation (m).

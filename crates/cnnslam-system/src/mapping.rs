@@ -25,10 +25,12 @@ use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::keyframe::{Keyframe, KeyframeDepth, KeyframeRecord};
 use crate::predictor::PredictedKeyframe;
-use crate::system::Event;
+use crate::system::{Event, Refinement};
+use image::RgbImage;
 
 /// A tracked frame for refining the keyframe it was tracked against.
 pub struct TrackedFrame {
+    pub frame_index: usize,
     pub keyframe: usize,
     /// Grey image at input resolution.
     pub image: Plane,
@@ -49,6 +51,9 @@ struct Current {
     initial: InverseDepthMap,
     prediction: Vec<f32>,
     labels: Option<Vec<u8>>,
+    rgb: Arc<RgbImage>,
+    /// The last frame that refined it.
+    last_frame: usize,
     refine: bool,
     refinements: usize,
     stats: RefineStats,
@@ -72,6 +77,8 @@ struct Mapping<'a> {
     times: MappingTimes,
     /// Predictions whose scale the map averages (the first keyframe's included).
     predictions_fused: usize,
+    /// Report the current keyframe's depth every this many refinements (0: never).
+    updates_every: usize,
 }
 
 /// Runs until both the predictor and the tracker have stopped sending.
@@ -82,6 +89,7 @@ pub fn run(
     frames: &Receiver<TrackedFrame>,
     keyframes: &Sender<Result<Arc<Keyframe>, SystemError>>,
     events: &Sender<Event>,
+    updates_every: usize,
 ) -> Result<MappingTimes, SystemError> {
     let mut m = Mapping {
         config,
@@ -91,6 +99,7 @@ pub fn run(
         current: None,
         times: MappingTimes::default(),
         predictions_fused: 1,
+        updates_every,
     };
     let (closed_predictions, closed_frames) = (never(), never());
     let (mut predictions_open, mut frames_open) = (true, true);
@@ -114,7 +123,7 @@ pub fn run(
     }
     if let Some(mut c) = m.current.take() {
         finish(config, &mut c);
-        m.emit_depth(c)?;
+        m.send(Event::KeyframeDepth(Box::new(depth_report(c))))?;
     }
     Ok(m.times)
 }
@@ -201,7 +210,7 @@ impl Mapping<'_> {
             (fused.to_inverse(c.mapping.initial_validity), true)
         };
         if let Some(done) = self.current.take() {
-            self.emit_depth(done)?;
+            self.send(Event::KeyframeDepth(Box::new(depth_report(done))))?;
         }
         let smoothed = if refine { smooth(&map) } else { map.clone() };
         let stereo = StereoKeyframe::new(request.pyramid.levels[0].image.clone());
@@ -236,14 +245,17 @@ impl Mapping<'_> {
             smoothed,
             prediction: d_init,
             labels: prediction_labels(&prediction),
+            rgb: Arc::new(request.frame.rgb),
+            last_frame: request.frame.index,
             refine,
             refinements: 0,
             stats: RefineStats::default(),
         });
         self.times.keyframe.push(started.elapsed().as_secs_f64());
-        self.events
-            .send(Event::Keyframe(record))
-            .map_err(|_| SystemError::Thread("main"))?;
+        self.send(Event::Keyframe(record))?;
+        if self.updates_every > 0 {
+            self.send_update()?;
+        }
         // The tracker may have finished the sequence while this keyframe was being made (one
         // asked for at the last frames); the keyframe is recorded all the same.
         let _ = self.keyframes.send(Ok(keyframe));
@@ -256,6 +268,7 @@ impl Mapping<'_> {
         let Some(c) = self.current.as_mut() else {
             return Ok(());
         };
+        let (mut refined, mut update) = (None, false);
         if frame.keyframe == c.keyframe.id && c.refine {
             let started = Instant::now();
             let stats = refine(
@@ -283,9 +296,26 @@ impl Mapping<'_> {
             };
             let refreshed = Arc::new(keyframe_from(self.config, meta, &c.pyramid, &c.smoothed));
             c.keyframe = refreshed;
-            self.times.refinement.push(started.elapsed().as_secs_f64());
+            c.last_frame = frame.frame_index;
+            let secs = started.elapsed().as_secs_f64();
+            self.times.refinement.push(secs);
+            refined = Some(Refinement {
+                frame_index: frame.frame_index,
+                keyframe: frame.keyframe,
+                secs,
+                searched: stats.searched,
+                fused: stats.fused,
+            });
+            update = self.updates_every > 0 && c.refinements % self.updates_every == 0;
         }
+        // The tracker first (in deterministic mode it waits), then the reports.
         let _ = self.keyframes.send(Ok(Arc::clone(&c.keyframe)));
+        if let Some(r) = refined {
+            self.send(Event::Refinement(r))?;
+        }
+        if update {
+            self.send_update()?;
+        }
         Ok(())
     }
 
@@ -337,23 +367,48 @@ impl Mapping<'_> {
         Ok(map)
     }
 
-    fn emit_depth(&self, c: Current) -> Result<(), SystemError> {
-        let depth = c.smoothed.to_depth();
-        let out = KeyframeDepth {
-            id: c.keyframe.id,
-            timestamp: c.keyframe.timestamp,
-            width: depth.width,
-            height: depth.height,
-            sigma: depth.variance.iter().map(|v| v.sqrt()).collect(),
-            depth: depth.depth,
-            prediction: c.prediction,
-            labels: c.labels,
-            refinements: c.refinements,
-            stereo: c.stats,
-        };
+    fn send(&self, event: Event) -> Result<(), SystemError> {
         self.events
-            .send(Event::KeyframeDepth(Box::new(out)))
+            .send(event)
             .map_err(|_| SystemError::Thread("main"))
+    }
+
+    /// Reports the current keyframe's depth as it is now.
+    fn send_update(&self) -> Result<(), SystemError> {
+        let Some(c) = self.current.as_ref() else {
+            return Ok(());
+        };
+        self.send(Event::KeyframeUpdate(Box::new(depth_report_of(
+            c,
+            c.prediction.clone(),
+            c.labels.clone(),
+        ))))
+    }
+}
+
+/// The final report of a keyframe's depth (its prediction and labels moved, not copied).
+fn depth_report(mut c: Current) -> KeyframeDepth {
+    let (prediction, labels) = (std::mem::take(&mut c.prediction), c.labels.take());
+    depth_report_of(&c, prediction, labels)
+}
+
+fn depth_report_of(c: &Current, prediction: Vec<f32>, labels: Option<Vec<u8>>) -> KeyframeDepth {
+    let depth = c.smoothed.to_depth();
+    KeyframeDepth {
+        id: c.keyframe.id,
+        timestamp: c.keyframe.timestamp,
+        keyframe_frame: c.keyframe.frame_index,
+        frame_index: c.last_frame,
+        world_from_keyframe: c.keyframe.world_from_keyframe,
+        rgb: Arc::clone(&c.rgb),
+        width: depth.width,
+        height: depth.height,
+        sigma: depth.variance.iter().map(|v| v.sqrt()).collect(),
+        depth: depth.depth,
+        prediction,
+        labels,
+        refinements: c.refinements,
+        stereo: c.stats,
     }
 }
 

@@ -30,6 +30,8 @@ pub struct FrameResult {
     /// Share of the keyframe's points inside this frame.
     pub usage: f64,
     pub iterations: usize,
+    /// Mean weighted squared photometric residual at the finest level (0 for keyframes).
+    pub residual: f64,
     /// Whether tracking passed the quality checks.
     pub ok: bool,
     pub keyframe_score: f64,
@@ -49,6 +51,41 @@ pub enum Event {
     Keyframe(KeyframeRecord),
     /// A keyframe's final depth, when the next one replaced it or the run ended.
     KeyframeDepth(Box<KeyframeDepth>),
+    /// The current keyframe's depth as it is now: when it is made and every
+    /// [`RunOptions::keyframe_updates`] refinements (for live views; not kept in [`RunOutput`]).
+    KeyframeUpdate(Box<KeyframeDepth>),
+    /// One frame refined its keyframe by stereo.
+    Refinement(Refinement),
+}
+
+/// What one stereo refinement did.
+#[derive(Clone, Copy, Debug)]
+pub struct Refinement {
+    pub frame_index: usize,
+    pub keyframe: usize,
+    pub secs: f64,
+    /// Pixels searched and observations fused.
+    pub searched: usize,
+    pub fused: usize,
+}
+
+/// How [`run`] schedules its threads and what it reports beyond the results.
+#[derive(Clone, Copy, Debug)]
+pub struct RunOptions {
+    pub mode: Mode,
+    /// Report the current keyframe's depth ([`Event::KeyframeUpdate`]) when it is made and
+    /// after every this many refinements; 0: never (each report copies the maps).
+    pub keyframe_updates: usize,
+}
+
+impl RunOptions {
+    #[must_use]
+    pub fn new(mode: Mode) -> Self {
+        Self {
+            mode,
+            keyframe_updates: 0,
+        }
+    }
 }
 
 /// How the threads are scheduled.
@@ -101,18 +138,19 @@ fn spawn<T: Send + 'static>(
         .map_err(|_| SystemError::Thread("spawn"))
 }
 
-/// Runs the system over `sequence`, keyframe depth from `predictor`, scheduled by `mode`
-/// ([`Mode::Deterministic`]: the tracker waits for each keyframe it asks for and for each
-/// refinement). `on_event` sees every frame and keyframe as it is reported (progress display,
+/// Runs the system over `sequence`, keyframe depth from `predictor`, scheduled by
+/// `options.mode` ([`Mode::Deterministic`]: the tracker waits for each keyframe it asks for and
+/// for each refinement). `on_event` sees every frame and keyframe as it is reported (progress display,
 /// writing keyframe depth maps).
 #[allow(clippy::too_many_lines)]
 pub fn run(
     mut sequence: Box<dyn Sequence>,
     predictor: Box<dyn DepthPredictor>,
     config: &SlamConfig,
-    mode: Mode,
+    options: RunOptions,
     mut on_event: impl FnMut(&Event),
 ) -> Result<RunOutput, SystemError> {
+    let mode = options.mode;
     let started = Instant::now();
     let intrinsics = sequence.info().calibration.intrinsics;
     let (frame_tx, frame_rx) = bounded::<Result<Frame, SystemError>>(config.read_ahead);
@@ -170,6 +208,7 @@ pub fn run(
             &tracked_rx,
             &keyframe_tx,
             &event_tx,
+            options.keyframe_updates,
         )
     })?;
 
@@ -180,6 +219,7 @@ pub fn run(
             Event::Frame(f) => frames.push(f),
             Event::Keyframe(k) => keyframes.push(k),
             Event::KeyframeDepth(d) => keyframe_depths.push(d.record()),
+            Event::KeyframeUpdate(_) | Event::Refinement(_) => {}
         }
     }
     let tracked = tracker

@@ -301,7 +301,7 @@ impl Tracking<'_> {
                 self.receive_pending()?;
             }
         } else if trusted && self.config.mapping.refine && !keyframe.exact_depth {
-            self.send_for_refinement(keyframe.id, pyramid, result.pose)?;
+            self.send_for_refinement(frame.index, keyframe.id, pyramid, result.pose)?;
         }
         Ok(())
     }
@@ -311,6 +311,7 @@ impl Tracking<'_> {
     /// the frame (counted) rather than slowing tracking down.
     fn send_for_refinement(
         &mut self,
+        frame_index: usize,
         keyframe: usize,
         pyramid: Pyramid,
         frame_from_keyframe: Pose,
@@ -319,6 +320,7 @@ impl Tracking<'_> {
             return Ok(());
         };
         let tracked = TrackedFrame {
+            frame_index,
             keyframe,
             image: level0.image,
             frame_from_keyframe,
@@ -349,6 +351,7 @@ impl FrameResult {
             good_share: 1.0,
             usage: 1.0,
             iterations: 0,
+            residual: 0.0,
             ok: true,
             keyframe_score: 0.0,
             brightness_gain: 1.0,
@@ -374,6 +377,7 @@ impl FrameResult {
             good_share: r.good_share,
             usage: r.usage,
             iterations: r.iterations,
+            residual: r.error,
             ok: r.ok,
             keyframe_score: score,
             brightness_gain: r.brightness.a,

@@ -5,7 +5,7 @@ use cnnslam_core::{Calibration, Frame};
 use cnnslam_dataset::{Format, Sequence, SequenceInfo};
 use cnnslam_predict::{DegradedGroundTruth, GroundTruth};
 use cnnslam_synth::{preset, Synthesizer};
-use cnnslam_system::{run, Mode, SlamConfig};
+use cnnslam_system::{run, Event, Mode, RunOptions, SlamConfig};
 
 /// Rendered frames as a sequence.
 struct Rendered {
@@ -82,7 +82,7 @@ fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
             Box::new(rendered(12)),
             depth(),
             &config,
-            Mode::FreeRunning,
+            RunOptions::new(Mode::FreeRunning),
             |_| {},
         )
         .expect("clean shutdown");
@@ -104,7 +104,7 @@ fn lock_step_runs_repeat_exactly() {
             Box::new(rendered(20)),
             depth(),
             &config,
-            Mode::Deterministic,
+            RunOptions::new(Mode::Deterministic),
             |_| {},
         )
         .expect("run")
@@ -132,8 +132,15 @@ fn refining_runs_end_cleanly_and_lock_step_repeats() {
     };
     let mut runs = Vec::new();
     for mode in [Mode::Realtime, Mode::Deterministic, Mode::Deterministic] {
-        let out = run(Box::new(rendered(16)), predictor(), &config, mode, |_| {})
-            .expect("clean shutdown");
+        let options = RunOptions::new(mode);
+        let out = run(
+            Box::new(rendered(16)),
+            predictor(),
+            &config,
+            options,
+            |_| {},
+        )
+        .expect("clean shutdown");
         assert_eq!(out.frames.len(), 16);
         assert!(out.keyframes.len() >= 2, "{}", out.keyframes.len());
         assert_eq!(out.keyframe_depths.len(), out.keyframes.len());
@@ -146,4 +153,49 @@ fn refining_runs_end_cleanly_and_lock_step_repeats() {
     for (x, y) in runs[1].frames.iter().zip(&runs[2].frames) {
         assert_eq!(x.world_from_camera, y.world_from_camera);
     }
+}
+
+/// Live reports for viewers: every refinement is reported, and the current keyframe's depth
+/// when it is made and every `keyframe_updates` refinements; none of it without asking.
+#[test]
+fn live_reports_come_when_asked_for() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.02;
+    let predictor = || {
+        Box::new(DegradedGroundTruth {
+            config: SlamConfig::defaults().expect("defaults").degraded_gt,
+        })
+    };
+    let count = |updates_every: usize| {
+        let (mut refinements, mut updates, mut made) = (0, Vec::new(), 0);
+        let options = RunOptions {
+            mode: Mode::Deterministic,
+            keyframe_updates: updates_every,
+        };
+        let out = run(
+            Box::new(rendered(16)),
+            predictor(),
+            &config,
+            options,
+            |e| match e {
+                Event::Refinement(_) => refinements += 1,
+                Event::KeyframeUpdate(d) => updates.push((d.id, d.refinements, d.frame_index)),
+                Event::Keyframe(_) => made += 1,
+                _ => {}
+            },
+        )
+        .expect("run");
+        assert_eq!(refinements, out.timings.refinements);
+        (made, updates)
+    };
+    let (made, updates) = count(2);
+    assert!(made >= 2);
+    // One when each keyframe is made (0 refinements), then every second refinement.
+    assert_eq!(updates.iter().filter(|u| u.1 == 0).count(), made);
+    assert!(updates.iter().all(|u| u.1 % 2 == 0), "{updates:?}");
+    assert!(updates.iter().any(|u| u.1 > 0), "{updates:?}");
+    // Frames only move forward.
+    assert!(updates.windows(2).all(|w| w[0].2 <= w[1].2), "{updates:?}");
+    let (_, none) = count(0);
+    assert!(none.is_empty());
 }

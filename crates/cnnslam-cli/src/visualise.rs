@@ -1,0 +1,90 @@
+//! `--rerun` and `--mcap` of `cnnslam run`: the live view and the recordings, fed on their own
+//! sink thread (`cnnslam_viz`).
+
+use std::sync::Arc;
+
+use anyhow::Result;
+use clap::Args;
+use cnnslam_core::Frame;
+use cnnslam_dataset::{Sequence, SequenceInfo};
+use cnnslam_viz::{Backend, PointOptions, RerunLog, RerunTarget, RunStart, SinkThread, Visualiser};
+
+/// Live keyframe depth is reported every this many refinements while visualising.
+pub const KEYFRAME_UPDATES: usize = 10;
+
+#[derive(Args, Debug, Clone, Default)]
+pub struct VizArgs {
+    /// Rerun viewer output, repeatable: `spawn` (start a viewer), `connect[=URL]` (stream to a
+    /// running one, default rerun+http://127.0.0.1:9876/proxy), `save=FILE.rrd` (a recording).
+    #[arg(long, value_name = "TARGET")]
+    pub rerun: Vec<RerunTarget>,
+}
+
+impl VizArgs {
+    #[must_use]
+    pub fn any(&self) -> bool {
+        !self.rerun.is_empty()
+    }
+}
+
+/// Opens the outputs the flags ask for and starts the sink; `None` when none is asked for.
+/// `wait`: lock-step runs wait for the sink instead of dropping frames.
+pub fn start(
+    args: &VizArgs,
+    info: &SequenceInfo,
+    ground_truth: Vec<(f64, cnnslam_core::Pose)>,
+    wait: bool,
+) -> Result<Option<(Visualiser, SinkThread)>> {
+    if !args.any() {
+        return Ok(None);
+    }
+    let mut backends: Vec<Box<dyn Backend>> = Vec::new();
+    if !args.rerun.is_empty() {
+        backends.push(Box::new(RerunLog::open(
+            &args.rerun,
+            PointOptions::default(),
+        )?));
+    }
+    let run = RunStart {
+        name: info.root.display().to_string(),
+        intrinsics: info.calibration.intrinsics,
+        ground_truth,
+    };
+    Ok(Some(Visualiser::start(backends, &run, wait)?))
+}
+
+/// A sequence that stops after `left` frames and shows each frame's image as it is read.
+pub struct Feed {
+    pub inner: Box<dyn Sequence>,
+    pub left: usize,
+    pub tap: Option<Visualiser>,
+}
+
+impl Sequence for Feed {
+    fn info(&self) -> &SequenceInfo {
+        self.inner.info()
+    }
+
+    fn next_frame(&mut self) -> Option<cnnslam_dataset::Result<Frame>> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        let frame = self.inner.next_frame();
+        if let (Some(tap), Some(Ok(f))) = (&self.tap, &frame) {
+            tap.image(f.index, f.timestamp, Arc::new(f.rgb.clone()));
+        }
+        frame
+    }
+}
+
+/// The recordings written, for the run's last lines.
+pub fn written(args: &VizArgs) -> Vec<String> {
+    args.rerun
+        .iter()
+        .filter_map(|t| match t {
+            RerunTarget::Save(p) => Some(format!("Rerun recording {}", p.display())),
+            RerunTarget::Connect(_) | RerunTarget::Spawn => None,
+        })
+        .collect()
+}

@@ -1,0 +1,284 @@
+//! `cnnslam run --rerun …` checked with the real Rerun client (rerun-sdk from PyPI in a
+//! virtualenv, or `CNNSLAM_RERUN_PYTHON`): the `.rrd` recording's entity paths, component types
+//! and row counts, and a live stream received by a `rerun --serve-grpc` process.
+
+mod common;
+
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{cnnslam, json, s, synth_small as synth};
+use serde_json::Value;
+
+const RERUN_SDK: &str = "rerun-sdk==0.36.3";
+const FRAMES: usize = 40;
+
+fn python() -> PathBuf {
+    common::python_with(
+        "rerun-venv",
+        &[RERUN_SDK],
+        "rerun.experimental",
+        "CNNSLAM_RERUN_PYTHON",
+    )
+}
+
+/// The viewer / server binary that comes with rerun-sdk.
+fn rerun_binary(python: &Path) -> PathBuf {
+    let bin = python.parent().expect("venv bin").join("rerun");
+    assert!(bin.exists(), "{} missing from rerun-sdk", bin.display());
+    bin
+}
+
+fn summary(python: &Path, rrd: &Path) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/rerun_summary.py");
+    let o = Command::new(python)
+        .arg(script)
+        .arg(rrd)
+        .output()
+        .expect("runs python");
+    assert!(
+        o.status.success(),
+        "reading {}: {}",
+        rrd.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).expect("summary json")
+}
+
+fn rows(summary: &Value, entity: &str) -> u64 {
+    summary[entity]["rows"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no entity {entity}"))
+}
+
+fn has(summary: &Value, entity: &str, component: &str) -> bool {
+    summary[entity]["components"]
+        .as_array()
+        .is_some_and(|c| c.iter().any(|v| v == component))
+}
+
+fn run_args<'a>(seq: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    vec![
+        "run",
+        "--dataset",
+        s(seq),
+        "--out",
+        s(out),
+        "--depth",
+        "degraded-gt",
+        "--deterministic",
+        "--quiet",
+    ]
+}
+
+/// What every recording of the 40-frame run must hold.
+fn check_recording(summary: &Value, run_dir: &Path) {
+    let frames = FRAMES as u64;
+    assert!(has(summary, "/world", "ViewCoordinates:xyz"), "{summary}");
+    assert!(has(summary, "/world", "AnnotationContext:context"));
+    assert_eq!(summary["/world"]["static_rows"], 2);
+    assert_eq!(rows(summary, "/world/camera"), frames);
+    assert!(has(summary, "/world/camera", "Transform3D:translation"));
+    assert!(has(summary, "/world/camera", "Transform3D:quaternion"));
+    // One static Pinhole, then every frame's JPEG (lock-step: nothing dropped).
+    assert!(has(
+        summary,
+        "/world/camera/image",
+        "Pinhole:image_from_camera"
+    ));
+    assert!(has(summary, "/world/camera/image", "EncodedImage:blob"));
+    assert_eq!(rows(summary, "/world/camera/image"), frames + 1);
+    let timelines = &summary["/world/camera"]["timelines"];
+    for t in ["frame", "time"] {
+        assert!(
+            timelines
+                .as_array()
+                .is_some_and(|v| v.iter().any(|x| x == t)),
+            "{timelines}"
+        );
+    }
+    let run = json(&run_dir.join("run.json"));
+    let keyframes = run["keyframes"].as_array().expect("keyframes").len();
+    assert!(keyframes >= 2, "a 40-frame run makes several keyframes");
+    let kf_entities: Vec<&String> = summary
+        .as_object()
+        .expect("object")
+        .keys()
+        .filter(|k| k.starts_with("/world/keyframes/kf_") && k.matches('/').count() == 3)
+        .collect();
+    assert_eq!(kf_entities.len(), keyframes, "{kf_entities:?}");
+    for id in 0..keyframes {
+        let base = format!("/world/keyframes/kf_{id:04}");
+        assert!(has(summary, &base, "Transform3D:translation"));
+        assert!(has(
+            summary,
+            &format!("{base}/frustum"),
+            "Pinhole:image_from_camera"
+        ));
+        let points = &summary[format!("{base}/points")]["elements"];
+        assert!(
+            points["Points3D:positions"].as_u64() > Some(500),
+            "{points}"
+        );
+        assert_eq!(points["Points3D:positions"], points["Points3D:colors"]);
+        let classes = &summary[format!("{base}/classes")]["elements"];
+        assert_eq!(classes["Points3D:class_ids"], points["Points3D:positions"]);
+    }
+    for (entity, component) in [
+        ("/world/keyframe/image/depth", "DepthImage:buffer"),
+        ("/keyframe/uncertainty", "DepthImage:buffer"),
+        (
+            "/world/keyframe/image/segmentation",
+            "SegmentationImage:buffer",
+        ),
+        ("/world/keyframe/image", "EncodedImage:blob"),
+        ("/world/trajectory/estimated", "LineStrips3D:strips"),
+        ("/world/trajectory/ground_truth", "LineStrips3D:strips"),
+        ("/plots/ate/running_m", "Scalars:scalars"),
+    ] {
+        assert!(
+            has(summary, entity, component),
+            "{entity} lacks {component}"
+        );
+    }
+    // The current keyframe's depth: once per keyframe made, each final one, and live updates.
+    assert!(rows(summary, "/world/keyframe/image/depth") >= 2 * keyframes as u64);
+    for plot in ["residual", "good_ratio", "usage"] {
+        assert_eq!(rows(summary, &format!("/plots/tracking/{plot}")), frames);
+    }
+    assert_eq!(rows(summary, "/plots/time/tracking_ms"), frames);
+    let timings = json(&run_dir.join("timings.json"));
+    assert_eq!(
+        rows(summary, "/plots/time/refinement_ms"),
+        timings["refinements"].as_u64().expect("refinements")
+    );
+}
+
+#[test]
+fn rrd_recording_holds_the_run() {
+    let python = python();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("tum-desk", &FRAMES.to_string(), &seq);
+    let out = tmp.path().join("run");
+    let rrd = tmp.path().join("run.rrd");
+    let save = format!("save={}", s(&rrd));
+    let mut args = run_args(&seq, &out);
+    args.extend(["--rerun", &save]);
+    let (ok, stdout, err) = cnnslam(&args);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("dropped 0 images"), "{stdout}");
+    // The normal outputs are all there too.
+    assert!(out.join("trajectory.txt").exists());
+    check_recording(&summary(&python, &rrd), &out);
+
+    // An existing recording is never overwritten.
+    let before = std::fs::read(&rrd).expect("rrd");
+    let (run2, run3) = (tmp.path().join("run2"), tmp.path().join("run3"));
+    let (ok, _, err) = cnnslam(&{
+        let mut a = run_args(&seq, &run2);
+        a.extend(["--rerun", &save]);
+        a
+    });
+    assert!(!ok);
+    assert!(err.contains("exists already"), "{err}");
+    assert!(std::fs::read(&rrd).expect("rrd") == before);
+    let (ok, _, err) = cnnslam(&{
+        let mut a = run_args(&seq, &run3);
+        a.extend(["--rerun", "save"]);
+        a
+    });
+    assert!(!ok);
+    assert!(err.contains("save=FILE.rrd"), "{err}");
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+/// Kills the child process when dropped (a failing test leaves no server behind).
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn wait_for_port(port: u16) {
+    let started = Instant::now();
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "nothing listens on {port}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn streams_live_to_a_running_server() {
+    let python = python();
+    let rerun = rerun_binary(&python);
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("tum-desk", &FRAMES.to_string(), &seq);
+    let port = free_port();
+    let _server = Killed(
+        Command::new(&rerun)
+            .args(["--serve-grpc", "--bind", "127.0.0.1", "--port"])
+            .arg(port.to_string())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("starts rerun --serve-grpc"),
+    );
+    wait_for_port(port);
+    let url = format!("connect=rerun+http://127.0.0.1:{port}/proxy");
+    let out = tmp.path().join("run");
+    let mut args = run_args(&seq, &out);
+    args.extend(["--rerun", &url]);
+    let (ok, _, err) = cnnslam(&args);
+    assert!(ok, "{err}");
+
+    // What the server received, fetched by a second client that saves it (the server keeps
+    // the stream for late viewers).
+    let got = tmp.path().join("received.rrd");
+    let client_port = free_port();
+    let client = Killed(
+        Command::new(&rerun)
+            .arg("--connect")
+            .arg(format!("rerun+http://127.0.0.1:{port}/proxy"))
+            .arg("--save")
+            .arg(&got)
+            .args(["--bind", "127.0.0.1", "--port"])
+            .arg(client_port.to_string())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("starts rerun --connect --save"),
+    );
+    // Done when the file has stopped growing for two seconds.
+    let (started, mut last, mut stable_since) = (Instant::now(), 0, Instant::now());
+    loop {
+        let len = std::fs::metadata(&got).map_or(0, |m| m.len());
+        if len != last {
+            (last, stable_since) = (len, Instant::now());
+        } else if len > 0 && stable_since.elapsed() > Duration::from_secs(2) {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(90),
+            "received only {len} bytes"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    drop(client);
+    check_recording(&summary(&python, &got), &out);
+}
