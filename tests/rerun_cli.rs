@@ -24,27 +24,18 @@ fn python() -> PathBuf {
     )
 }
 
-/// The viewer / server binary that comes with rerun-sdk.
+/// The viewer / server executable that comes with rerun-sdk (the real one, not the Python
+/// wrapper in `bin/`, which would leave its child running when killed).
 fn rerun_binary(python: &Path) -> PathBuf {
-    let bin = python.parent().expect("venv bin").join("rerun");
+    let code =
+        "import os, rerun_cli; print(os.path.join(os.path.dirname(rerun_cli.__file__), 'rerun'))";
+    let bin = PathBuf::from(common::run_python(python, &["-c", code]).trim());
     assert!(bin.exists(), "{} missing from rerun-sdk", bin.display());
     bin
 }
 
 fn summary(python: &Path, rrd: &Path) -> Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/rerun_summary.py");
-    let o = Command::new(python)
-        .arg(script)
-        .arg(rrd)
-        .output()
-        .expect("runs python");
-    assert!(
-        o.status.success(),
-        "reading {}: {}",
-        rrd.display(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).expect("summary json")
+    common::python_summary(python, "rerun_summary.py", rrd)
 }
 
 fn rows(summary: &Value, entity: &str) -> u64 {
@@ -222,6 +213,112 @@ fn wait_for_port(port: u16) {
     }
 }
 
+/// What a Rerun server received, saved by a second client that connects to it (the server
+/// keeps the stream for late viewers); done when the file has stopped growing for 2 s.
+fn received(rerun: &Path, port: u16, got: &Path) {
+    let client_port = free_port();
+    let client = Killed(
+        Command::new(rerun)
+            .arg("--connect")
+            .arg(format!("rerun+http://127.0.0.1:{port}/proxy"))
+            .arg("--save")
+            .arg(got)
+            .args(["--bind", "127.0.0.1", "--port"])
+            .arg(client_port.to_string())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("starts rerun --connect --save"),
+    );
+    let (started, mut last, mut stable_since) = (Instant::now(), 0, Instant::now());
+    loop {
+        let len = std::fs::metadata(got).map_or(0, |m| m.len());
+        if len != last {
+            (last, stable_since) = (len, Instant::now());
+        } else if len > 0 && stable_since.elapsed() > Duration::from_secs(2) {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(90),
+            "received only {len} bytes"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    drop(client);
+}
+
+/// `--rerun spawn` starts `rerun` from the PATH (here a stand-in that starts the real one as a
+/// headless gRPC server, as there is no display) and streams to it.
+#[test]
+fn spawns_a_viewer_and_streams_to_it() {
+    let _port = DEFAULT_PORT_USERS
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let python = python();
+    let rerun = rerun_binary(&python);
+    assert!(
+        TcpStream::connect(("127.0.0.1", cnnslam_viz::DEFAULT_PORT)).is_err(),
+        "something listens on Rerun's default port already"
+    );
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("tum-desk", &FRAMES.to_string(), &seq);
+    let bin = tmp.path().join("bin");
+    std::fs::create_dir_all(&bin).expect("bin");
+    let pid = tmp.path().join("viewer.pid");
+    let args = tmp.path().join("viewer.args");
+    // The SDK asks for `--version` first; then the server runs detached, so it must not hold
+    // cnnslam's output pipes open.
+    let script = format!(
+        "#!/bin/sh\nif [ \"$1\" = --version ]; then exec '{real}' --version; fi\n\
+         echo \"$@\" > '{}'\necho $$ > '{}'\n\
+         exec '{real}' --serve-grpc --bind 127.0.0.1 --port {} > /dev/null 2>&1 < /dev/null\n",
+        args.display(),
+        pid.display(),
+        cnnslam_viz::DEFAULT_PORT,
+        real = rerun.display(),
+    );
+    let stand_in = bin.join("rerun");
+    std::fs::write(&stand_in, script).expect("stand-in");
+    Command::new("chmod")
+        .arg("+x")
+        .arg(&stand_in)
+        .status()
+        .expect("chmod");
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let out = tmp.path().join("run");
+    let mut run = run_args(&seq, &out);
+    run.extend(["--rerun", "spawn"]);
+    let o = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
+        .args(&run)
+        .env("PATH", path)
+        .output()
+        .expect("runs cnnslam");
+    let server_pid = std::fs::read_to_string(&pid).unwrap_or_default();
+    let _server = KilledPid(server_pid.trim().to_owned());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let spawned_with = std::fs::read_to_string(&args).expect("the stand-in was started");
+    assert!(spawned_with.contains("--port"), "{spawned_with}");
+    let got = tmp.path().join("received.rrd");
+    received(&rerun, cnnslam_viz::DEFAULT_PORT, &got);
+    check_recording(&summary(&python, &got), &out);
+}
+
+/// Kills a process by id when dropped.
+struct KilledPid(String);
+
+impl Drop for KilledPid {
+    fn drop(&mut self) {
+        if !self.0.is_empty() {
+            let _ = Command::new("kill").arg(&self.0).status();
+        }
+    }
+}
+
 #[test]
 fn streams_live_to_a_running_server() {
     let python = python();
@@ -247,38 +344,31 @@ fn streams_live_to_a_running_server() {
     let (ok, _, err) = cnnslam(&args);
     assert!(ok, "{err}");
 
-    // What the server received, fetched by a second client that saves it (the server keeps
-    // the stream for late viewers).
     let got = tmp.path().join("received.rrd");
-    let client_port = free_port();
-    let client = Killed(
-        Command::new(&rerun)
-            .arg("--connect")
-            .arg(format!("rerun+http://127.0.0.1:{port}/proxy"))
-            .arg("--save")
-            .arg(&got)
-            .args(["--bind", "127.0.0.1", "--port"])
-            .arg(client_port.to_string())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("starts rerun --connect --save"),
-    );
-    // Done when the file has stopped growing for two seconds.
-    let (started, mut last, mut stable_since) = (Instant::now(), 0, Instant::now());
-    loop {
-        let len = std::fs::metadata(&got).map_or(0, |m| m.len());
-        if len != last {
-            (last, stable_since) = (len, Instant::now());
-        } else if len > 0 && stable_since.elapsed() > Duration::from_secs(2) {
-            break;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(90),
-            "received only {len} bytes"
-        );
-        std::thread::sleep(Duration::from_millis(200));
-    }
-    drop(client);
+    received(&rerun, port, &got);
     check_recording(&summary(&python, &got), &out);
+}
+
+/// The tests that use Rerun's default port (the demo looks for a viewer there, `spawn` starts
+/// one there) run one at a time.
+static DEFAULT_PORT_USERS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The main job: `cnnslam demo` renders, runs with the shipped network, scores and records.
+#[test]
+fn demo_records_its_run() {
+    let _port = DEFAULT_PORT_USERS
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let python = python();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("demo");
+    let (ok, stdout, err) = cnnslam(&["demo", "--frames", "20", "--out", s(&out)]);
+    assert!(ok, "{err}");
+    assert!(err.contains("keyframe depth: cnn"), "{err}");
+    assert!(stdout.contains("ATE:"), "{stdout}");
+    assert!(stdout.contains("demo: keyframe depth"), "{stdout}");
+    let summary = summary(&python, &out.join("run.rrd"));
+    assert_eq!(rows(&summary, "/world/camera"), 20);
+    assert!(rows(&summary, "/world/trajectory/ground_truth") > 0);
+    assert!(out.join("run/trajectory.txt").exists());
 }

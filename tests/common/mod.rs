@@ -122,3 +122,26 @@ pub fn python_with(name: &str, requirements: &[&str], check: &str, override_var:
     );
     python
 }
+
+/// Runs `python ARGS…`, which must succeed; its stdout.
+pub fn run_python(python: &Path, args: &[&str]) -> String {
+    let o = Command::new(python)
+        .args(args)
+        .output()
+        .expect("runs python");
+    assert!(
+        o.status.success(),
+        "python {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A JSON summary a test script prints about `file` (`tests/SCRIPT`).
+pub fn python_summary(python: &Path, script: &str, file: &Path) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests")
+        .join(script);
+    let out = run_python(python, &[s(&script), s(file)]);
+    serde_json::from_str(&out).expect("summary json")
+}

@@ -1,6 +1,7 @@
 //! `cnnslam demo`: the main job on an embedded default — render a synthetic sequence, run SLAM
-//! on it (keyframe depth from the degraded ground truth until the network lands, fused and
-//! refined by stereo) and score the trajectory and the keyframe depth.
+//! on it (keyframe depth from the shipped network, fused and refined by stereo), record it for
+//! Rerun (and stream it live when a viewer is listening) and score the trajectory and the
+//! keyframe depth.
 
 use std::path::{Path, PathBuf};
 
@@ -11,6 +12,7 @@ use cnnslam_synth::{preset, Synthesizer};
 
 use crate::predictors::{Labels, Source};
 use crate::run::{run_to_folder, RunArgs};
+use cnnslam_viz::{RerunTarget, DEFAULT_CONNECT_URL, DEFAULT_PORT};
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
@@ -20,9 +22,19 @@ pub struct DemoArgs {
     /// Number of frames to render.
     #[arg(long, default_value_t = 150)]
     pub frames: usize,
-    /// Preset of the synthetic suite.
-    #[arg(long, default_value = "office0")]
+    /// Preset of the synthetic suite (default: a synthetic room seen along the real camera path
+    /// of TUM fr1/xyz).
+    #[arg(long, default_value = "tum-xyz")]
     pub preset: String,
+    /// Keyframe depth: the shipped network (default) or any `cnnslam run --depth` source.
+    #[arg(long, default_value = "cnn", value_parser = crate::predictors::parse_source)]
+    pub depth: Source,
+}
+
+/// Whether a Rerun viewer listens at the default address (then the demo streams to it).
+fn viewer_listening() -> bool {
+    let address = std::net::SocketAddr::from(([127, 0, 0, 1], DEFAULT_PORT));
+    std::net::TcpStream::connect_timeout(&address, std::time::Duration::from_millis(200)).is_ok()
 }
 
 /// `./out/demo`, or `./out/demo-2`, … — the first that does not exist yet.
@@ -54,12 +66,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         sequence.display()
     );
     crate::synth::write_sequence(&synth, &sequence, Layout::Tum, false)?;
+    let live = viewer_listening();
     let run = RunArgs {
-        dataset: sequence.clone(),
+        dataset: Some(sequence.clone()),
+        mcap_in: None,
+        topics: crate::bag::TopicArgs::default(),
         format: None,
         calib: None,
         out: out.join("run"),
-        depth: Source::DegradedGt,
+        depth: args.depth.clone(),
         labels: Labels::Auto,
         no_refine: false,
         no_cnn: false,
@@ -71,9 +86,23 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         affine_brightness: false,
         max_frames: None,
         quiet: false,
-        viz: crate::visualise::VizArgs::default(),
+        viz: crate::visualise::VizArgs {
+            rerun: std::iter::once(RerunTarget::Save(out.join("run.rrd")))
+                .chain(live.then(|| RerunTarget::Connect(DEFAULT_CONNECT_URL.to_owned())))
+                .collect(),
+            mcap: None,
+        },
     };
-    eprintln!("demo: running SLAM on it into {}", run.out.display());
+    eprintln!(
+        "demo: running SLAM on it into {} (keyframe depth: {}){}",
+        run.out.display(),
+        args.depth.name(),
+        if live {
+            ", streaming to the Rerun viewer at 127.0.0.1:9876"
+        } else {
+            ""
+        }
+    );
     run_to_folder(&run)?;
     let report = crate::eval::score_run(&sequence, &run.out)?;
     if let (Some(refined), Some(raw)) = (&report.depth, &report.prediction_depth) {
@@ -86,7 +115,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         );
     }
     crate::say!(
-        "demo: score it again or plot it with `cnnslam eval --dataset {} --run {} --plots {}`",
+        "demo: watch it with `rerun {}`; score it again or plot it with `cnnslam eval --dataset {} --run {} --plots {}`",
+        out.join("run.rrd").display(),
         sequence.display(),
         run.out.display(),
         out.join("plots").display()

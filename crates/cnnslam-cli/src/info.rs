@@ -25,7 +25,7 @@ impl From<FormatArg> for Format {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// The dataset folder.
+    /// The dataset folder, or a ROS 2 bag (`.mcap`).
     pub dataset: PathBuf,
     /// The layout (detected when omitted).
     #[arg(long, value_enum)]
@@ -79,6 +79,15 @@ pub fn describe(info: &SequenceInfo) -> String {
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {
+    if args.dataset.is_file()
+        && args
+            .dataset
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+    {
+        crate::say!("{}", crate::bag::describe(&args.dataset)?.trim_end());
+        return Ok(());
+    }
     let options = OpenOptions {
         format: args.format.map(Format::from),
         calibration: args.calib.clone(),

@@ -14,6 +14,7 @@ macro_rules! say {
 }
 pub(crate) use say;
 
+mod bag;
 mod demo;
 mod eval;
 mod info;

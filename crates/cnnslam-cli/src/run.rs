@@ -17,9 +17,19 @@ use crate::predictors::{parse_labels, parse_source, Labels, Source};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// The dataset folder.
-    #[arg(long)]
-    pub dataset: PathBuf,
+    /// The dataset folder (TUM RGB-D, ICL-NUIM, images).
+    #[arg(long, required_unless_present = "mcap_in")]
+    pub dataset: Option<PathBuf>,
+    /// A ROS 2 bag (MCAP) instead of a dataset folder; needs --image-topic.
+    #[arg(
+        long,
+        value_name = "BAG.mcap",
+        conflicts_with = "dataset",
+        requires = "image_topic"
+    )]
+    pub mcap_in: Option<PathBuf>,
+    #[command(flatten)]
+    pub topics: crate::bag::TopicArgs,
     /// The layout (detected when omitted).
     #[arg(long, value_enum)]
     pub format: Option<FormatArg>,
@@ -125,17 +135,29 @@ pub(crate) fn check_out(out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))
 }
 
-/// Runs the system and writes the run folder; returns the output and the ATE (SE(3)) if known.
-pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
-    let config = load_config(args)?;
-    let predictor = crate::predictors::open(&args.depth, &args.labels, &config)?;
-    check_out(&args.out)?;
+/// The dataset folder or the bag, and its path.
+fn open_input(args: &RunArgs) -> Result<(Box<dyn Sequence>, PathBuf)> {
+    if let Some(bag) = &args.mcap_in {
+        let sequence = crate::bag::open(bag, &args.topics, args.calib.as_deref())?;
+        return Ok((Box::new(sequence), bag.clone()));
+    }
+    let Some(dataset) = &args.dataset else {
+        bail!("give --dataset DIR or --mcap-in BAG.mcap");
+    };
     let options = OpenOptions {
         format: args.format.map(Format::from),
         calibration: args.calib.clone(),
         ..OpenOptions::default()
     };
-    let mut sequence = open(&args.dataset, &options)?;
+    Ok((Box::new(open(dataset, &options)?), dataset.clone()))
+}
+
+/// Runs the system and writes the run folder; returns the output and the ATE (SE(3)) if known.
+pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
+    let config = load_config(args)?;
+    let predictor = crate::predictors::open(&args.depth, &args.labels, &config)?;
+    check_out(&args.out)?;
+    let (mut sequence, input) = open_input(args)?;
     let needs_truth = args.no_cnn || args.depth.needs_truth() || args.labels.needs_truth();
     if needs_truth && !sequence.info().has_depth {
         let who = if args.depth.needs_truth() {
@@ -147,7 +169,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         };
         bail!(
             "{}: {who} needs ground-truth depth, and the dataset has none",
-            args.dataset.display(),
+            input.display(),
         );
     }
     sequence.set_load(Load {
@@ -161,7 +183,10 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     let mut write_error: Option<anyhow::Error> = None;
     let info = sequence.info().clone();
     let ground_truth = sequence.ground_truth();
-    let total = args.max_frames.unwrap_or(usize::MAX).min(sequence.len());
+    let total = args
+        .max_frames
+        .unwrap_or(usize::MAX)
+        .min(sequence.info().frame_count);
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
@@ -185,7 +210,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     }
     let (tap, sink) = viz.unzip();
     let feed = crate::visualise::Feed {
-        inner: Box::new(sequence),
+        inner: sequence,
         left: total,
         tap: tap.clone(),
     };

@@ -1,13 +1,16 @@
 //! `--rerun` and `--mcap` of `cnnslam run`: the live view and the recordings, fed on their own
 //! sink thread (`cnnslam_viz`).
 
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::Result;
 use clap::Args;
 use cnnslam_core::Frame;
 use cnnslam_dataset::{Sequence, SequenceInfo};
-use cnnslam_viz::{Backend, PointOptions, RerunLog, RerunTarget, RunStart, SinkThread, Visualiser};
+use cnnslam_viz::{
+    Backend, McapLog, PointOptions, RerunLog, RerunTarget, RunStart, SinkThread, Visualiser,
+};
 
 /// Live keyframe depth is reported every this many refinements while visualising.
 pub const KEYFRAME_UPDATES: usize = 10;
@@ -18,12 +21,16 @@ pub struct VizArgs {
     /// running one, default rerun+http://127.0.0.1:9876/proxy), `save=FILE.rrd` (a recording).
     #[arg(long, value_name = "TARGET")]
     pub rerun: Vec<RerunTarget>,
+    /// Write the run for Foxglove: poses, transforms, calibration, map points and keyframe
+    /// images in an MCAP file (refused if it exists).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub mcap: Option<PathBuf>,
 }
 
 impl VizArgs {
     #[must_use]
     pub fn any(&self) -> bool {
-        !self.rerun.is_empty()
+        !self.rerun.is_empty() || self.mcap.is_some()
     }
 }
 
@@ -44,6 +51,9 @@ pub fn start(
             &args.rerun,
             PointOptions::default(),
         )?));
+    }
+    if let Some(path) = &args.mcap {
+        backends.push(Box::new(McapLog::create(path, PointOptions::default())?));
     }
     let run = RunStart {
         name: info.root.display().to_string(),
@@ -86,5 +96,6 @@ pub fn written(args: &VizArgs) -> Vec<String> {
             RerunTarget::Save(p) => Some(format!("Rerun recording {}", p.display())),
             RerunTarget::Connect(_) | RerunTarget::Spawn => None,
         })
+        .chain(args.mcap.iter().map(|p| format!("MCAP {}", p.display())))
         .collect()
 }

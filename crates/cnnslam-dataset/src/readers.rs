@@ -62,6 +62,10 @@ pub fn open(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         Format::Tum => open_tum(root, options),
         Format::Icl => open_icl(root, options),
         Format::Folder => open_folder(root, options),
+        Format::RosBag => Err(DatasetError::sequence(
+            root,
+            "a ROS 2 bag is opened with --mcap-in, not as a dataset folder",
+        )),
     }
 }
 

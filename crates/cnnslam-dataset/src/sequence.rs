@@ -17,6 +17,8 @@ pub enum Format {
     Icl,
     /// A folder of images plus a calibration file.
     Folder,
+    /// A ROS 2 bag in MCAP (`cnnslam-bag`).
+    RosBag,
 }
 
 impl Format {
@@ -26,6 +28,7 @@ impl Format {
             Self::Tum => "TUM RGB-D",
             Self::Icl => "ICL-NUIM (TUM-compatible)",
             Self::Folder => "image folder",
+            Self::RosBag => "ROS 2 bag (MCAP)",
         }
     }
 }
@@ -61,6 +64,12 @@ pub trait Sequence: Send {
     fn info(&self) -> &SequenceInfo;
     /// The next frame, `None` at the end.
     fn next_frame(&mut self) -> Option<Result<Frame>>;
+    /// Ground-truth camera-to-world poses with their stamps (empty when there are none).
+    fn ground_truth(&self) -> Vec<(f64, Pose)> {
+        Vec::new()
+    }
+    /// Chooses which ground-truth images later frames carry (sources without them ignore it).
+    fn set_load(&mut self, _load: Load) {}
 }
 
 /// Where one frame's files are.
@@ -256,5 +265,13 @@ impl Sequence for FileSequence {
         }
         self.cursor += 1;
         Some(self.frame(self.cursor - 1))
+    }
+
+    fn ground_truth(&self) -> Vec<(f64, Pose)> {
+        FileSequence::ground_truth(self)
+    }
+
+    fn set_load(&mut self, load: Load) {
+        FileSequence::set_load(self, load);
     }
 }

@@ -8,6 +8,8 @@
 mod backend;
 mod encode;
 mod error;
+mod foxglove;
+mod mcap_log;
 mod points;
 mod rerun_layout;
 mod rerun_log;
@@ -16,7 +18,8 @@ mod timeline;
 
 pub use backend::{Backend, RunStart};
 pub use error::VizError;
+pub use mcap_log::McapLog;
 pub use points::{keyframe_points, MapPoints, PointOptions};
-pub use rerun_log::{RerunLog, RerunTarget, DEFAULT_CONNECT_URL};
+pub use rerun_log::{RerunLog, RerunTarget, DEFAULT_CONNECT_URL, DEFAULT_PORT};
 pub use sink::{SinkReport, SinkThread, Visualiser};
 pub use timeline::TimeStamp;

@@ -41,6 +41,9 @@ use crate::timeline::TimeStamp;
 /// Where a running viewer listens by default.
 pub const DEFAULT_CONNECT_URL: &str = re_sdk::DEFAULT_CONNECT_URL;
 
+/// The port of [`DEFAULT_CONNECT_URL`] (on 127.0.0.1).
+pub const DEFAULT_PORT: u16 = re_sdk::DEFAULT_SERVER_PORT;
+
 /// How long closing waits for a viewer to take what is still queued.
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(10);
 

@@ -1,0 +1,174 @@
+//! Messages of an MCAP file in file order, streamed from disk (the whole bag is never in
+//! memory): `mcap`'s sans-io linear reader fed from the file, chunks decompressed as they come.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+
+use crate::error::BagError;
+
+/// One message with the names of what it is.
+#[derive(Clone, Debug)]
+pub struct BagMessage {
+    pub topic: String,
+    /// The schema's name (`sensor_msgs/msg/Image`).
+    pub schema: String,
+    /// The channel's message encoding (`cdr` for ROS 2).
+    pub encoding: String,
+    /// Position among its topic's messages, from 0.
+    pub index: usize,
+    /// Nanoseconds.
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+struct ChannelInfo {
+    topic: String,
+    schema_id: u16,
+    encoding: String,
+}
+
+/// Reads a bag's messages from start to end.
+pub struct BagReader {
+    path: PathBuf,
+    file: File,
+    reader: LinearReader,
+    schemas: HashMap<u16, String>,
+    channels: HashMap<u16, ChannelInfo>,
+    counts: HashMap<u16, usize>,
+    /// Messages read so far (for errors).
+    read: usize,
+}
+
+impl BagReader {
+    pub fn open(path: &Path) -> Result<Self, BagError> {
+        let file = File::open(path).map_err(|e| BagError::file(path, &e))?;
+        Ok(Self {
+            path: path.to_owned(),
+            file,
+            reader: LinearReader::new(),
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            counts: HashMap::new(),
+            read: 0,
+        })
+    }
+
+    /// The next message, `None` at the end of the file.
+    pub fn next_message(&mut self) -> Option<Result<BagMessage, BagError>> {
+        loop {
+            let event = match self.reader.next_event()? {
+                Ok(e) => e,
+                Err(e) => return Some(Err(self.corrupt(&e))),
+            };
+            match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    let buffer = self.reader.insert(need);
+                    match self.file.read(buffer) {
+                        Ok(n) => self.reader.notify_read(n),
+                        Err(e) => return Some(Err(BagError::file(&self.path, &e))),
+                    }
+                }
+                LinearReadEvent::Record { opcode, data } => {
+                    let record = match mcap::parse_record(opcode, data) {
+                        Ok(r) => r,
+                        Err(e) => {
+                            let error = format!("{e}");
+                            return Some(Err(self.corrupt(&error)));
+                        }
+                    };
+                    match record {
+                        Record::Schema { header, .. } => {
+                            self.schemas.insert(header.id, header.name);
+                        }
+                        Record::Channel(c) => {
+                            self.channels.insert(
+                                c.id,
+                                ChannelInfo {
+                                    topic: c.topic,
+                                    schema_id: c.schema_id,
+                                    encoding: c.message_encoding,
+                                },
+                            );
+                        }
+                        Record::Message { header, data } => {
+                            let Some(channel) = self.channels.get(&header.channel_id) else {
+                                let error = format!(
+                                    "a message on channel {} that was never declared",
+                                    header.channel_id
+                                );
+                                return Some(Err(self.corrupt(&error)));
+                            };
+                            let count = self.counts.entry(header.channel_id).or_insert(0);
+                            let message = BagMessage {
+                                topic: channel.topic.clone(),
+                                schema: self
+                                    .schemas
+                                    .get(&channel.schema_id)
+                                    .cloned()
+                                    .unwrap_or_default(),
+                                encoding: channel.encoding.clone(),
+                                index: *count,
+                                log_time: header.log_time,
+                                data: data.into_owned(),
+                            };
+                            *count += 1;
+                            self.read += 1;
+                            return Some(Ok(message));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+
+    fn corrupt(&self, e: &dyn std::fmt::Display) -> BagError {
+        BagError::Corrupt {
+            path: self.path.display().to_string(),
+            after: self.read,
+            message: e.to_string(),
+        }
+    }
+}
+
+/// A topic of a bag: its message type and how many messages it has.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TopicInfo {
+    pub topic: String,
+    pub schema: String,
+    pub encoding: String,
+    pub messages: usize,
+    /// First and last log time, ns.
+    pub first_ns: u64,
+    pub last_ns: u64,
+}
+
+/// Every topic of the bag, in order of first appearance (reads the whole file).
+pub fn list_topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
+    let mut reader = BagReader::open(path)?;
+    let mut topics: Vec<TopicInfo> = Vec::new();
+    while let Some(m) = reader.next_message() {
+        let m = m?;
+        match topics.iter_mut().find(|t| t.topic == m.topic) {
+            Some(t) => {
+                t.messages += 1;
+                t.first_ns = t.first_ns.min(m.log_time);
+                t.last_ns = t.last_ns.max(m.log_time);
+            }
+            None => topics.push(TopicInfo {
+                topic: m.topic,
+                schema: m.schema,
+                encoding: m.encoding,
+                messages: 1,
+                first_ns: m.log_time,
+                last_ns: m.log_time,
+            }),
+        }
+    }
+    Ok(topics)
+}

@@ -1,0 +1,454 @@
+//! A ROS 2 bag as a [`Sequence`]: a first pass over the file finds the topics, the calibration,
+//! every image's stamp and the ground-truth poses; frames are then decoded one by one from a
+//! second, streaming pass.
+
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::path::{Path, PathBuf};
+
+use cnnslam_core::{associate, associate_nearest, Calibration, Frame, Pose, UndistortMap};
+use cnnslam_dataset::{DatasetError, Format, Load, Sequence, SequenceInfo};
+use nalgebra::{Quaternion, Translation3, UnitQuaternion};
+use serde::Deserialize;
+
+use crate::decode;
+use crate::error::BagError;
+use crate::messages::{decode as cdr, CameraInfo, CompressedImage, Header, Image, PoseStamped};
+use crate::reader::{list_topics, BagMessage, BagReader, TopicInfo};
+
+const IMAGE: &str = "sensor_msgs/msg/Image";
+const COMPRESSED: &str = "sensor_msgs/msg/CompressedImage";
+const CAMERA_INFO: &str = "sensor_msgs/msg/CameraInfo";
+const POSE: &str = "geometry_msgs/msg/PoseStamped";
+
+/// Largest |Δt| between an image and its depth or ground-truth pose (TUM's association window).
+const MAX_DT: f64 = 0.02;
+
+/// Which topics make the sequence.
+#[derive(Clone, Debug, Default)]
+pub struct BagOptions {
+    /// `sensor_msgs/msg/Image` or `CompressedImage`.
+    pub image_topic: String,
+    /// `sensor_msgs/msg/CameraInfo`; when omitted, the bag's only CameraInfo topic.
+    pub camera_info_topic: Option<String>,
+    /// Registered depth (`16UC1` mm or `32FC1` m), for `--depth gt`.
+    pub depth_topic: Option<String>,
+    /// Ground-truth camera-to-world poses (`geometry_msgs/msg/PoseStamped`).
+    pub pose_topic: Option<String>,
+    /// A calibration that overrides (or stands in for) the CameraInfo.
+    pub calibration: Option<Calibration>,
+}
+
+/// Only the header of a stamped message (the rest is not decoded in the first pass).
+#[derive(Deserialize)]
+struct Stamped {
+    header: Header,
+}
+
+/// A frame of the bag: its image message's place and what goes with it.
+#[derive(Clone, Debug)]
+struct FrameIndex {
+    timestamp: f64,
+    depth: Option<usize>,
+    pose: Option<Pose>,
+}
+
+/// A ROS 2 bag read as a sequence.
+pub struct BagSequence {
+    info: SequenceInfo,
+    path: PathBuf,
+    options: BagOptions,
+    frames: Vec<FrameIndex>,
+    ground_truth: Vec<(f64, Pose)>,
+    undistort: Option<UndistortMap>,
+    load: Load,
+    /// The second pass: messages in file order.
+    stream: Option<BagReader>,
+    next: usize,
+    /// Images read but waiting for their depth, and depth read before its image.
+    waiting: VecDeque<(usize, Frame)>,
+    depth_read: HashMap<usize, cnnslam_core::DepthImage>,
+    /// The depth messages some frame is matched to.
+    depth_used: HashSet<usize>,
+}
+
+fn message_error(path: &Path, m: &BagMessage, message: impl Into<String>) -> BagError {
+    BagError::Message {
+        path: path.display().to_string(),
+        topic: m.topic.clone(),
+        index: m.index,
+        message: message.into(),
+    }
+}
+
+fn stamp(path: &Path, m: &BagMessage) -> Result<f64, BagError> {
+    let s: Stamped = cdr(&m.data).map_err(|e| message_error(path, m, e))?;
+    #[allow(clippy::cast_precision_loss)]
+    Ok(s.header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9))
+}
+
+fn pose_of(p: &PoseStamped) -> Pose {
+    let (t, q) = (p.pose.position, p.pose.orientation);
+    Pose::from_parts(
+        Translation3::new(t.x, t.y, t.z),
+        UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z)),
+    )
+}
+
+/// The topic named `name`, of one of `schemas`, or an error listing what the bag has.
+fn find_topic<'a>(
+    path: &Path,
+    topics: &'a [TopicInfo],
+    name: &str,
+    schemas: &[&str],
+    flag: &str,
+) -> Result<&'a TopicInfo, BagError> {
+    let listing = || {
+        topics
+            .iter()
+            .map(|t| format!("{} ({}, {} messages)", t.topic, t.schema, t.messages))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let topic = topics
+        .iter()
+        .find(|t| t.topic == name)
+        .ok_or_else(|| BagError::Topics {
+            path: path.display().to_string(),
+            message: format!("{flag} {name}: no such topic; the bag has {}", listing()),
+        })?;
+    if !schemas.contains(&topic.schema.as_str()) || topic.encoding != "cdr" {
+        return Err(BagError::Topics {
+            path: path.display().to_string(),
+            message: format!(
+                "{flag} {name}: the topic carries {} ({}), expected {} (cdr)",
+                topic.schema,
+                topic.encoding,
+                schemas.join(" or ")
+            ),
+        });
+    }
+    Ok(topic)
+}
+
+impl BagSequence {
+    /// Reads the bag once to index it.
+    pub fn open(path: &Path, options: BagOptions) -> Result<Self, BagError> {
+        let topics = list_topics(path)?;
+        let image = find_topic(
+            path,
+            &topics,
+            &options.image_topic,
+            &[IMAGE, COMPRESSED],
+            "--image-topic",
+        )?;
+        let info_topic =
+            match &options.camera_info_topic {
+                Some(t) => Some(find_topic(
+                    path,
+                    &topics,
+                    t,
+                    &[CAMERA_INFO],
+                    "--camera-info-topic",
+                )?),
+                None => {
+                    let all: Vec<&TopicInfo> =
+                        topics.iter().filter(|t| t.schema == CAMERA_INFO).collect();
+                    if all.len() > 1 && options.calibration.is_none() {
+                        return Err(BagError::Topics {
+                            path: path.display().to_string(),
+                            message: format!(
+                            "several CameraInfo topics ({}); choose one with --camera-info-topic",
+                            all.iter().map(|t| t.topic.as_str()).collect::<Vec<_>>().join(", ")
+                        ),
+                        });
+                    }
+                    all.first().copied()
+                }
+            };
+        let depth_topic = match &options.depth_topic {
+            Some(t) => Some(
+                find_topic(path, &topics, t, &[IMAGE], "--depth-topic")?
+                    .topic
+                    .clone(),
+            ),
+            None => None,
+        };
+        let pose_topic = match &options.pose_topic {
+            Some(t) => Some(
+                find_topic(path, &topics, t, &[POSE], "--pose-topic")?
+                    .topic
+                    .clone(),
+            ),
+            None => None,
+        };
+        let (image_topic, info_name) = (image.topic.clone(), info_topic.map(|t| t.topic.clone()));
+
+        // First pass: stamps, the calibration, the ground truth.
+        let (mut image_stamps, mut depth_stamps, mut poses) = (Vec::new(), Vec::new(), Vec::new());
+        let mut camera: Option<Calibration> = None;
+        let mut reader = BagReader::open(path)?;
+        while let Some(m) = reader.next_message() {
+            let m = m?;
+            if m.topic == image_topic {
+                image_stamps.push(stamp(path, &m)?);
+            } else if Some(&m.topic) == depth_topic.as_ref() {
+                depth_stamps.push(stamp(path, &m)?);
+            } else if Some(&m.topic) == pose_topic.as_ref() {
+                let p: PoseStamped = cdr(&m.data).map_err(|e| message_error(path, &m, e))?;
+                #[allow(clippy::cast_precision_loss)]
+                let t = p.header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9);
+                poses.push((t, pose_of(&p)));
+            } else if camera.is_none() && Some(&m.topic) == info_name.as_ref() {
+                let c: CameraInfo = cdr(&m.data).map_err(|e| message_error(path, &m, e))?;
+                camera = Some(decode::calibration(&c).map_err(|e| message_error(path, &m, e))?);
+            }
+        }
+        let (raw, source) = match (&options.calibration, camera, &info_name) {
+            (Some(c), _, _) => (*c, "--calib".to_owned()),
+            (None, Some(c), Some(t)) => (c, format!("topic {t}")),
+            _ => {
+                return Err(BagError::Topics {
+                    path: path.display().to_string(),
+                    message:
+                        "no CameraInfo message in the bag: give --camera-info-topic or --calib"
+                            .into(),
+                })
+            }
+        };
+        poses.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let frames = index_frames(&image_stamps, &depth_stamps, &poses);
+        if frames.is_empty() {
+            return Err(BagError::Topics {
+                path: path.display().to_string(),
+                message: format!("{image_topic} has no messages"),
+            });
+        }
+        let undistort = (!raw.distortion.is_none()).then(|| UndistortMap::new(&raw));
+        let depth_used = frames.iter().filter_map(|f| f.depth).collect();
+        let count = |f: fn(&FrameIndex) -> bool| frames.iter().filter(|x| f(x)).count();
+        let (depth_frames, pose_frames) =
+            (count(|f| f.depth.is_some()), count(|f| f.pose.is_some()));
+        let info = SequenceInfo {
+            format: Format::RosBag,
+            root: path.to_owned(),
+            frame_count: frames.len(),
+            duration_secs: frames[frames.len() - 1].timestamp - frames[0].timestamp,
+            calibration: Calibration {
+                distortion: cnnslam_core::Distortion::default(),
+                ..raw
+            },
+            calibration_source: source,
+            undistorting: undistort.is_some(),
+            has_depth: depth_frames > 0,
+            has_poses: pose_frames > 0,
+            has_labels: false,
+            depth_frames,
+            pose_frames,
+            label_frames: 0,
+            notes: vec![format!("images from {image_topic}")],
+        };
+        Ok(Self {
+            info,
+            path: path.to_owned(),
+            options: BagOptions {
+                image_topic,
+                depth_topic,
+                ..options
+            },
+            frames,
+            ground_truth: poses,
+            undistort,
+            load: Load::default(),
+            stream: None,
+            next: 0,
+            waiting: VecDeque::new(),
+            depth_read: HashMap::new(),
+            depth_used,
+        })
+    }
+
+    /// Decodes the next image (and depth) messages until frame `self.next` is complete.
+    fn read_frame(&mut self) -> Result<Option<Frame>, BagError> {
+        if self.stream.is_none() {
+            self.stream = Some(BagReader::open(&self.path)?);
+        }
+        loop {
+            if let Some((index, _)) = self.waiting.front() {
+                let wanted = self.frames[*index].depth.filter(|_| self.load.depth);
+                let ready = wanted.is_none_or(|d| self.depth_read.contains_key(&d));
+                if ready {
+                    let Some((index, mut frame)) = self.waiting.pop_front() else {
+                        continue;
+                    };
+                    frame.depth = wanted.and_then(|d| self.depth_read.remove(&d));
+                    self.next = index + 1;
+                    return Ok(Some(frame));
+                }
+            }
+            let Some(stream) = self.stream.as_mut() else {
+                return Ok(None);
+            };
+            let Some(m) = stream.next_message() else {
+                // The end: frames whose depth never came go without it.
+                return Ok(self.waiting.pop_front().map(|(i, f)| {
+                    self.next = i + 1;
+                    f
+                }));
+            };
+            let m = m?;
+            if m.topic == self.options.image_topic {
+                let index = m.index;
+                let rgb = self.decode_colour(&m)?;
+                let f = &self.frames[index];
+                let frame = Frame {
+                    index,
+                    timestamp: f.timestamp,
+                    name: format!("{:.6}", f.timestamp),
+                    rgb,
+                    depth: None,
+                    labels: None,
+                    world_from_camera: f.pose,
+                };
+                self.waiting.push_back((index, frame));
+            } else if self.load.depth
+                && Some(&m.topic) == self.options.depth_topic.as_ref()
+                && self.depth_used.contains(&m.index)
+            {
+                let msg: Image = cdr(&m.data).map_err(|e| message_error(&self.path, &m, e))?;
+                let d = decode::depth(&msg).map_err(|e| message_error(&self.path, &m, e))?;
+                self.check_size(&m, d.dimensions())?;
+                let d = match &self.undistort {
+                    Some(map) => map.apply_nearest(&d, image::Luma([0.0])),
+                    None => d,
+                };
+                self.depth_read.insert(m.index, d);
+            }
+        }
+    }
+
+    fn decode_colour(&self, m: &BagMessage) -> Result<image::RgbImage, BagError> {
+        let rgb = if m.schema == COMPRESSED {
+            let msg: CompressedImage = cdr(&m.data).map_err(|e| message_error(&self.path, m, e))?;
+            decode::compressed_colour(&msg)
+        } else {
+            let msg: Image = cdr(&m.data).map_err(|e| message_error(&self.path, m, e))?;
+            decode::colour(&msg)
+        }
+        .map_err(|e| message_error(&self.path, m, e))?;
+        self.check_size(m, rgb.dimensions())?;
+        Ok(match &self.undistort {
+            Some(map) => map.apply_bilinear(&rgb),
+            None => rgb,
+        })
+    }
+
+    fn check_size(&self, m: &BagMessage, found: (u32, u32)) -> Result<(), BagError> {
+        let k = &self.info.calibration.intrinsics;
+        if found == (k.width, k.height) {
+            return Ok(());
+        }
+        Err(message_error(
+            &self.path,
+            m,
+            format!(
+                "{}×{} image, but the calibration ({}) is {}×{}",
+                found.0, found.1, self.info.calibration_source, k.width, k.height
+            ),
+        ))
+    }
+}
+
+/// Each image with its depth (closest stamp within [`MAX_DT`], each depth used once) and its
+/// ground-truth pose (nearest stamp within [`MAX_DT`]).
+fn index_frames(images: &[f64], depths: &[f64], poses: &[(f64, Pose)]) -> Vec<FrameIndex> {
+    let mut frames: Vec<FrameIndex> = images
+        .iter()
+        .map(|&timestamp| FrameIndex {
+            timestamp,
+            depth: None,
+            pose: None,
+        })
+        .collect();
+    for m in associate(images, depths, MAX_DT, 0.0) {
+        frames[m.first].depth = Some(m.second);
+    }
+    let stamps: Vec<f64> = poses.iter().map(|p| p.0).collect();
+    for m in associate_nearest(&stamps, images, MAX_DT, 0.0) {
+        frames[m.second].pose = Some(poses[m.first].1);
+    }
+    frames
+}
+
+impl Sequence for BagSequence {
+    fn info(&self) -> &SequenceInfo {
+        &self.info
+    }
+
+    fn next_frame(&mut self) -> Option<cnnslam_dataset::Result<Frame>> {
+        if self.next >= self.frames.len() && self.waiting.is_empty() {
+            return None;
+        }
+        match self.read_frame() {
+            Ok(f) => f.map(Ok),
+            Err(e) => {
+                // Nothing more after an error.
+                self.next = self.frames.len();
+                self.waiting.clear();
+                Some(Err(DatasetError::from(e)))
+            }
+        }
+    }
+
+    /// The ground-truth poses of the pose topic (all of them, not only those matched to frames).
+    fn ground_truth(&self) -> Vec<(f64, Pose)> {
+        self.ground_truth.clone()
+    }
+
+    fn set_load(&mut self, load: Load) {
+        self.load = load;
+    }
+}
+
+impl From<BagError> for DatasetError {
+    fn from(e: BagError) -> Self {
+        let (path, message) = match &e {
+            BagError::File { path, message } | BagError::Topics { path, message } => {
+                (path.clone(), message.clone())
+            }
+            BagError::Corrupt { path, .. } | BagError::Message { path, .. } => {
+                let full = e.to_string();
+                let message = full
+                    .strip_prefix(&format!("{path}: "))
+                    .unwrap_or(&full)
+                    .to_owned();
+                (path.clone(), message)
+            }
+        };
+        DatasetError::Sequence {
+            path: PathBuf::from(path),
+            message,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn images_get_the_nearest_depth_and_pose_within_the_window() {
+        let images = [0.0, 0.033, 0.066, 0.1];
+        let depths = [0.001, 0.035, 0.2];
+        let poses: Vec<(f64, Pose)> = [0.005, 0.06, 0.5]
+            .iter()
+            .map(|&t| (t, Pose::translation(t, 0.0, 0.0)))
+            .collect();
+        let f = index_frames(&images, &depths, &poses);
+        assert_eq!(
+            f.iter().map(|f| f.depth).collect::<Vec<_>>(),
+            vec![Some(0), Some(1), None, None]
+        );
+        let xs: Vec<Option<f64>> = f.iter().map(|f| f.pose.map(|p| p.translation.x)).collect();
+        assert_eq!(xs, vec![Some(0.005), None, Some(0.06), None]);
+    }
+}

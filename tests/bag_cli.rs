@@ -1,0 +1,391 @@
+//! ROS 2 bags (MCAP) in and Foxglove MCAP out, checked with the Python `mcap` and
+//! `mcap-ros2-support` packages (in a virtualenv the test makes, or `CNNSLAM_MCAP_PYTHON`):
+//! fixture bags are made from synthetic TUM sequences by `datasets-scripts/tum_to_bag.py`.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{cnnslam, json, s, synth_small as synth};
+use serde_json::Value;
+
+const FRAMES: usize = 40;
+
+fn python() -> PathBuf {
+    common::python_with(
+        "mcap-venv",
+        &["mcap==1.6.0", "mcap-ros2-support==0.6.0", "pillow", "numpy"],
+        "mcap_ros2.writer, PIL, numpy",
+        "CNNSLAM_MCAP_PYTHON",
+    )
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+use common::run_python as py;
+
+/// The intrinsics `cnnslam info` reports, as the script's flags.
+fn intrinsics(seq: &Path) -> Vec<String> {
+    let (ok, out, err) = cnnslam(&["info", s(seq)]);
+    assert!(ok, "{err}");
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("intrinsics"))
+        .expect("intrinsics line");
+    let words: Vec<&str> = line.split_whitespace().collect();
+    // intrinsics fx V fy V cx V cy V
+    (1..words.len())
+        .step_by(2)
+        .flat_map(|i| [format!("--{}", words[i]), words[i + 1].to_owned()])
+        .collect()
+}
+
+fn make_bag(python: &Path, seq: &Path, bag: &Path, extra: &[&str]) {
+    let script = repo().join("datasets-scripts/tum_to_bag.py");
+    let k = intrinsics(seq);
+    let mut args = vec![s(&script), s(seq), s(bag)];
+    args.extend(k.iter().map(String::as_str));
+    args.extend(extra);
+    py(python, &args);
+}
+
+fn run_bag<'a>(bag: &'a Path, out: &'a Path, extra: &[&'a str]) -> (bool, String, String) {
+    let mut args = vec![
+        "run",
+        "--mcap-in",
+        s(bag),
+        "--image-topic",
+        "/camera/color/image_raw",
+        "--out",
+        s(out),
+        "--deterministic",
+        "--quiet",
+    ];
+    args.extend(extra);
+    cnnslam(&args)
+}
+
+fn ate(run: &Path) -> f64 {
+    json(&run.join("run.json"))["ate_se3_rmse_m"]
+        .as_f64()
+        .expect("an ATE")
+}
+
+#[test]
+fn runs_on_converted_bags_as_on_the_folder() {
+    let python = python();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("tum-desk", &FRAMES.to_string(), &seq);
+    let bag = tmp.path().join("desk.mcap");
+    make_bag(&python, &seq, &bag, &["--depth", "32FC1", "--poses"]);
+
+    let (ok, out, err) = cnnslam(&["info", s(&bag)]);
+    assert!(ok, "{err}");
+    for line in [
+        "/camera/color/image_raw  sensor_msgs/msg/Image  40 messages",
+        "/camera/color/camera_info  sensor_msgs/msg/CameraInfo  40 messages",
+        "/camera/depth/image_raw  sensor_msgs/msg/Image  40 messages",
+        "/ground_truth/pose  geometry_msgs/msg/PoseStamped  40 messages",
+    ] {
+        assert!(out.contains(line), "{line} not in\n{out}");
+    }
+
+    let folder = tmp.path().join("folder");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&seq),
+        "--out",
+        s(&folder),
+        "--depth",
+        "gt",
+        "--deterministic",
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let from_bag = tmp.path().join("bag");
+    let (ok, stdout, err) = run_bag(
+        &bag,
+        &from_bag,
+        &[
+            "--depth-topic",
+            "/camera/depth/image_raw",
+            "--pose-topic",
+            "/ground_truth/pose",
+            "--depth",
+            "gt",
+        ],
+    );
+    assert!(ok, "{err}");
+    assert!(stdout.contains("tracked 40 frames"), "{stdout}");
+    let (a, b) = (ate(&folder), ate(&from_bag));
+    assert!((a - b).abs() < 2e-3, "folder ATE {a}, bag ATE {b}");
+    assert!(b < 0.05, "{b}");
+
+    // Compressed and other raw encodings decode to the same sequence (JPEG approximately).
+    for (name, extra) in [
+        ("bgr8", &["--encoding", "bgr8"][..]),
+        ("png", &["--compressed", "png"][..]),
+    ] {
+        let variant = tmp.path().join(format!("{name}.mcap"));
+        let mut args = extra.to_vec();
+        args.push("--poses");
+        make_bag(&python, &seq, &variant, &args);
+        let topic = if name == "png" {
+            "/camera/color/image_raw/compressed"
+        } else {
+            "/camera/color/image_raw"
+        };
+        let out = tmp.path().join(format!("run-{name}"));
+        let (ok, _, err) = cnnslam(&[
+            "run",
+            "--mcap-in",
+            s(&variant),
+            "--image-topic",
+            topic,
+            "--pose-topic",
+            "/ground_truth/pose",
+            "--out",
+            s(&out),
+            "--deterministic",
+            "--quiet",
+            "--depth",
+            "cnn",
+        ]);
+        assert!(ok, "{name}: {err}");
+        let reference = tmp.path().join(format!("ref-{name}"));
+        if !reference.exists() {
+            let (ok, _, err) = run_bag(
+                &bag,
+                &reference,
+                &["--pose-topic", "/ground_truth/pose", "--depth", "cnn"],
+            );
+            assert!(ok, "{err}");
+        }
+        // Lossless encodings give the very same run as the rgb8 bag.
+        // (The header names the input; the poses must be the same.)
+        let read = |dir: &Path| {
+            let text = std::fs::read_to_string(dir.join("trajectory.txt")).expect("trajectory");
+            text.lines()
+                .filter(|l| !l.starts_with('#'))
+                .map(str::to_owned)
+                .collect::<Vec<_>>()
+        };
+        assert!(read(&out) == read(&reference), "{name} differs from rgb8");
+    }
+}
+
+#[test]
+fn bad_bags_and_topics_fail_clearly() {
+    let python = python();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("tum-desk", "6", &seq);
+    let bag = tmp.path().join("desk.mcap");
+    make_bag(&python, &seq, &bag, &["--poses"]);
+
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--mcap-in",
+        s(&bag),
+        "--image-topic",
+        "/camera/rgb",
+        "--out",
+        s(&tmp.path().join("a")),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("--image-topic /camera/rgb: no such topic"),
+        "{err}"
+    );
+    assert!(
+        err.contains("/camera/color/image_raw (sensor_msgs/msg/Image, 6 messages)"),
+        "{err}"
+    );
+
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--mcap-in",
+        s(&bag),
+        "--image-topic",
+        "/ground_truth/pose",
+        "--out",
+        s(&tmp.path().join("b")),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("carries geometry_msgs/msg/PoseStamped"),
+        "{err}"
+    );
+
+    // Truncated in the middle: the error says after how many messages.
+    let bytes = std::fs::read(&bag).expect("bag");
+    let cut = tmp.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).expect("write");
+    let (ok, _, err) = run_bag(&cut, &tmp.path().join("c"), &[]);
+    assert!(!ok);
+    assert!(
+        err.contains("cut.mcap: corrupt or truncated MCAP after"),
+        "{err}"
+    );
+
+    // An encoding cnnslam does not read, named with its topic and message index.
+    let odd = tmp.path().join("yuv.mcap");
+    py(
+        &python,
+        &[
+            "-c",
+            r#"
+import sys
+from mcap_ros2.writer import Writer
+T = "int32 sec\nuint32 nanosec"
+H = "builtin_interfaces/Time stamp\nstring frame_id"
+S = "=" * 80
+I = "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n" + S + "\nMSG: std_msgs/Header\n" + H + "\n" + S + "\nMSG: builtin_interfaces/Time\n" + T
+with open(sys.argv[1], "wb") as f:
+    w = Writer(f)
+    s = w.register_msgdef("sensor_msgs/msg/Image", I)
+    for i in range(2):
+        w.write_message("/cam", s, {"header": {"stamp": {"sec": 1, "nanosec": i}, "frame_id": ""},
+            "height": 2, "width": 2, "encoding": "yuv422", "is_bigendian": 0, "step": 4,
+            "data": bytes(8)}, log_time=i)
+    w.finish()
+"#,
+            s(&odd),
+        ],
+    );
+    let calib = tmp.path().join("cam.yaml");
+    std::fs::write(&calib, "fx: 2\nfy: 2\ncx: 1\ncy: 1\nwidth: 2\nheight: 2\n").expect("calib");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--mcap-in",
+        s(&odd),
+        "--image-topic",
+        "/cam",
+        "--calib",
+        s(&calib),
+        "--out",
+        s(&tmp.path().join("d")),
+        "--depth",
+        "cnn",
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("topic /cam, message 0: unsupported image encoding `yuv422`"),
+        "{err}"
+    );
+}
+
+fn summary(python: &Path, mcap: &Path) -> Value {
+    common::python_summary(python, "mcap_summary.py", mcap)
+}
+
+#[test]
+fn mcap_output_is_foxglove_ready() {
+    let python = python();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("tum-desk", &FRAMES.to_string(), &seq);
+    let run = tmp.path().join("run");
+    let file = tmp.path().join("run.mcap");
+    let (ok, stdout, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&seq),
+        "--out",
+        s(&run),
+        "--depth",
+        "degraded-gt",
+        "--deterministic",
+        "--quiet",
+        "--mcap",
+        s(&file),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains(&format!("wrote MCAP {}", file.display())),
+        "{stdout}"
+    );
+    let m = summary(&python, &file);
+    assert!(m["chunk_indexes"].as_u64() > Some(0), "{m}");
+    assert_eq!(m["chunk_compression"], serde_json::json!(["lz4"]));
+    for (topic, schema) in [
+        ("/camera/pose", "foxglove.PoseInFrame"),
+        ("/tf", "foxglove.FrameTransform"),
+        ("/camera/calibration", "foxglove.CameraCalibration"),
+        ("/map", "foxglove.PointCloud"),
+        ("/keyframe/image", "foxglove.CompressedImage"),
+    ] {
+        let c = &m["channels"][topic];
+        assert_eq!(c["schema"], schema, "{topic}");
+        assert_eq!(c["schema_encoding"], "jsonschema");
+        assert_eq!(c["message_encoding"], "json");
+    }
+    let keyframes = json(&run.join("run.json"))["keyframes"]
+        .as_array()
+        .expect("keyframes")
+        .len() as u64;
+    assert!(keyframes >= 2);
+    let stats = &m["statistics"];
+    assert_eq!(stats["/camera/pose"], FRAMES as u64);
+    assert_eq!(stats["/tf"], FRAMES as u64 + keyframes);
+    assert_eq!(stats["/map"], keyframes);
+    assert_eq!(stats["/keyframe/image"], keyframes);
+    assert_eq!(stats["/camera/calibration"], 1);
+    let topics = &m["topics"];
+    assert_eq!(topics["/keyframe/image"]["jpeg"], true);
+    let points = topics["/map"]["points"].as_array().expect("points");
+    assert!(points.iter().all(|n| n.as_u64() > Some(100)), "{points:?}");
+    assert_eq!(
+        topics["/map"]["fields"][3],
+        serde_json::json!(["red", 12, 1])
+    );
+    assert_eq!(topics["/map"]["frames"][0], "keyframe_0");
+    let k = &topics["/camera/calibration"]["K"];
+    let flags = intrinsics(&seq);
+    assert_eq!(k[0].as_f64(), flags[1].parse().ok());
+    // The poses are the trajectory's.
+    let trajectory = std::fs::read_to_string(run.join("trajectory.txt")).expect("trajectory");
+    let rows: Vec<Vec<f64>> = trajectory
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            l.split_whitespace()
+                .map(|v| v.parse().expect("number"))
+                .collect()
+        })
+        .collect();
+    let positions = topics["/camera/pose"]["positions"]
+        .as_array()
+        .expect("positions");
+    assert_eq!(positions.len(), rows.len());
+    for (p, r) in positions.iter().zip(&rows) {
+        for i in 0..3 {
+            let got = p[i].as_f64().expect("coordinate");
+            assert!((got - r[i + 1]).abs() < 1e-6, "{p} vs {r:?}");
+        }
+        assert!((p[3].as_f64().expect("stamp") - r[0]).abs() < 1e-6);
+    }
+    assert!(topics["/tf"]["children"]
+        .as_array()
+        .is_some_and(|c| c.iter().any(|x| x == "camera") && c.iter().any(|x| x == "keyframe_1")));
+
+    // Never overwritten.
+    let before = std::fs::read(&file).expect("mcap");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&seq),
+        "--out",
+        s(&tmp.path().join("again")),
+        "--quiet",
+        "--mcap",
+        s(&file),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("exists already"), "{err}");
+    assert!(std::fs::read(&file).expect("mcap") == before);
+}
