@@ -136,10 +136,12 @@ fn check_recording(summary: &Value, run_dir: &Path) {
     }
     // The current keyframe's depth: once per keyframe made, each final one, and live updates.
     assert!(rows(summary, "/world/keyframe/image/depth") >= 2 * keyframes as u64);
-    for plot in ["residual", "good_ratio", "usage"] {
+    for plot in ["residual", "good_ratio", "good_share", "usage"] {
         assert_eq!(rows(summary, &format!("/plots/tracking/{plot}")), frames);
     }
     assert_eq!(rows(summary, "/plots/time/tracking_ms"), frames);
+    assert_eq!(rows(summary, "/plots/time/prediction_ms"), keyframes as u64);
+    assert_eq!(rows(summary, "/plots/time/keyframe_ms"), keyframes as u64);
     let timings = json(&run_dir.join("timings.json"));
     assert_eq!(
         rows(summary, "/plots/time/refinement_ms"),
@@ -371,4 +373,23 @@ fn demo_records_its_run() {
     assert_eq!(rows(&summary, "/world/camera"), 20);
     assert!(rows(&summary, "/world/trajectory/ground_truth") > 0);
     assert!(out.join("run/trajectory.txt").exists());
+}
+
+/// No viewer at the address: the run is complete all the same, with a warning.
+#[test]
+fn an_absent_viewer_loses_only_the_live_view() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("tum-desk", "10", &seq);
+    let url = format!("connect=rerun+http://127.0.0.1:{}/proxy", free_port());
+    let out = tmp.path().join("run");
+    let mut args = run_args(&seq, &out);
+    args.extend(["--rerun", &url]);
+    let (ok, stdout, err) = cnnslam(&args);
+    assert!(ok, "{err}");
+    assert!(err.contains("warning: Rerun"), "{err}");
+    assert!(stdout.contains("tracked 10 frames"), "{stdout}");
+    for file in ["trajectory.txt", "run.json", "keyframes.txt"] {
+        assert!(out.join(file).exists(), "{file}");
+    }
 }

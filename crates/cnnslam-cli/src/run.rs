@@ -230,14 +230,13 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
                     write_error = crate::keyframe_maps::write(&keyframe_dir, d).err();
                 }
             }
-            Event::KeyframeUpdate(_) | Event::Refinement(_) => {}
+            Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => {}
         }
     });
     // The sink closes when the last handle is gone (the feed's went with the run).
     drop(tap);
     let sink_report = sink.map(cnnslam_viz::SinkThread::finish).transpose();
     let output = output?;
-    let sink_report = sink_report?;
     bar.finish_and_clear();
     if let Some(e) = write_error {
         return Err(e);
@@ -348,19 +347,23 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             b.transform.scale
         );
     }
-    if let Some(r) = sink_report {
-        crate::say!(
+    crate::say!("wrote {}", args.out.display());
+    // The run folder is complete whatever happened to the recordings; a failed one fails the
+    // command after it.
+    match sink_report {
+        Ok(Some(r)) => crate::say!(
             "visualisation: {} frame images, {} events; dropped {} images and {} live keyframe updates (the viewer was behind)",
             r.images,
             r.events,
             r.dropped_images,
             r.dropped_updates
-        );
+        ),
+        Ok(None) => {}
+        Err(e) => bail!("{e} (the run folder {} is complete)", args.out.display()),
     }
     for w in crate::visualise::written(&args.viz) {
         crate::say!("wrote {w}");
     }
-    crate::say!("wrote {}", args.out.display());
     Ok((output, se3.map(|r| r.stats.rmse)))
 }
 

@@ -19,4 +19,6 @@ mod tracking;
 pub use config::{KeyframeConfig, MappingConfig, SlamConfig, DEFAULT_CONFIG};
 pub use error::SystemError;
 pub use keyframe::{keyframe_score, Keyframe, KeyframeDepth, KeyframeDepthRecord, KeyframeRecord};
-pub use system::{run, Event, FrameResult, Mode, Refinement, RunOptions, RunOutput, Timings};
+pub use system::{
+    run, Event, FrameResult, KeyframeTiming, Mode, Refinement, RunOptions, RunOutput, Timings,
+};

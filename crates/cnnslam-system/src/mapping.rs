@@ -25,7 +25,7 @@ use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::keyframe::{Keyframe, KeyframeDepth, KeyframeRecord};
 use crate::predictor::PredictedKeyframe;
-use crate::system::{Event, Refinement};
+use crate::system::{Event, KeyframeTiming, Refinement};
 use image::RgbImage;
 
 /// A tracked frame for refining the keyframe it was tracked against.
@@ -251,8 +251,16 @@ impl Mapping<'_> {
             refinements: 0,
             stats: RefineStats::default(),
         });
-        self.times.keyframe.push(started.elapsed().as_secs_f64());
+        let fusion_secs = started.elapsed().as_secs_f64();
+        self.times.keyframe.push(fusion_secs);
+        let timing = KeyframeTiming {
+            id: record.id,
+            frame_index: record.frame_index,
+            prediction_secs: seconds,
+            fusion_secs,
+        };
         self.send(Event::Keyframe(record))?;
+        self.send(Event::KeyframeTiming(timing))?;
         if self.updates_every > 0 {
             self.send_update()?;
         }

@@ -56,6 +56,20 @@ pub enum Event {
     KeyframeUpdate(Box<KeyframeDepth>),
     /// One frame refined its keyframe by stereo.
     Refinement(Refinement),
+    /// What making a keyframe cost.
+    KeyframeTiming(KeyframeTiming),
+}
+
+/// Seconds spent on one new keyframe.
+#[derive(Clone, Copy, Debug)]
+pub struct KeyframeTiming {
+    pub id: usize,
+    /// The keyframe's frame.
+    pub frame_index: usize,
+    /// The depth predictor, on the predictor worker.
+    pub prediction_secs: f64,
+    /// Focal rescale, propagation, fusion and tracking points, on the mapping thread.
+    pub fusion_secs: f64,
 }
 
 /// What one stereo refinement did.
@@ -219,7 +233,7 @@ pub fn run(
             Event::Frame(f) => frames.push(f),
             Event::Keyframe(k) => keyframes.push(k),
             Event::KeyframeDepth(d) => keyframe_depths.push(d.record()),
-            Event::KeyframeUpdate(_) | Event::Refinement(_) => {}
+            Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => {}
         }
     }
     let tracked = tracker

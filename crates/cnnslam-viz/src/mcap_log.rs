@@ -183,7 +183,7 @@ impl Backend for McapLog {
             Event::Frame(f) => self.frame(f),
             Event::Keyframe(k) => self.keyframe(k),
             Event::KeyframeDepth(d) => self.keyframe_depth(d),
-            Event::KeyframeUpdate(_) | Event::Refinement(_) => Ok(()),
+            Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => Ok(()),
         }
     }
 

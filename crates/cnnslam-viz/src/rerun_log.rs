@@ -97,6 +97,8 @@ pub struct RerunLog {
     keyframe_poses: BTreeMap<usize, Pose>,
     /// The keyframe whose image and classes `world/keyframe` shows.
     shown_keyframe: Option<usize>,
+    /// Whether a target is an `.rrd` file (then a failed flush is an error, not a warning).
+    saving: bool,
     points: PointOptions,
 }
 
@@ -121,6 +123,7 @@ impl RerunLog {
             ate_logged: 0,
             keyframe_poses: BTreeMap::new(),
             shown_keyframe: None,
+            saving: targets.iter().any(|t| matches!(t, RerunTarget::Save(_))),
             points,
         })
     }
@@ -165,6 +168,7 @@ impl RerunLog {
         self.log("world/camera", &transform(&f.world_from_camera))?;
         self.scalar("plots/tracking/residual", f.residual)?;
         self.scalar("plots/tracking/good_ratio", f.good_ratio)?;
+        self.scalar("plots/tracking/good_share", f.good_share)?;
         self.scalar("plots/tracking/usage", f.usage)?;
         self.scalar("plots/time/tracking_ms", 1e3 * f.track_secs)?;
         let n = self.estimated.len();
@@ -344,6 +348,11 @@ impl Backend for RerunLog {
                 self.keyframe_depth(d)?;
                 self.map_points(d)
             }
+            Event::KeyframeTiming(t) => {
+                self.set_time(t.frame_index, self.stamp(t.frame_index, 0.0));
+                self.scalar("plots/time/prediction_ms", 1e3 * t.prediction_secs)?;
+                self.scalar("plots/time/keyframe_ms", 1e3 * t.fusion_secs)
+            }
             Event::Refinement(r) => {
                 self.set_time(r.frame_index, self.stamp(r.frame_index, 0.0));
                 self.scalar("plots/time/refinement_ms", 1e3 * r.secs)?;
@@ -361,12 +370,18 @@ impl Backend for RerunLog {
                 self.log_ate()?;
             }
         }
-        self.rec
-            .flush_with_timeout(FLUSH_TIMEOUT)
-            .map_err(|e| VizError::rerun("flush", e))?;
+        let flushed = self.rec.flush_with_timeout(FLUSH_TIMEOUT);
         // Closing the stream writes the recording's footer (file sinks finish on shutdown).
         self.rec.disconnect();
-        Ok(())
+        match flushed {
+            Ok(()) => Ok(()),
+            // An absent or unreachable viewer loses the live view only, not the run.
+            Err(e) if !self.saving => {
+                eprintln!("warning: Rerun: {e}; the live stream is incomplete");
+                Ok(())
+            }
+            Err(e) => Err(VizError::rerun("flush", e)),
+        }
     }
 }
 
