@@ -150,10 +150,16 @@ pub struct TopicInfo {
 
 /// Every topic of the bag, in order of first appearance (reads the whole file).
 pub fn list_topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
+    scan(path, |_| {})
+}
+
+/// Reads the whole file once: every message to `visit`, and every topic with its counts.
+pub fn scan(path: &Path, mut visit: impl FnMut(&BagMessage)) -> Result<Vec<TopicInfo>, BagError> {
     let mut reader = BagReader::open(path)?;
     let mut topics: Vec<TopicInfo> = Vec::new();
     while let Some(m) = reader.next_message() {
         let m = m?;
+        visit(&m);
         match topics.iter_mut().find(|t| t.topic == m.topic) {
             Some(t) => {
                 t.messages += 1;

@@ -13,7 +13,7 @@ use serde::Deserialize;
 use crate::decode;
 use crate::error::BagError;
 use crate::messages::{decode as cdr, CameraInfo, CompressedImage, Header, Image, PoseStamped};
-use crate::reader::{list_topics, BagMessage, BagReader, TopicInfo};
+use crate::reader::{scan, BagMessage, BagReader, TopicInfo};
 
 const IMAGE: &str = "sensor_msgs/msg/Image";
 const COMPRESSED: &str = "sensor_msgs/msg/CompressedImage";
@@ -50,6 +50,48 @@ struct FrameIndex {
     timestamp: f64,
     depth: Option<usize>,
     pose: Option<Pose>,
+}
+
+/// What the indexing pass keeps of the messages on the chosen topics.
+#[derive(Default)]
+struct Gathered {
+    image_stamps: Vec<f64>,
+    depth_stamps: Vec<f64>,
+    poses: Vec<(f64, Pose)>,
+    /// The first message of each CameraInfo topic, decoded (the one to use is chosen after).
+    cameras: HashMap<String, Result<Calibration, BagError>>,
+    /// The first message on a chosen topic that could not be decoded: reported only once the
+    /// topics are known to be of the right types (a wrong type has the clearer error).
+    error: Option<BagError>,
+}
+
+impl Gathered {
+    fn take(&mut self, path: &Path, options: &BagOptions, m: &BagMessage) {
+        let result = if m.topic == options.image_topic {
+            stamp(path, m).map(|t| self.image_stamps.push(t))
+        } else if Some(&m.topic) == options.depth_topic.as_ref() {
+            stamp(path, m).map(|t| self.depth_stamps.push(t))
+        } else if Some(&m.topic) == options.pose_topic.as_ref() {
+            cdr::<PoseStamped>(&m.data)
+                .map(|p| {
+                    #[allow(clippy::cast_precision_loss)]
+                    let t = p.header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9);
+                    self.poses.push((t, pose_of(&p)));
+                })
+                .map_err(|e| message_error(path, m, e))
+        } else {
+            if m.schema == CAMERA_INFO && !self.cameras.contains_key(&m.topic) {
+                let camera = cdr::<CameraInfo>(&m.data)
+                    .and_then(|c| decode::calibration(&c))
+                    .map_err(|e| message_error(path, m, e));
+                self.cameras.insert(m.topic.clone(), camera);
+            }
+            Ok(())
+        };
+        if let Err(e) = result {
+            self.error.get_or_insert(e);
+        }
+    }
 }
 
 /// A ROS 2 bag read as a sequence.
@@ -131,9 +173,11 @@ fn find_topic<'a>(
 }
 
 impl BagSequence {
-    /// Reads the bag once to index it.
+    /// Reads the bag once to index it (topics, stamps, calibration, ground truth); frames are
+    /// decoded later, from a second pass.
     pub fn open(path: &Path, options: BagOptions) -> Result<Self, BagError> {
-        let topics = list_topics(path)?;
+        let mut found = Gathered::default();
+        let topics = scan(path, |m| found.take(path, &options, m))?;
         let image = find_topic(
             path,
             &topics,
@@ -165,44 +209,28 @@ impl BagSequence {
                     all.first().copied()
                 }
             };
-        let depth_topic = match &options.depth_topic {
-            Some(t) => Some(
-                find_topic(path, &topics, t, &[IMAGE], "--depth-topic")?
-                    .topic
-                    .clone(),
-            ),
-            None => None,
-        };
-        let pose_topic = match &options.pose_topic {
-            Some(t) => Some(
-                find_topic(path, &topics, t, &[POSE], "--pose-topic")?
-                    .topic
-                    .clone(),
-            ),
-            None => None,
-        };
+        if let Some(t) = &options.depth_topic {
+            find_topic(path, &topics, t, &[IMAGE], "--depth-topic")?;
+        }
+        if let Some(t) = &options.pose_topic {
+            find_topic(path, &topics, t, &[POSE], "--pose-topic")?;
+        }
         let (image_topic, info_name) = (image.topic.clone(), info_topic.map(|t| t.topic.clone()));
 
-        // First pass: stamps, the calibration, the ground truth.
-        let (mut image_stamps, mut depth_stamps, mut poses) = (Vec::new(), Vec::new(), Vec::new());
-        let mut camera: Option<Calibration> = None;
-        let mut reader = BagReader::open(path)?;
-        while let Some(m) = reader.next_message() {
-            let m = m?;
-            if m.topic == image_topic {
-                image_stamps.push(stamp(path, &m)?);
-            } else if Some(&m.topic) == depth_topic.as_ref() {
-                depth_stamps.push(stamp(path, &m)?);
-            } else if Some(&m.topic) == pose_topic.as_ref() {
-                let p: PoseStamped = cdr(&m.data).map_err(|e| message_error(path, &m, e))?;
-                #[allow(clippy::cast_precision_loss)]
-                let t = p.header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9);
-                poses.push((t, pose_of(&p)));
-            } else if camera.is_none() && Some(&m.topic) == info_name.as_ref() {
-                let c: CameraInfo = cdr(&m.data).map_err(|e| message_error(path, &m, e))?;
-                camera = Some(decode::calibration(&c).map_err(|e| message_error(path, &m, e))?);
-            }
+        // The topics are right; now what could not be decoded on them.
+        if let Some(e) = found.error {
+            return Err(e);
         }
+        let camera = info_name
+            .as_ref()
+            .and_then(|t| found.cameras.remove(t))
+            .transpose()?;
+        let Gathered {
+            image_stamps,
+            depth_stamps,
+            mut poses,
+            ..
+        } = found;
         let (raw, source) = match (&options.calibration, camera, &info_name) {
             (Some(c), _, _) => (*c, "--calib".to_owned()),
             (None, Some(c), Some(t)) => (c, format!("topic {t}")),
@@ -250,11 +278,7 @@ impl BagSequence {
         Ok(Self {
             info,
             path: path.to_owned(),
-            options: BagOptions {
-                image_topic,
-                depth_topic,
-                ..options
-            },
+            options,
             frames,
             ground_truth: poses,
             undistort,
