@@ -59,19 +59,17 @@ fn ate_agrees_with_evo() {
     let mut tum_differs = Vec::new();
     for (gt, est, mode) in &cases {
         for max_dt in ["0.01", "0.02"] {
-            let evo = Command::new(&python)
-                .arg(root.join("tests/evo_reference.py"))
-                .arg(gt)
-                .arg(est)
-                .args([*mode, max_dt])
-                .output()
-                .expect("runs python");
-            assert!(
-                evo.status.success(),
-                "evo failed: {}",
-                String::from_utf8_lossy(&evo.stderr)
+            let script = root.join("tests/evo_reference.py");
+            let evo = common::run_python(
+                &python,
+                &[
+                    common::s(&script),
+                    common::s(gt),
+                    common::s(est),
+                    mode,
+                    max_dt,
+                ],
             );
-            let evo = String::from_utf8_lossy(&evo.stdout).into_owned();
             let case = format!(
                 "{} {mode} {max_dt}",
                 est.file_name()
