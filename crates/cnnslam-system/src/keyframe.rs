@@ -34,10 +34,10 @@ pub struct Keyframe {
 pub struct KeyframeDepth {
     pub id: usize,
     pub timestamp: f64,
-    /// The keyframe's own frame.
-    pub keyframe_frame: usize,
-    /// The last frame that refined it (its own frame before the first refinement).
+    /// The last frame that refined it (its own frame before the first refinement), and that
+    /// frame's timestamp: when this depth holds.
     pub frame_index: usize,
+    pub frame_timestamp: f64,
     pub world_from_keyframe: Pose,
     /// The keyframe's colour image (shared, not copied, between reports).
     pub rgb: Arc<RgbImage>,

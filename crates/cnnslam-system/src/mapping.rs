@@ -31,6 +31,7 @@ use image::RgbImage;
 /// A tracked frame for refining the keyframe it was tracked against.
 pub struct TrackedFrame {
     pub frame_index: usize,
+    pub timestamp: f64,
     pub keyframe: usize,
     /// Grey image at input resolution.
     pub image: Plane,
@@ -52,8 +53,8 @@ struct Current {
     prediction: Vec<f32>,
     labels: Option<Vec<u8>>,
     rgb: Arc<RgbImage>,
-    /// The last frame that refined it.
-    last_frame: usize,
+    /// The last frame that refined it, and its timestamp.
+    last_frame: (usize, f64),
     refine: bool,
     refinements: usize,
     stats: RefineStats,
@@ -246,7 +247,7 @@ impl Mapping<'_> {
             prediction: d_init,
             labels: prediction_labels(&prediction),
             rgb: Arc::new(request.frame.rgb),
-            last_frame: request.frame.index,
+            last_frame: (request.frame.index, request.frame.timestamp),
             refine,
             refinements: 0,
             stats: RefineStats::default(),
@@ -256,6 +257,7 @@ impl Mapping<'_> {
         let timing = KeyframeTiming {
             id: record.id,
             frame_index: record.frame_index,
+            timestamp: record.timestamp,
             prediction_secs: seconds,
             fusion_secs,
         };
@@ -304,11 +306,12 @@ impl Mapping<'_> {
             };
             let refreshed = Arc::new(keyframe_from(self.config, meta, &c.pyramid, &c.smoothed));
             c.keyframe = refreshed;
-            c.last_frame = frame.frame_index;
+            c.last_frame = (frame.frame_index, frame.timestamp);
             let secs = started.elapsed().as_secs_f64();
             self.times.refinement.push(secs);
             refined = Some(Refinement {
                 frame_index: frame.frame_index,
+                timestamp: frame.timestamp,
                 keyframe: frame.keyframe,
                 secs,
                 searched: stats.searched,
@@ -405,8 +408,8 @@ fn depth_report_of(c: &Current, prediction: Vec<f32>, labels: Option<Vec<u8>>) -
     KeyframeDepth {
         id: c.keyframe.id,
         timestamp: c.keyframe.timestamp,
-        keyframe_frame: c.keyframe.frame_index,
-        frame_index: c.last_frame,
+        frame_index: c.last_frame.0,
+        frame_timestamp: c.last_frame.1,
         world_from_keyframe: c.keyframe.world_from_keyframe,
         rgb: Arc::clone(&c.rgb),
         width: depth.width,

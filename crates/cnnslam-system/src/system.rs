@@ -64,8 +64,9 @@ pub enum Event {
 #[derive(Clone, Copy, Debug)]
 pub struct KeyframeTiming {
     pub id: usize,
-    /// The keyframe's frame.
+    /// The keyframe's frame and its timestamp.
     pub frame_index: usize,
+    pub timestamp: f64,
     /// The depth predictor, on the predictor worker.
     pub prediction_secs: f64,
     /// Focal rescale, propagation, fusion and tracking points, on the mapping thread.
@@ -76,6 +77,7 @@ pub struct KeyframeTiming {
 #[derive(Clone, Copy, Debug)]
 pub struct Refinement {
     pub frame_index: usize,
+    pub timestamp: f64,
     pub keyframe: usize,
     pub secs: f64,
     /// Pixels searched and observations fused.

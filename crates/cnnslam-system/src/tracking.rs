@@ -301,7 +301,7 @@ impl Tracking<'_> {
                 self.receive_pending()?;
             }
         } else if trusted && self.config.mapping.refine && !keyframe.exact_depth {
-            self.send_for_refinement(frame.index, keyframe.id, pyramid, result.pose)?;
+            self.send_for_refinement(&frame, keyframe.id, pyramid, result.pose)?;
         }
         Ok(())
     }
@@ -311,7 +311,7 @@ impl Tracking<'_> {
     /// the frame (counted) rather than slowing tracking down.
     fn send_for_refinement(
         &mut self,
-        frame_index: usize,
+        frame: &Frame,
         keyframe: usize,
         pyramid: Pyramid,
         frame_from_keyframe: Pose,
@@ -320,7 +320,8 @@ impl Tracking<'_> {
             return Ok(());
         };
         let tracked = TrackedFrame {
-            frame_index,
+            frame_index: frame.index,
+            timestamp: frame.timestamp,
             keyframe,
             image: level0.image,
             frame_from_keyframe,

@@ -46,8 +46,8 @@ pub struct McapLog {
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
     intrinsics: Option<Intrinsics>,
-    /// Each frame's timestamp, by index.
-    stamps: Vec<f64>,
+    /// Whether the calibration went out (with the first frame).
+    calibration_written: bool,
     points: PointOptions,
 }
 
@@ -74,7 +74,7 @@ impl McapLog {
             channels: BTreeMap::new(),
             sequence: 0,
             intrinsics: None,
-            stamps: Vec::new(),
+            calibration_written: false,
             points,
         })
     }
@@ -99,12 +99,9 @@ impl McapLog {
             .map_err(|e| file_error(&self.path, &e))
     }
 
-    fn stamp(&self, index: usize, otherwise: f64) -> f64 {
-        self.stamps.get(index).copied().unwrap_or(otherwise)
-    }
-
     fn frame(&mut self, f: &FrameResult) -> Result<(), VizError> {
-        if self.stamps.is_empty() {
+        if !self.calibration_written {
+            self.calibration_written = true;
             if let Some(k) = self.intrinsics {
                 self.write(
                     "/camera/calibration",
@@ -113,10 +110,6 @@ impl McapLog {
                 )?;
             }
         }
-        if self.stamps.len() <= f.index {
-            self.stamps.resize(f.index + 1, f.timestamp);
-        }
-        self.stamps[f.index] = f.timestamp;
         let pose_msg = json!({
             "timestamp": time(f.timestamp), "frame_id": "world", "pose": pose(&f.world_from_camera),
         });
@@ -126,16 +119,15 @@ impl McapLog {
     }
 
     fn keyframe(&mut self, k: &KeyframeRecord) -> Result<(), VizError> {
-        let t = self.stamp(k.frame_index, k.timestamp);
-        let tf = frame_transform(t, &keyframe_frame(k.id), &k.world_from_keyframe);
-        self.write("/tf", t, &tf)
+        let tf = frame_transform(k.timestamp, &keyframe_frame(k.id), &k.world_from_keyframe);
+        self.write("/tf", k.timestamp, &tf)
     }
 
     fn keyframe_depth(&mut self, d: &KeyframeDepth) -> Result<(), VizError> {
         let Some(intrinsics) = self.intrinsics else {
             return Ok(());
         };
-        let t = self.stamp(d.frame_index, d.timestamp);
+        let t = d.frame_timestamp;
         let frame = keyframe_frame(d.id);
         let cloud = point_cloud(d, &intrinsics, &self.points, t, &frame);
         self.write("/map", t, &cloud)?;

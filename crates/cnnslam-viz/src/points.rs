@@ -92,8 +92,8 @@ mod tests {
         KeyframeDepth {
             id: 0,
             timestamp: 0.0,
-            keyframe_frame: 0,
             frame_index: 0,
+            frame_timestamp: 0.0,
             world_from_keyframe: Pose::identity(),
             rgb: Arc::new(RgbImage::from_fn(4, 2, |x, y| Rgb([x as u8, y as u8, 7]))),
             width: 4,

@@ -137,11 +137,6 @@ impl RerunLog {
         }
     }
 
-    /// The timestamp of frame `index`, if it was tracked already.
-    fn stamp(&self, index: usize, otherwise: f64) -> f64 {
-        self.estimated.get(index).map_or(otherwise, |e| e.0)
-    }
-
     /// Re-logs keyframe `id` at a new pose (its frustum and points follow).
     pub fn move_keyframe(&mut self, id: usize, world_from_keyframe: Pose) -> Result<(), VizError> {
         self.keyframe_poses.insert(id, world_from_keyframe);
@@ -228,7 +223,7 @@ impl RerunLog {
 
     /// The current keyframe's image, depth, uncertainty and classes.
     fn keyframe_depth(&mut self, d: &KeyframeDepth) -> Result<(), VizError> {
-        self.set_time(d.frame_index, self.stamp(d.frame_index, d.timestamp));
+        self.set_time(d.frame_index, d.frame_timestamp);
         let pose = self
             .keyframe_poses
             .get(&d.id)
@@ -349,12 +344,12 @@ impl Backend for RerunLog {
                 self.map_points(d)
             }
             Event::KeyframeTiming(t) => {
-                self.set_time(t.frame_index, self.stamp(t.frame_index, 0.0));
+                self.set_time(t.frame_index, t.timestamp);
                 self.scalar("plots/time/prediction_ms", 1e3 * t.prediction_secs)?;
                 self.scalar("plots/time/keyframe_ms", 1e3 * t.fusion_secs)
             }
             Event::Refinement(r) => {
-                self.set_time(r.frame_index, self.stamp(r.frame_index, 0.0));
+                self.set_time(r.frame_index, r.timestamp);
                 self.scalar("plots/time/refinement_ms", 1e3 * r.secs)?;
                 #[allow(clippy::cast_precision_loss)]
                 self.scalar("plots/stereo/fused", r.fused as f64)
