@@ -1,36 +1,45 @@
 //! The constant-velocity motion model that gives the tracker its initial guess.
 
-use cnnslam_core::{se3::renormalized, Pose};
+use cnnslam_core::{se3, se3::renormalized, Pose};
 
-/// Remembers the last two camera poses.
+/// Remembers the last two trusted camera poses and the timestamps of their frames.
 #[derive(Clone, Debug, Default)]
 pub struct MotionModel {
-    last: Option<Pose>,
-    before_last: Option<Pose>,
+    last: Option<(f64, Pose)>,
+    before_last: Option<(f64, Pose)>,
 }
 
 impl MotionModel {
-    /// The last camera pose, `world_from_camera`.
+    /// The last trusted camera pose, `world_from_camera`.
     #[must_use]
     pub fn last(&self) -> Option<Pose> {
-        self.last
+        self.last.map(|(_, pose)| pose)
     }
 
-    /// The predicted `world_from_camera` of the next frame: the last pose moved once more by the
-    /// last inter-frame motion, `T_{t} = T_{t−1} · (T_{t−2}⁻¹ · T_{t−1})`; the last pose when
-    /// only one is known.
+    /// The predicted `world_from_camera` at `time`: the last trusted pose moved on at the
+    /// velocity between the last two, `T = T_b · exp(log(T_a⁻¹ · T_b) · (t − t_b) / (t_b − t_a))`;
+    /// the last pose when only one is known. Untrusted frames are skipped rather than taken as
+    /// poses: a frame held at the last good pose made the next motion look like none and the one
+    /// after it like two frames' worth, so that every other frame started from a wrong guess
+    /// (`office2`: 126 of 300 frames failed, alternately). Timestamps rather than frame counts,
+    /// as real cameras drop frames.
     #[must_use]
-    pub fn predict(&self) -> Option<Pose> {
+    pub fn predict(&self, time: f64) -> Option<Pose> {
         match (self.before_last, self.last) {
-            (Some(a), Some(b)) => Some(renormalized(b * (a.inverse() * b))),
-            (None, Some(b)) => Some(b),
+            (Some((ta, a)), Some((tb, b))) if tb > ta => {
+                let ratio = (time - tb).max(0.0) / (tb - ta);
+                let step = se3::log(&(a.inverse() * b)) * ratio;
+                Some(renormalized(b * se3::exp(&step)))
+            }
+            (_, Some((_, b))) => Some(b),
             _ => None,
         }
     }
 
-    pub fn update(&mut self, world_from_camera: Pose) {
+    /// Records the trusted pose of the frame at `time` (frames are given in order).
+    pub fn update(&mut self, time: f64, world_from_camera: Pose) {
         self.before_last = self.last;
-        self.last = Some(world_from_camera);
+        self.last = Some((time, world_from_camera));
     }
 }
 
@@ -39,6 +48,11 @@ mod tests {
     use super::*;
     use nalgebra::{Translation3, UnitQuaternion};
 
+    fn close(a: &Pose, b: &Pose) -> bool {
+        (a.translation.vector - b.translation.vector).norm() < 1e-9
+            && a.rotation.angle_to(&b.rotation) < 1e-9
+    }
+
     #[test]
     fn extrapolates_constant_motion() {
         let step = Pose::from_parts(
@@ -46,16 +60,34 @@ mod tests {
             UnitQuaternion::from_euler_angles(0.0, 0.01, 0.0),
         );
         let mut m = MotionModel::default();
-        assert!(m.predict().is_none());
+        assert!(m.predict(0.0).is_none());
         let (p0, p1) = (Pose::identity(), step);
-        m.update(p0);
-        assert_eq!(m.predict(), Some(p0));
-        m.update(p1);
-        let want = step * step;
-        let got = m.predict().expect("two poses");
-        assert!(
-            (got.translation.vector - want.translation.vector).norm() < 1e-12
-                && got.rotation.angle_to(&want.rotation) < 1e-12
+        m.update(0.0, p0);
+        assert_eq!(m.predict(1.0), Some(p0));
+        m.update(1.0, p1);
+        assert!(close(&m.predict(2.0).expect("two poses"), &(step * step)));
+    }
+
+    #[test]
+    fn skipped_frames_keep_the_motion_per_frame() {
+        // Constant motion; frames 2 and 3 were not trusted and not recorded.
+        let step = Pose::from_parts(
+            Translation3::new(0.02, -0.01, 0.0),
+            UnitQuaternion::from_euler_angles(0.005, 0.0, 0.01),
         );
+        let mut m = MotionModel::default();
+        m.update(0.0, Pose::identity());
+        m.update(1.0, step);
+        // Frame 4 is three steps after frame 1.
+        assert!(close(
+            &m.predict(4.0).expect("two poses"),
+            &(step * step * step * step)
+        ));
+        // Frame 4 tracked: two poses three frames apart still give one step per frame.
+        m.update(4.0, step * step * step * step);
+        assert!(close(
+            &m.predict(5.0).expect("two poses"),
+            &(step * step * step * step * step)
+        ));
     }
 }

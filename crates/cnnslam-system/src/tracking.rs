@@ -183,7 +183,7 @@ impl Tracking<'_> {
             let (index, timestamp) = (frame.index, frame.timestamp);
             self.request_keyframe(frame, pyramid, Pose::identity())?;
             self.receive_pending()?;
-            self.motion.update(Pose::identity());
+            self.motion.update(timestamp, Pose::identity());
             let id = self.current.as_ref().map_or(0, |k| k.id);
             return self.emit(FrameResult::keyframe(
                 index,
@@ -194,7 +194,7 @@ impl Tracking<'_> {
         };
         let predicted = self
             .motion
-            .predict()
+            .predict(frame.timestamp)
             .unwrap_or(keyframe.world_from_keyframe);
         let guess = predicted.inverse() * keyframe.world_from_keyframe;
         let track_from = |start: &Pose, brightness| {
@@ -263,7 +263,9 @@ impl Tracking<'_> {
         }
         let world_from_frame =
             cnnslam_core::se3::renormalized(keyframe.world_from_keyframe * result.pose.inverse());
-        self.motion.update(world_from_frame);
+        if result.ok && !dropped {
+            self.motion.update(frame.timestamp, world_from_frame);
+        }
         if result.ok {
             self.brightness = result.brightness;
         }
