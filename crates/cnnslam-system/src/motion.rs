@@ -2,7 +2,8 @@
 
 use cnnslam_core::{se3, se3::renormalized, Pose};
 
-/// Remembers the last two trusted camera poses and the timestamps of their frames.
+/// Remembers the last two trusted camera poses (of frames that passed the tracker's checks) and
+/// the timestamps of their frames.
 #[derive(Clone, Debug, Default)]
 pub struct MotionModel {
     last: Option<(f64, Pose)>,

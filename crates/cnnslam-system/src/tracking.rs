@@ -263,10 +263,11 @@ impl Tracking<'_> {
         }
         let world_from_frame =
             cnnslam_core::se3::renormalized(keyframe.world_from_keyframe * result.pose.inverse());
-        if result.ok && !dropped {
-            self.motion.update(frame.timestamp, world_from_frame);
-        }
+        // A frame after a sudden drop of quality still moves the motion model: with exact depth
+        // such frames are mostly right, and leaving them out raised office2's ATE (`--depth
+        // gt`) from 6.5 to 8.4 mm.
         if result.ok {
+            self.motion.update(frame.timestamp, world_from_frame);
             self.brightness = result.brightness;
         }
         let score = keyframe_score(
