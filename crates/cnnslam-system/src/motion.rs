@@ -22,7 +22,7 @@ impl MotionModel {
     /// the last pose when only one is known. Untrusted frames are skipped rather than taken as
     /// poses: a frame held at the last good pose made the next motion look like none and the one
     /// after it like two frames' worth, so that every other frame started from a wrong guess
-    /// (`office2`: 126 of 300 frames failed, alternately). Timestamps rather than frame counts,
+    /// (`--no-refine` on `living0`: 109 of 300 frames failed). Timestamps rather than frame counts,
     /// as real cameras drop frames.
     #[must_use]
     pub fn predict(&self, time: f64) -> Option<Pose> {

@@ -223,7 +223,7 @@ impl Tracking<'_> {
         let mut result = track_from(&guess, self.brightness);
         let mut jumped = !plausible(&result);
         if !result.ok || jumped || self.is_drop(&result) {
-            // Retry from the previous pose (no motion) and from the keyframe's own pose; take
+            // Retry from the last trusted pose (no motion) and from the keyframe's own pose; take
             // a plausible retry only if it passes the checks (a lower error alone can mean
             // fewer points in view, not a better pose) and its residuals are better.
             let mut starts = vec![Pose::identity()];
@@ -345,7 +345,10 @@ impl Tracking<'_> {
 }
 
 impl FrameResult {
-    fn keyframe(index: usize, timestamp: f64, keyframe: usize, secs: f64) -> Self {
+    /// The result of a frame that became `keyframe` at the origin without being tracked (the
+    /// first frame): identity pose, every quality measure perfect.
+    #[must_use]
+    pub fn keyframe(index: usize, timestamp: f64, keyframe: usize, secs: f64) -> Self {
         Self {
             index,
             timestamp,

@@ -188,7 +188,7 @@ mod tests {
     use std::sync::Mutex;
     use std::time::Duration;
 
-    use cnnslam_core::{Intrinsics, Pose};
+    use cnnslam_core::Intrinsics;
     use cnnslam_system::FrameResult;
 
     use super::*;
@@ -227,22 +227,7 @@ mod tests {
     }
 
     fn frame(index: usize) -> Event {
-        Event::Frame(FrameResult {
-            index,
-            timestamp: 0.0,
-            world_from_camera: Pose::identity(),
-            keyframe: 0,
-            good_ratio: 1.0,
-            good_share: 1.0,
-            usage: 1.0,
-            iterations: 0,
-            residual: 0.0,
-            ok: true,
-            keyframe_score: 0.0,
-            brightness_gain: 1.0,
-            brightness_offset: 0.0,
-            track_secs: 0.0,
-        })
+        Event::Frame(FrameResult::keyframe(index, 0.0, 0, 0.0))
     }
 
     fn run(wait: bool) -> (SinkReport, Vec<String>) {
