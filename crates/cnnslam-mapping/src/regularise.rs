@@ -20,35 +20,62 @@ const MAX_VARIANCE_RATIO: f32 = 2.0;
 #[must_use]
 pub fn smooth(map: &InverseDepthMap) -> InverseDepthMap {
     let (w, h) = (map.width, map.height);
+    // Each hypothesis' terms of the weighted mean, `ρ/σ²` and `1/σ²`, once per pixel rather
+    // than once per window it falls in; 0 where there is no hypothesis (or a variance so
+    // small that they overflow), so that such a neighbour adds nothing.
+    let terms = |(&r, &v): (&f32, &f32)| {
+        let (rv, p) = (r / v, 1.0 / v);
+        if r > 0.0 && v > 0.0 && rv.is_finite() && p.is_finite() {
+            (rv, p)
+        } else {
+            (0.0, 0.0)
+        }
+    };
+    let (weighted, precision): (Vec<f32>, Vec<f32>) = map
+        .inverse_depth
+        .par_iter()
+        .zip(&map.variance)
+        .map(terms)
+        .unzip();
     let mut out = map.clone();
     out.inverse_depth
         .par_chunks_mut(w)
         .enumerate()
-        .for_each(|(y, row)| {
-            for (x, value) in row.iter_mut().enumerate() {
-                let i = y * w + x;
-                let (rho, var) = (map.inverse_depth[i], map.variance[i]);
-                if rho <= 0.0 {
-                    continue;
-                }
-                let (mut sum, mut weight) = (0.0f32, 0.0f32);
-                for ny in y.saturating_sub(RADIUS)..(y + RADIUS + 1).min(h) {
-                    for nx in x.saturating_sub(RADIUS)..(x + RADIUS + 1).min(w) {
-                        let j = ny * w + nx;
-                        let (r, v) = (map.inverse_depth[j], map.variance[j]);
-                        if r <= 0.0
-                            || v <= 0.0
-                            || v > MAX_VARIANCE_RATIO * var
-                            || (r - rho) * (r - rho) > v + var
-                        {
-                            continue;
-                        }
-                        sum += r / v;
-                        weight += 1.0 / v;
+        .for_each(|(y, out_row)| {
+            let centre = y * w..(y + 1) * w;
+            let (rho, var) = (&map.inverse_depth[centre.clone()], &map.variance[centre]);
+            let (mut sum, mut weight) = (vec![0.0f32; w], vec![0.0f32; w]);
+            // Window offset by window offset over the whole row (branch-free, so that it
+            // vectorises), in the order a per-pixel loop over the window would add them.
+            for ny in y.saturating_sub(RADIUS)..(y + RADIUS + 1).min(h) {
+                for dx in -(RADIUS as isize)..=RADIUS as isize {
+                    let (x0, x1) = (dx.min(0).unsigned_abs(), w - dx.max(0).unsigned_abs());
+                    let n0 = (ny * w + x0).wrapping_add_signed(dx);
+                    let n = n0..n0 + (x1 - x0);
+                    let len = x1 - x0;
+                    let (s, wt) = (&mut sum[x0..x1], &mut weight[x0..x1]);
+                    let (c, cv) = (&rho[x0..x1], &var[x0..x1]);
+                    let (r, v) = (&map.inverse_depth[n.clone()], &map.variance[n.clone()]);
+                    let (rv, p) = (&weighted[n.clone()], &precision[n]);
+                    // All of length `len`, said so that the loop needs no bounds checks.
+                    let (s, wt, c, cv) = (&mut s[..len], &mut wt[..len], &c[..len], &cv[..len]);
+                    let (r, v, rv, p) = (&r[..len], &v[..len], &rv[..len], &p[..len]);
+                    for k in 0..len {
+                        let d = r[k] - c[k];
+                        let agrees = (p[k] > 0.0)
+                            & (v[k] <= MAX_VARIANCE_RATIO * cv[k])
+                            & (d * d <= v[k] + cv[k]);
+                        // 0 or 1 times the terms (exact either way, the terms being
+                        // finite): no branch.
+                        let take = f32::from(u8::from(agrees));
+                        s[k] += take * rv[k];
+                        wt[k] += take * p[k];
                     }
                 }
-                if weight > 0.0 {
-                    *value = sum / weight;
+            }
+            for (x, value) in out_row.iter_mut().enumerate() {
+                if rho[x] > 0.0 && weight[x] > 0.0 {
+                    *value = sum[x] / weight[x];
                 }
             }
         });
@@ -133,6 +160,75 @@ mod tests {
         // … and the edge stays: the right half is untouched.
         assert!((s.inverse_depth[2 * w + 4] - 1.0).abs() < 1e-6);
         assert_eq!(s.variance, m.variance);
+    }
+
+    /// The definition of [`smooth`], pixel by pixel and window by window.
+    fn smooth_by_definition(map: &InverseDepthMap) -> Vec<f32> {
+        let (w, h) = (map.width, map.height);
+        let mut out = map.inverse_depth.clone();
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let (rho, var) = (map.inverse_depth[i], map.variance[i]);
+                if rho <= 0.0 {
+                    continue;
+                }
+                let (mut sum, mut weight) = (0.0f32, 0.0f32);
+                for ny in y.saturating_sub(RADIUS)..(y + RADIUS + 1).min(h) {
+                    for nx in x.saturating_sub(RADIUS)..(x + RADIUS + 1).min(w) {
+                        let j = ny * w + nx;
+                        let (r, v) = (map.inverse_depth[j], map.variance[j]);
+                        let agrees = r > 0.0
+                            && v > 0.0
+                            && v <= MAX_VARIANCE_RATIO * var
+                            && (r - rho) * (r - rho) <= v + var;
+                        if agrees {
+                            sum += r / v;
+                            weight += 1.0 / v;
+                        }
+                    }
+                }
+                if weight > 0.0 {
+                    out[i] = sum / weight;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn smoothing_is_its_definition_bit_for_bit() {
+        // Smooth depth with noise, holes, uncertain pixels and zero variances, on a size that
+        // is not a multiple of anything (rows shorter than the window's reach at the edges).
+        let (w, h) = (37, 23);
+        let mut m = InverseDepthMap::empty(w, h);
+        for i in 0..w * h {
+            #[allow(clippy::cast_precision_loss)]
+            let (x, y, k) = ((i % w) as f32, (i / w) as f32, (i * 7919 % 101) as f32);
+            m.inverse_depth[i] = 0.5 + 0.1 * (x * 0.3).sin() + 0.05 * (y * 0.2).cos() + k * 1e-4;
+            m.variance[i] = 1e-3 * (1.0 + (i * 104_729 % 13) as f32);
+            m.validity[i] = 1;
+        }
+        for i in (0..w * h).step_by(3) {
+            m.inverse_depth[i] = 0.0;
+        }
+        for i in (0..w * h).step_by(11) {
+            m.variance[i] = 0.0;
+        }
+        let s = smooth(&m);
+        let expected = smooth_by_definition(&m);
+        let changed = s
+            .inverse_depth
+            .iter()
+            .zip(&m.inverse_depth)
+            .filter(|(a, b)| a != b);
+        assert!(
+            changed.count() > w * h / 3,
+            "the case exercises the averaging"
+        );
+        for (i, (a, b)) in s.inverse_depth.iter().zip(&expected).enumerate() {
+            assert_eq!(a.to_bits(), b.to_bits(), "pixel {i}: {a} against {b}");
+        }
     }
 
     #[test]
