@@ -45,22 +45,26 @@ fn tracks_a_synthetic_sequence_within_a_centimetre() {
     assert!(stdout.contains(&format!("rmse      {ate:.6}")), "{stdout}");
 }
 
+/// Lock-step is the default: a run with `--deterministic` and one without any mode flag write
+/// the same bytes; `--free-running` is the mode that does not wait for mapping.
 #[test]
 fn deterministic_runs_are_byte_identical() {
     let tmp = tempfile::tempdir().expect("tmp");
     let data = tmp.path().join("seq");
     synth("living1", "40", &data);
-    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
-    for out in [&a, &b] {
-        let (ok, _, err) = cnnslam(&[
-            "run",
-            "--dataset",
-            s(&data),
-            "--out",
-            s(out),
-            "--deterministic",
-            "--quiet",
-        ]);
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
+    for (out, mode) in [
+        (&a, Some("--deterministic")),
+        (&b, None),
+        (&c, Some("--free-running")),
+    ] {
+        let mut args = vec!["run", "--dataset", s(&data), "--out", s(out), "--quiet"];
+        args.extend(mode);
+        let (ok, _, err) = cnnslam(&args);
         assert!(ok, "{err}");
     }
     assert_same_run_files(&a, &b);
@@ -69,6 +73,11 @@ fn deterministic_runs_are_byte_identical() {
         "wall-clock timings are kept apart in deterministic mode"
     );
     assert!(json(&a.join("run.json")).get("timings").is_none());
+    let free = json(&c.join("run.json"));
+    assert_eq!(free["free_running"].as_bool(), Some(true));
+    assert_eq!(free["deterministic"].as_bool(), Some(false));
+    assert!(free["timings"]["refinements"].is_u64(), "{free}");
+    assert!(!c.join("timings.json").exists());
 }
 
 #[test]

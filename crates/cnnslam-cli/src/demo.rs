@@ -83,6 +83,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         // Lock-step, so that every frame refines its keyframe and the figures repeat.
         deterministic: true,
         realtime: false,
+        free_running: false,
         affine_brightness: false,
         max_frames: None,
         quiet: false,

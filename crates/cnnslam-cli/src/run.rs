@@ -62,13 +62,18 @@ pub struct RunArgs {
     /// A TOML file overriding any settings of configs/slam.toml.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Run tracking and mapping in lock-step: identical input gives byte-identical output.
-    #[arg(long, conflicts_with = "realtime")]
+    /// Run tracking and mapping in lock-step (the default): every frame refines the keyframe
+    /// and identical input gives byte-identical output.
+    #[arg(long, conflicts_with_all = ["realtime", "free_running"])]
     pub deterministic: bool,
-    /// Release frames at their timestamps, as a live camera would (otherwise as fast as they
-    /// can be read).
-    #[arg(long)]
+    /// Release frames at their timestamps, as a live camera would; mapping skips the frames it
+    /// has no time for and tracking never waits for a prediction.
+    #[arg(long, conflicts_with = "free_running")]
     pub realtime: bool,
+    /// Frames as fast as they can be read, tracking never waiting for mapping (which then
+    /// skips most frames: measures throughput, not accuracy).
+    #[arg(long)]
+    pub free_running: bool,
     /// Estimate affine brightness changes (overrides the config).
     #[arg(long)]
     pub affine_brightness: bool,
@@ -82,6 +87,21 @@ pub struct RunArgs {
     pub viz: crate::visualise::VizArgs,
 }
 
+impl RunArgs {
+    /// How the threads are scheduled. Lock-step unless asked otherwise, as LSD-SLAM and DSO
+    /// block until a frame is mapped when not paced by a camera: a recorded sequence then gives
+    /// the same result on any machine.
+    pub fn mode(&self) -> Mode {
+        if self.realtime {
+            Mode::Realtime
+        } else if self.free_running {
+            Mode::FreeRunning
+        } else {
+            Mode::Deterministic
+        }
+    }
+}
+
 /// `run.json`: settings and results; timings unless deterministic (then in `timings.json`).
 #[derive(Serialize)]
 struct RunReport<'a> {
@@ -91,6 +111,7 @@ struct RunReport<'a> {
     depth_source: &'static str,
     deterministic: bool,
     realtime: bool,
+    free_running: bool,
     config: &'a SlamConfig,
     keyframe_depths: &'a [cnnslam_system::KeyframeDepthRecord],
     tracking_failures: usize,
@@ -197,14 +218,9 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let (mut keyframes, mut quality) = (0usize, 0.0f64);
-    let viz = crate::visualise::start(&args.viz, &info, ground_truth.clone(), args.deterministic)?;
-    let mut options = RunOptions::new(if args.deterministic {
-        Mode::Deterministic
-    } else if args.realtime {
-        Mode::Realtime
-    } else {
-        Mode::FreeRunning
-    });
+    let deterministic = args.mode() == Mode::Deterministic;
+    let viz = crate::visualise::start(&args.viz, &info, ground_truth.clone(), deterministic)?;
+    let mut options = RunOptions::new(args.mode());
     if viz.is_some() {
         options.keyframe_updates = crate::visualise::KEYFRAME_UPDATES;
     }
@@ -305,8 +321,9 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         format: info.format.name(),
         frames: output.frames.len(),
         depth_source: args.depth.name(),
-        deterministic: args.deterministic,
+        deterministic,
         realtime: args.realtime,
+        free_running: args.free_running,
         config: &config,
         keyframe_depths: &output.keyframe_depths,
         tracking_failures: failures,
@@ -315,14 +332,14 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         ate_se3_rmse_m: se3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_rmse_m: sim3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_scale: sim3.as_ref().map(|r| r.transform.scale),
-        timings: (!args.deterministic).then_some(&output.timings),
+        timings: (!deterministic).then_some(&output.timings),
     };
     std::fs::write(
         args.out.join("run.json"),
         serde_json::to_string_pretty(&report)?,
     )
     .context("cannot write run.json")?;
-    if args.deterministic {
+    if deterministic {
         std::fs::write(
             args.out.join("timings.json"),
             serde_json::to_string_pretty(&output.timings)?,
