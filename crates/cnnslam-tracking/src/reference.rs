@@ -129,24 +129,31 @@ impl KeyframeReference {
         config: &TrackerConfig,
     ) -> Self {
         let mut levels = Vec::with_capacity(pyramid.levels.len());
-        let known: Vec<f64> = inverse_depth
+        let (sum, known) = inverse_depth
             .iter()
             .filter(|&&r| r > 0.0)
-            .map(|&r| f64::from(r))
-            .collect();
+            .fold((0.0f64, 0usize), |(sum, n), &r| (sum + f64::from(r), n + 1));
         #[allow(clippy::cast_precision_loss)]
-        let mean_inverse_depth = if known.is_empty() {
-            0.0
-        } else {
-            known.iter().sum::<f64>() / known.len() as f64
-        };
-        let (mut idepth, mut var) = (inverse_depth.to_vec(), variance.to_vec());
+        let mean_inverse_depth = if known == 0 { 0.0 } else { sum / known as f64 };
+        // Level 0 is the caller's map; each coarser one is made from the level above it.
+        let (mut coarser, mut coarser_var): (Vec<f32>, Vec<f32>) = (Vec::new(), Vec::new());
         for (l, level) in pyramid.levels.iter().enumerate() {
             let (w, h) = (level.image.width, level.image.height);
             if l > 0 {
                 let prev = &pyramid.levels[l - 1].image;
-                (idepth, var) = downsample_inverse_depth(&idepth, &var, prev.width, prev.height);
+                let (finer, finer_var) = if l == 1 {
+                    (inverse_depth, variance)
+                } else {
+                    (coarser.as_slice(), coarser_var.as_slice())
+                };
+                (coarser, coarser_var) =
+                    downsample_inverse_depth(finer, finer_var, prev.width, prev.height);
             }
+            let (idepth, var) = if l == 0 {
+                (inverse_depth, variance)
+            } else {
+                (coarser.as_slice(), coarser_var.as_slice())
+            };
             if !level.is_detailed() {
                 levels.push(Vec::new());
                 continue;
@@ -166,9 +173,7 @@ impl KeyframeReference {
                     let i = y * w + x;
                     let (gx, gy) = level.gradient(i);
                     let rho = idepth[i];
-                    if rho <= 0.0
-                        || gx * gx + gy * gy < min_g2
-                        || on_depth_edge(&idepth, &var, i, w)
+                    if rho <= 0.0 || gx * gx + gy * gy < min_g2 || on_depth_edge(idepth, var, i, w)
                     {
                         continue;
                     }
