@@ -52,12 +52,22 @@ fn make_bag(python: &Path, seq: &Path, bag: &Path, extra: &[&str]) {
 }
 
 fn run_bag<'a>(bag: &'a Path, out: &'a Path, extra: &[&'a str]) -> (bool, String, String) {
+    run_bag_topic(bag, "/camera/color/image_raw", out, extra)
+}
+
+/// `cnnslam run --mcap-in BAG --image-topic TOPIC --out OUT …`, lock-step and quiet.
+fn run_bag_topic<'a>(
+    bag: &'a Path,
+    image_topic: &'a str,
+    out: &'a Path,
+    extra: &[&'a str],
+) -> (bool, String, String) {
     let mut args = vec![
         "run",
         "--mcap-in",
         s(bag),
         "--image-topic",
-        "/camera/color/image_raw",
+        image_topic,
         "--out",
         s(out),
         "--deterministic",
@@ -187,15 +197,7 @@ fn bad_bags_and_topics_fail_clearly() {
     let bag = tmp.path().join("desk.mcap");
     make_bag(&python, &seq, &bag, &["--poses"]);
 
-    let (ok, _, err) = cnnslam(&[
-        "run",
-        "--mcap-in",
-        s(&bag),
-        "--image-topic",
-        "/camera/rgb",
-        "--out",
-        s(&tmp.path().join("a")),
-    ]);
+    let (ok, _, err) = run_bag_topic(&bag, "/camera/rgb", &tmp.path().join("a"), &[]);
     assert!(!ok);
     assert!(
         err.contains("--image-topic /camera/rgb: no such topic"),
@@ -206,15 +208,7 @@ fn bad_bags_and_topics_fail_clearly() {
         "{err}"
     );
 
-    let (ok, _, err) = cnnslam(&[
-        "run",
-        "--mcap-in",
-        s(&bag),
-        "--image-topic",
-        "/ground_truth/pose",
-        "--out",
-        s(&tmp.path().join("b")),
-    ]);
+    let (ok, _, err) = run_bag_topic(&bag, "/ground_truth/pose", &tmp.path().join("b"), &[]);
     assert!(!ok);
     assert!(
         err.contains("carries geometry_msgs/msg/PoseStamped"),
@@ -259,19 +253,12 @@ with open(sys.argv[1], "wb") as f:
     );
     let calib = tmp.path().join("cam.yaml");
     std::fs::write(&calib, "fx: 2\nfy: 2\ncx: 1\ncy: 1\nwidth: 2\nheight: 2\n").expect("calib");
-    let (ok, _, err) = cnnslam(&[
-        "run",
-        "--mcap-in",
-        s(&odd),
-        "--image-topic",
+    let (ok, _, err) = run_bag_topic(
+        &odd,
         "/cam",
-        "--calib",
-        s(&calib),
-        "--out",
-        s(&tmp.path().join("d")),
-        "--depth",
-        "cnn",
-    ]);
+        &tmp.path().join("d"),
+        &["--calib", s(&calib), "--depth", "cnn"],
+    );
     assert!(!ok);
     assert!(
         err.contains("topic /cam, message 0: unsupported image encoding `yuv422`"),

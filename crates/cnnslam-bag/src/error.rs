@@ -31,4 +31,11 @@ impl BagError {
             message: e.to_string(),
         }
     }
+
+    pub(crate) fn topics(path: &Path, message: impl Into<String>) -> Self {
+        Self::Topics {
+            path: path.display().to_string(),
+            message: message.into(),
+        }
+    }
 }

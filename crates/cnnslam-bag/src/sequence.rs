@@ -74,9 +74,7 @@ impl Gathered {
         } else if Some(&m.topic) == options.pose_topic.as_ref() {
             cdr::<PoseStamped>(&m.data)
                 .map(|p| {
-                    #[allow(clippy::cast_precision_loss)]
-                    let t = p.header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9);
-                    self.poses.push((t, pose_of(&p)));
+                    self.poses.push((stamp_seconds(&p.header, m), pose_of(&p)));
                 })
                 .map_err(|e| message_error(path, m, e))
         } else {
@@ -124,8 +122,13 @@ fn message_error(path: &Path, m: &BagMessage, message: impl Into<String>) -> Bag
 
 fn stamp(path: &Path, m: &BagMessage) -> Result<f64, BagError> {
     let s: Stamped = cdr(&m.data).map_err(|e| message_error(path, m, e))?;
+    Ok(stamp_seconds(&s.header, m))
+}
+
+/// A message's time: its header stamp, or the bag's log time where the stamp was left unset.
+fn stamp_seconds(header: &Header, m: &BagMessage) -> f64 {
     #[allow(clippy::cast_precision_loss)]
-    Ok(s.header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9))
+    header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9)
 }
 
 fn pose_of(p: &PoseStamped) -> Pose {
@@ -151,23 +154,22 @@ fn find_topic<'a>(
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let topic = topics
-        .iter()
-        .find(|t| t.topic == name)
-        .ok_or_else(|| BagError::Topics {
-            path: path.display().to_string(),
-            message: format!("{flag} {name}: no such topic; the bag has {}", listing()),
-        })?;
+    let topic = topics.iter().find(|t| t.topic == name).ok_or_else(|| {
+        BagError::topics(
+            path,
+            format!("{flag} {name}: no such topic; the bag has {}", listing()),
+        )
+    })?;
     if !schemas.contains(&topic.schema.as_str()) || topic.encoding != "cdr" {
-        return Err(BagError::Topics {
-            path: path.display().to_string(),
-            message: format!(
+        return Err(BagError::topics(
+            path,
+            format!(
                 "{flag} {name}: the topic carries {} ({}), expected {} (cdr)",
                 topic.schema,
                 topic.encoding,
                 schemas.join(" or ")
             ),
-        });
+        ));
     }
     Ok(topic)
 }
@@ -185,30 +187,30 @@ impl BagSequence {
             &[IMAGE, COMPRESSED],
             "--image-topic",
         )?;
-        let info_topic =
-            match &options.camera_info_topic {
-                Some(t) => Some(find_topic(
-                    path,
-                    &topics,
-                    t,
-                    &[CAMERA_INFO],
-                    "--camera-info-topic",
-                )?),
-                None => {
-                    let all: Vec<&TopicInfo> =
-                        topics.iter().filter(|t| t.schema == CAMERA_INFO).collect();
-                    if all.len() > 1 && options.calibration.is_none() {
-                        return Err(BagError::Topics {
-                            path: path.display().to_string(),
-                            message: format!(
+        let info_topic = match &options.camera_info_topic {
+            Some(t) => Some(find_topic(
+                path,
+                &topics,
+                t,
+                &[CAMERA_INFO],
+                "--camera-info-topic",
+            )?),
+            None => {
+                let all: Vec<&TopicInfo> =
+                    topics.iter().filter(|t| t.schema == CAMERA_INFO).collect();
+                if all.len() > 1 && options.calibration.is_none() {
+                    let names: Vec<&str> = all.iter().map(|t| t.topic.as_str()).collect();
+                    return Err(BagError::topics(
+                        path,
+                        format!(
                             "several CameraInfo topics ({}); choose one with --camera-info-topic",
-                            all.iter().map(|t| t.topic.as_str()).collect::<Vec<_>>().join(", ")
+                            names.join(", ")
                         ),
-                        });
-                    }
-                    all.first().copied()
+                    ));
                 }
-            };
+                all.first().copied()
+            }
+        };
         if let Some(t) = &options.depth_topic {
             find_topic(path, &topics, t, &[IMAGE], "--depth-topic")?;
         }
@@ -235,21 +237,19 @@ impl BagSequence {
             (Some(c), _, _) => (*c, "--calib".to_owned()),
             (None, Some(c), Some(t)) => (c, format!("topic {t}")),
             _ => {
-                return Err(BagError::Topics {
-                    path: path.display().to_string(),
-                    message:
-                        "no CameraInfo message in the bag: give --camera-info-topic or --calib"
-                            .into(),
-                })
+                return Err(BagError::topics(
+                    path,
+                    "no CameraInfo message in the bag: give --camera-info-topic or --calib",
+                ))
             }
         };
         poses.sort_by(|a, b| a.0.total_cmp(&b.0));
         let frames = index_frames(&image_stamps, &depth_stamps, &poses);
         if frames.is_empty() {
-            return Err(BagError::Topics {
-                path: path.display().to_string(),
-                message: format!("{image_topic} has no messages"),
-            });
+            return Err(BagError::topics(
+                path,
+                format!("{image_topic} has no messages"),
+            ));
         }
         let undistort = (!raw.distortion.is_none()).then(|| UndistortMap::new(&raw));
         let depth_used = frames.iter().filter_map(|f| f.depth).collect();

@@ -218,9 +218,10 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let (mut keyframes, mut quality) = (0usize, 0.0f64);
-    let deterministic = args.mode() == Mode::Deterministic;
+    let mode = args.mode();
+    let deterministic = mode == Mode::Deterministic;
     let viz = crate::visualise::start(&args.viz, &info, ground_truth.clone(), deterministic)?;
-    let mut options = RunOptions::new(args.mode());
+    let mut options = RunOptions::new(mode);
     if viz.is_some() {
         options.keyframe_updates = crate::visualise::KEYFRAME_UPDATES;
     }

@@ -118,6 +118,15 @@ fn on_depth_edge(idepth: &[f32], var: &[f32], i: usize, w: usize) -> bool {
         .any(|&j| idepth[j] <= 0.0 || is_edge(idepth[i], var[i], idepth[j], var[j]))
 }
 
+/// A downsampled level's inverse depth and variance, or level 0's where there is none yet.
+fn level_or<'a>(
+    coarse: Option<&'a (Vec<f32>, Vec<f32>)>,
+    inverse_depth: &'a [f32],
+    variance: &'a [f32],
+) -> (&'a [f32], &'a [f32]) {
+    coarse.map_or((inverse_depth, variance), |(d, v)| (d, v))
+}
+
 impl KeyframeReference {
     /// Selects, at every level, the pixels with gradient ≥ `config.min_gradient` and a positive
     /// inverse depth. `inverse_depth` and `variance` are at the pyramid's level 0 (row-major).
@@ -135,25 +144,21 @@ impl KeyframeReference {
             .fold((0.0f64, 0usize), |(sum, n), &r| (sum + f64::from(r), n + 1));
         #[allow(clippy::cast_precision_loss)]
         let mean_inverse_depth = if known == 0 { 0.0 } else { sum / known as f64 };
-        // Level 0 is the caller's map; each coarser one is made from the level above it.
-        let (mut coarser, mut coarser_var): (Vec<f32>, Vec<f32>) = (Vec::new(), Vec::new());
+        // Level 0 is the caller's map (not copied); each coarser one is made from the one above.
+        let mut coarse: Option<(Vec<f32>, Vec<f32>)> = None;
         for (l, level) in pyramid.levels.iter().enumerate() {
             let (w, h) = (level.image.width, level.image.height);
             if l > 0 {
                 let prev = &pyramid.levels[l - 1].image;
-                let (finer, finer_var) = if l == 1 {
-                    (inverse_depth, variance)
-                } else {
-                    (coarser.as_slice(), coarser_var.as_slice())
-                };
-                (coarser, coarser_var) =
-                    downsample_inverse_depth(finer, finer_var, prev.width, prev.height);
+                let (finer, finer_var) = level_or(coarse.as_ref(), inverse_depth, variance);
+                coarse = Some(downsample_inverse_depth(
+                    finer,
+                    finer_var,
+                    prev.width,
+                    prev.height,
+                ));
             }
-            let (idepth, var) = if l == 0 {
-                (inverse_depth, variance)
-            } else {
-                (coarser.as_slice(), coarser_var.as_slice())
-            };
+            let (idepth, var) = level_or(coarse.as_ref(), inverse_depth, variance);
             if !level.is_detailed() {
                 levels.push(Vec::new());
                 continue;

@@ -198,21 +198,26 @@ fn keyframe_frame(id: usize) -> String {
     format!("keyframe_{id}")
 }
 
-fn pose(p: &Pose) -> Value {
+/// `p`'s translation as a `foxglove.Vector3` and rotation as a `foxglove.Quaternion`.
+fn translation_rotation(p: &Pose) -> (Value, Value) {
     let (t, q) = (p.translation.vector, p.rotation.coords);
-    json!({
-        "position": { "x": t.x, "y": t.y, "z": t.z },
-        "orientation": { "x": q.x, "y": q.y, "z": q.z, "w": q.w },
-    })
+    (
+        json!({ "x": t.x, "y": t.y, "z": t.z }),
+        json!({ "x": q.x, "y": q.y, "z": q.z, "w": q.w }),
+    )
+}
+
+fn pose(p: &Pose) -> Value {
+    let (position, orientation) = translation_rotation(p);
+    json!({ "position": position, "orientation": orientation })
 }
 
 /// `world → child` at `p` (`world_from_child`).
 fn frame_transform(seconds: f64, child: &str, p: &Pose) -> Value {
-    let (t, q) = (p.translation.vector, p.rotation.coords);
+    let (translation, rotation) = translation_rotation(p);
     json!({
         "timestamp": time(seconds), "parent_frame_id": "world", "child_frame_id": child,
-        "translation": { "x": t.x, "y": t.y, "z": t.z },
-        "rotation": { "x": q.x, "y": q.y, "z": q.z, "w": q.w },
+        "translation": translation, "rotation": rotation,
     })
 }
 
