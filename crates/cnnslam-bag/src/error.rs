@@ -1,41 +1,48 @@
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-/// What is wrong with a bag, naming the file and where possible the topic and message.
+/// What is wrong with a bag: the file, and the problem (which names the topic and message where
+/// there is one).
 #[derive(Debug, Error)]
-pub enum BagError {
-    #[error("{path}: {message}")]
-    File { path: String, message: String },
-    #[error("{path}: corrupt or truncated MCAP after {after} messages: {message}")]
-    Corrupt {
-        path: String,
-        after: usize,
-        message: String,
-    },
-    #[error("{path}: topic {topic}, message {index}: {message}")]
+#[error("{}: {problem}", path.display())]
+pub struct BagError {
+    pub path: PathBuf,
+    pub problem: BagProblem,
+}
+
+/// The problem of a [`BagError`], without the file's name.
+#[derive(Debug, Error)]
+pub enum BagProblem {
+    /// The file could not be opened or read.
+    #[error("{0}")]
+    File(String),
+    #[error("corrupt or truncated MCAP after {after} messages: {message}")]
+    Corrupt { after: usize, message: String },
+    #[error("topic {topic}, message {index}: {message}")]
     Message {
-        path: String,
         topic: String,
         index: usize,
         message: String,
     },
-    #[error("{path}: {message}")]
-    Topics { path: String, message: String },
+    /// The topics asked for are missing or of the wrong kind.
+    #[error("{0}")]
+    Topics(String),
 }
 
 impl BagError {
-    pub(crate) fn file(path: &Path, e: &dyn std::fmt::Display) -> Self {
-        Self::File {
-            path: path.display().to_string(),
-            message: e.to_string(),
+    pub(crate) fn new(path: &Path, problem: BagProblem) -> Self {
+        Self {
+            path: path.to_owned(),
+            problem,
         }
     }
 
+    pub(crate) fn file(path: &Path, e: &dyn std::fmt::Display) -> Self {
+        Self::new(path, BagProblem::File(e.to_string()))
+    }
+
     pub(crate) fn topics(path: &Path, message: impl Into<String>) -> Self {
-        Self::Topics {
-            path: path.display().to_string(),
-            message: message.into(),
-        }
+        Self::new(path, BagProblem::Topics(message.into()))
     }
 }

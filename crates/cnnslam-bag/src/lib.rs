@@ -9,6 +9,6 @@ mod messages;
 mod reader;
 mod sequence;
 
-pub use error::BagError;
+pub use error::{BagError, BagProblem};
 pub use reader::{list_topics, BagMessage, BagReader, TopicInfo};
 pub use sequence::{BagOptions, BagSequence};

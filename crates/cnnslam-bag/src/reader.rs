@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
 
-use crate::error::BagError;
+use crate::error::{BagError, BagProblem};
 
 /// One message with the names of what it is.
 #[derive(Clone, Debug)]
@@ -128,11 +128,13 @@ impl BagReader {
     }
 
     fn corrupt(&self, e: &dyn std::fmt::Display) -> BagError {
-        BagError::Corrupt {
-            path: self.path.display().to_string(),
-            after: self.read,
-            message: e.to_string(),
-        }
+        BagError::new(
+            &self.path,
+            BagProblem::Corrupt {
+                after: self.read,
+                message: e.to_string(),
+            },
+        )
     }
 }
 

@@ -11,7 +11,7 @@ use nalgebra::{Quaternion, Translation3, UnitQuaternion};
 use serde::Deserialize;
 
 use crate::decode;
-use crate::error::BagError;
+use crate::error::{BagError, BagProblem};
 use crate::messages::{decode as cdr, CameraInfo, CompressedImage, Header, Image, PoseStamped};
 use crate::reader::{scan, BagMessage, BagReader, TopicInfo};
 
@@ -112,12 +112,14 @@ pub struct BagSequence {
 }
 
 fn message_error(path: &Path, m: &BagMessage, message: impl Into<String>) -> BagError {
-    BagError::Message {
-        path: path.display().to_string(),
-        topic: m.topic.clone(),
-        index: m.index,
-        message: message.into(),
-    }
+    BagError::new(
+        path,
+        BagProblem::Message {
+            topic: m.topic.clone(),
+            index: m.index,
+            message: message.into(),
+        },
+    )
 }
 
 fn stamp(path: &Path, m: &BagMessage) -> Result<f64, BagError> {
@@ -435,22 +437,9 @@ impl Sequence for BagSequence {
 
 impl From<BagError> for DatasetError {
     fn from(e: BagError) -> Self {
-        let (path, message) = match &e {
-            BagError::File { path, message } | BagError::Topics { path, message } => {
-                (path.clone(), message.clone())
-            }
-            BagError::Corrupt { path, .. } | BagError::Message { path, .. } => {
-                let full = e.to_string();
-                let message = full
-                    .strip_prefix(&format!("{path}: "))
-                    .unwrap_or(&full)
-                    .to_owned();
-                (path.clone(), message)
-            }
-        };
         DatasetError::Sequence {
-            path: PathBuf::from(path),
-            message,
+            path: e.path,
+            message: e.problem.to_string(),
         }
     }
 }
