@@ -135,6 +135,46 @@ fn runs_on_converted_bags_as_on_the_folder() {
     assert!((a - b).abs() < 2e-3, "folder ATE {a}, bag ATE {b}");
     assert!(b < 0.05, "{b}");
 
+    // `cnnslam eval` scores the bag's run against the bag as against the folder it came from.
+    let eval = |truth: &[&str], name: &str| {
+        let report = tmp.path().join(name);
+        let mut args = vec!["eval", "--run", s(&from_bag), "--json", s(&report)];
+        args.extend(truth);
+        let (ok, _, err) = cnnslam(&args);
+        assert!(ok, "{err}");
+        json(&report)
+    };
+    let against_folder = eval(&["--dataset", s(&seq)], "folder.json");
+    let against_bag = eval(
+        &[
+            "--mcap-in",
+            s(&bag),
+            "--image-topic",
+            "/camera/color/image_raw",
+            "--depth-topic",
+            "/camera/depth/image_raw",
+            "--pose-topic",
+            "/ground_truth/pose",
+        ],
+        "bag.json",
+    );
+    let rmse = |r: &Value| {
+        r["ate"]["translation_error_m"]["rmse"]
+            .as_f64()
+            .expect("ATE")
+    };
+    assert!((rmse(&against_bag) - b).abs() < 1e-9, "{against_bag}");
+    assert!((rmse(&against_folder) - b).abs() < 1e-9, "{against_folder}");
+    for key in ["depth", "prediction_depth"] {
+        let (f, g) = (&against_folder[key], &against_bag[key]);
+        assert!(f["images"].as_u64().is_some_and(|n| n > 0), "{f}");
+        assert_eq!(f["images"], g["images"]);
+        assert_eq!(f["gt_pixels"], g["gt_pixels"]);
+        let rel = |m: &Value| m["rel"].as_f64().expect("rel");
+        assert!((rel(f) - rel(g)).abs() < 1e-4, "{f} against {g}");
+    }
+    assert!(against_bag["segmentation"].is_null(), "a bag has no labels");
+
     // Compressed and other raw encodings decode to the same sequence (JPEG approximately).
     for (name, extra) in [
         ("bgr8", &["--encoding", "bgr8"][..]),

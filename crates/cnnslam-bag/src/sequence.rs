@@ -293,6 +293,12 @@ impl BagSequence {
         })
     }
 
+    /// The stamps of the frames, in the order they come.
+    #[must_use]
+    pub fn timestamps(&self) -> Vec<f64> {
+        self.frames.iter().map(|f| f.timestamp).collect()
+    }
+
     /// Decodes the next image (and depth) messages until frame `self.next` is complete.
     fn read_frame(&mut self) -> Result<Option<Frame>, BagError> {
         if self.stream.is_none() {

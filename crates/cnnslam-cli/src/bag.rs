@@ -1,5 +1,5 @@
-//! ROS 2 bags on the command line: `cnnslam run --mcap-in BAG --image-topic T …` and
-//! `cnnslam info BAG.mcap`.
+//! ROS 2 bags on the command line: `cnnslam run --mcap-in BAG --image-topic T …`,
+//! `cnnslam eval --mcap-in BAG --image-topic T --run RUN …` and `cnnslam info BAG.mcap`.
 
 use std::path::Path;
 
@@ -16,7 +16,8 @@ pub struct TopicArgs {
     /// sensor_msgs/msg/CameraInfo (default: the bag's only one; --calib overrides it).
     #[arg(long, requires = "mcap_in")]
     pub camera_info_topic: Option<String>,
-    /// Registered depth, sensor_msgs/msg/Image 16UC1 (mm) or 32FC1 (m), for --depth gt.
+    /// Registered depth, sensor_msgs/msg/Image 16UC1 (mm) or 32FC1 (m): for --depth gt (and
+    /// degraded-gt, --no-cnn) and for eval's depth scores.
     #[arg(long, requires = "mcap_in")]
     pub depth_topic: Option<String>,
     /// Ground-truth camera-to-world poses, geometry_msgs/msg/PoseStamped, for the ATE.

@@ -1,6 +1,7 @@
 //! `cnnslam eval`: trajectory, depth and segmentation scores with a table on stdout and optional
 //! JSON and Markdown reports.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -8,13 +9,15 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use cnnslam_core::{associate, Pose, SemanticClass};
 use cnnslam_dataset::{
-    depth_to_metres, load_depth_raw, load_labels, open, read_trajectory, OpenOptions, Sequence,
+    depth_to_metres, load_depth_raw, load_labels, open, read_trajectory, Load, OpenOptions,
 };
 use cnnslam_eval::{
     ate, rpe, Alignment, Association, AteOptions, AteResult, ConfusionMatrix, DepthAccumulator,
     DepthMetrics, RpeDelta, RpeResult, SegmentationMetrics, Stats,
 };
 use serde::Serialize;
+
+use crate::truth::Truth;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum AlignArg {
@@ -35,7 +38,7 @@ pub enum AssociationArg {
 #[derive(Args, Debug)]
 pub struct EvalArgs {
     /// Ground-truth trajectory (TUM format).
-    #[arg(long, requires = "est", conflicts_with_all = ["dataset", "run"])]
+    #[arg(long, requires = "est", conflicts_with_all = ["dataset", "run", "mcap_in"])]
     pub gt: Option<PathBuf>,
     /// Estimated trajectory (TUM format).
     #[arg(long)]
@@ -43,6 +46,21 @@ pub struct EvalArgs {
     /// A dataset folder whose ground truth to score a run (or predictions) against.
     #[arg(long)]
     pub dataset: Option<PathBuf>,
+    /// A ROS 2 bag (MCAP) whose ground truth (--pose-topic, --depth-topic) to score a run
+    /// against, with the topics the run was given; needs --image-topic.
+    #[arg(
+        long,
+        value_name = "BAG.mcap",
+        conflicts_with_all = ["dataset", "gt"],
+        requires_all = ["image_topic", "run"]
+    )]
+    pub mcap_in: Option<PathBuf>,
+    #[command(flatten)]
+    pub topics: crate::bag::TopicArgs,
+    /// Calibration file (YAML or TOML) of the dataset or bag: its depth scale, or the camera of
+    /// a bag without CameraInfo.
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
     /// A folder of predictions as `cnnslam predict` writes them (`<name>.png` depth in the TUM
     /// convention, `<name>_labels.png`, named like the dataset's colour images), scored alone.
     #[arg(long, requires = "dataset", conflicts_with = "run")]
@@ -222,71 +240,115 @@ fn keyframe_files(run: &Path, suffix: &str) -> Result<Vec<(f64, PathBuf)>> {
     Ok(out)
 }
 
-fn run_scores(dataset: &Path, run: &Path, args: &EvalArgs, report: &mut Report) -> Result<()> {
-    let sequence = open(
-        dataset,
-        &OpenOptions {
-            max_dt: args.max_dt,
-            ..OpenOptions::default()
-        },
-    )?;
+/// The ground truth of `--dataset DIR` or `--mcap-in BAG`, and its name for the report.
+fn open_truth(args: &EvalArgs) -> Result<(Truth, PathBuf)> {
+    if let Some(bag) = &args.mcap_in {
+        let sequence = crate::bag::open(bag, &args.topics, args.calib.as_deref())?;
+        return Ok((Truth::Bag(Box::new(sequence)), bag.clone()));
+    }
+    let Some(dataset) = &args.dataset else {
+        bail!("give --dataset DIR or --mcap-in BAG.mcap");
+    };
+    let options = OpenOptions {
+        max_dt: args.max_dt,
+        calibration: args.calib.clone(),
+        ..OpenOptions::default()
+    };
+    Ok((Truth::Folder(Box::new(open(dataset, &options)?)), dataset.clone()))
+}
+
+/// What a run's keyframe map is, by its file name's suffix.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum KeyframeMap {
+    Depth,
+    Prediction,
+    Labels,
+}
+
+fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
+    let (mut truth, source) = open_truth(args)?;
     let trajectory = run.join("trajectory.txt");
-    report.ground_truth = dataset.display().to_string();
+    report.ground_truth = source.display().to_string();
     report.estimate = run.display().to_string();
-    if sequence.info().has_poses {
+    let info = truth.info().clone();
+    if info.has_poses {
         let est = read_poses(&trajectory, &mut report.warnings)?;
-        trajectory_scores(&sequence.ground_truth(), &est, args, report)?;
+        trajectory_scores(&truth.poses(), &est, args, report)?;
     } else {
         report.warnings.push(format!(
             "{}: no ground-truth poses; no trajectory error",
-            dataset.display()
+            source.display()
         ));
     }
-    let stamps = sequence.timestamps();
-    let frame_at = |t: f64| {
-        associate(&[t], &stamps, args.max_dt, 0.0)
-            .first()
-            .map(|m| m.second)
-    };
-    for (suffix, slot) in [("_depth.png", 0), ("_pred.png", 1)] {
-        let files = keyframe_files(run, suffix)?;
-        if files.is_empty() || !sequence.info().has_depth {
+    // Each keyframe map goes with the frame of its stamp; the frames are read once, in order.
+    let stamps = truth.timestamps();
+    let mut maps: BTreeMap<usize, Vec<(KeyframeMap, PathBuf)>> = BTreeMap::new();
+    for (suffix, kind, scored) in [
+        ("_depth.png", KeyframeMap::Depth, info.has_depth),
+        ("_pred.png", KeyframeMap::Prediction, info.has_depth),
+        ("_labels.png", KeyframeMap::Labels, info.has_labels),
+    ] {
+        if !scored {
+            if kind == KeyframeMap::Depth && !keyframe_files(run, suffix)?.is_empty() {
+                report.warnings.push(format!(
+                    "{}: no ground-truth depth; the keyframe depth maps are not scored",
+                    source.display()
+                ));
+            }
             continue;
         }
-        let mut acc = DepthAccumulator::default();
-        for (t, path) in &files {
-            let Some(i) = frame_at(*t) else {
-                report.warnings.push(format!(
+        for (t, path) in keyframe_files(run, suffix)? {
+            match associate(&[t], &stamps, args.max_dt, 0.0).first() {
+                Some(m) => maps.entry(m.second).or_default().push((kind, path)),
+                // Labels are not warned about: the frame's depth map already was.
+                None if kind == KeyframeMap::Labels => {}
+                None => report.warnings.push(format!(
                     "{}: no dataset frame within {} s",
                     path.display(),
                     args.max_dt
-                ));
-                continue;
-            };
-            let frame = sequence.frame(i)?;
-            let Some(truth) = frame.depth else { continue };
-            // Run folders use the TUM convention whatever the dataset's scale.
-            let predicted =
-                depth_to_metres(&load_depth_raw(path)?, crate::keyframe_maps::DEPTH_SCALE);
-            acc.add(&predicted, &truth, &path.display().to_string())?;
-        }
-        let m = Some(acc.metrics());
-        if slot == 0 {
-            report.depth = m;
-        } else {
-            report.prediction_depth = m;
+                )),
+            }
         }
     }
-    let label_files = keyframe_files(run, "_labels.png")?;
-    if !label_files.is_empty() && sequence.info().has_labels {
-        let mut confusion = ConfusionMatrix::default();
-        for (t, path) in &label_files {
-            let Some(i) = frame_at(*t) else { continue };
-            let Some(truth) = sequence.frame(i)?.labels else {
-                continue;
-            };
-            confusion.add(&load_labels(path)?, &truth, &path.display().to_string())?;
+    let has = |kind| maps.values().flatten().any(|(k, _)| *k == kind);
+    let (with_depth, with_prediction, with_labels) = (
+        has(KeyframeMap::Depth),
+        has(KeyframeMap::Prediction),
+        has(KeyframeMap::Labels),
+    );
+    let (mut depth, mut prediction) = (DepthAccumulator::default(), DepthAccumulator::default());
+    let mut confusion = ConfusionMatrix::default();
+    let load = Load {
+        depth: with_depth || with_prediction,
+        labels: with_labels,
+    };
+    let wanted: BTreeSet<usize> = maps.keys().copied().collect();
+    truth.visit(&wanted, load, |frame| {
+        for (kind, path) in maps.get(&frame.index).into_iter().flatten() {
+            let name = path.display().to_string();
+            match (kind, &frame.depth, &frame.labels) {
+                (KeyframeMap::Labels, _, Some(truth)) => {
+                    confusion.add(&load_labels(path)?, truth, &name)?;
+                }
+                (KeyframeMap::Depth | KeyframeMap::Prediction, Some(truth), _) => {
+                    // Run folders use the TUM convention whatever the dataset's scale.
+                    let map =
+                        depth_to_metres(&load_depth_raw(path)?, crate::keyframe_maps::DEPTH_SCALE);
+                    let acc = if *kind == KeyframeMap::Depth {
+                        &mut depth
+                    } else {
+                        &mut prediction
+                    };
+                    acc.add(&map, truth, &name)?;
+                }
+                _ => {}
+            }
         }
+        Ok(())
+    })?;
+    report.depth = with_depth.then(|| depth.metrics());
+    report.prediction_depth = with_prediction.then(|| prediction.metrics());
+    if with_labels {
         report.segmentation = Some(SegmentationReport {
             metrics: confusion.metrics(),
             confusion,
@@ -473,6 +535,9 @@ pub fn score_run(dataset: &Path, run: &Path) -> Result<Report> {
         gt: None,
         est: None,
         dataset: Some(dataset.to_owned()),
+        mcap_in: None,
+        topics: crate::bag::TopicArgs::default(),
+        calib: None,
         predictions: None,
         run: Some(run.to_owned()),
         align: AlignArg::Se3,
@@ -485,7 +550,7 @@ pub fn score_run(dataset: &Path, run: &Path) -> Result<Report> {
         plots: None,
     };
     let mut report = Report::default();
-    run_scores(dataset, run, &args, &mut report)?;
+    run_scores(&args, run, &mut report)?;
     Ok(report)
 }
 
@@ -519,13 +584,16 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             let e = read_poses(est, &mut report.warnings)?;
             trajectory_scores(&g, &e, args, &mut report)?;
         }
-        (None, None, Some(dataset), Some(run)) => run_scores(dataset, run, args, &mut report)?,
+        (None, None, Some(_), Some(run)) => run_scores(args, run, &mut report)?,
+        (None, None, None, Some(run)) if args.mcap_in.is_some() => {
+            run_scores(args, run, &mut report)?;
+        }
         (None, None, Some(dataset), None) if args.predictions.is_some() => {
             let dir = args.predictions.as_deref().unwrap_or(Path::new("."));
             prediction_scores(dataset, dir, &mut report)?;
         }
         _ => bail!(
-            "give --gt GT.txt --est EST.txt, --dataset DIR --run RUN_DIR or --dataset DIR --predictions DIR"
+            "give --gt GT.txt --est EST.txt, --dataset DIR --run RUN_DIR, --mcap-in BAG.mcap --image-topic T --run RUN_DIR or --dataset DIR --predictions DIR"
         ),
     }
     for w in &report.warnings {

@@ -25,6 +25,7 @@ mod predictors;
 mod preview;
 mod run;
 mod synth;
+mod truth;
 mod visualise;
 
 use std::process::ExitCode;
