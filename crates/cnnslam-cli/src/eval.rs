@@ -254,7 +254,10 @@ fn open_truth(args: &EvalArgs) -> Result<(Truth, PathBuf)> {
         calibration: args.calib.clone(),
         ..OpenOptions::default()
     };
-    Ok((Truth::Folder(Box::new(open(dataset, &options)?)), dataset.clone()))
+    Ok((
+        Truth::Folder(Box::new(open(dataset, &options)?)),
+        dataset.clone(),
+    ))
 }
 
 /// What a run's keyframe map is, by its file name's suffix.

@@ -148,6 +148,7 @@ pub fn batch(
     let mut depth = vec![0.0f32; b * oh * ow];
     let mut valid = vec![0.0f32; b * oh * ow];
     let mut labels = vec![0i64; b * oh * ow];
+    let mut known = vec![0.0f32; b * oh * ow];
     for (n, view) in views.iter().enumerate() {
         let zoom = if aug.random {
             rng.random_range(1.0..=aug.max_zoom.max(1.0))
@@ -212,7 +213,11 @@ pub fn batch(
                     depth[o] = d / zoom;
                     valid[o] = 1.0;
                 }
-                labels[o] = i64::from(if l < 4 { l } else { 0 });
+                // A pixel without a class (255) keeps class 0 but weighs nothing in the loss.
+                if l < 4 {
+                    labels[o] = i64::from(l);
+                    known[o] = 1.0;
+                }
             }
         }
     }
@@ -221,6 +226,7 @@ pub fn batch(
         depth: Tensor::from_data(TensorData::new(depth, [b, 1, oh, ow]), device),
         valid: Tensor::from_data(TensorData::new(valid, [b, 1, oh, ow]), device),
         labels: Tensor::from_data(TensorData::new(labels, [b, oh, ow]), device),
+        known: Tensor::from_data(TensorData::new(known, [b, oh, ow]), device),
     }
 }
 
@@ -309,5 +315,36 @@ mod tests {
             flipped > 0 && straight > 0,
             "{flipped} flipped, {straight} not"
         );
+    }
+
+    #[test]
+    fn pixels_without_a_class_weigh_nothing() {
+        let device = Device::flex();
+        let mut view = two_halves();
+        // The top third has no class.
+        for l in &mut view.labels[..40 * 10] {
+            *l = cnnslam_core::LABEL_NONE;
+        }
+        let aug = Augmentation {
+            width: 40,
+            height: 30,
+            random: false,
+            max_zoom: 1.0,
+            max_rotation_deg: 0.0,
+        };
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
+        let b = batch(&[&view], &aug, &mut rng, &device);
+        let known = b.known.into_data().try_to_vec::<f32>().expect("f32");
+        let labels = b.labels.into_data().try_to_vec::<i32>().expect("i32");
+        // Targets at half resolution: rows 0–4 sample view rows 0–9.
+        for (o, (&k, &l)) in known.iter().zip(&labels).enumerate() {
+            let (x, y) = (o % 20, o / 20);
+            if y < 5 {
+                assert_eq!((k, l), (0.0, 0), "({x}, {y})");
+            } else {
+                assert_eq!(k, 1.0, "({x}, {y})");
+                assert!(l == 0 || l == 1, "({x}, {y}): {l}");
+            }
+        }
     }
 }

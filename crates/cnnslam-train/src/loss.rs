@@ -28,6 +28,28 @@ pub fn berhu(prediction: Tensor<4>, target: Tensor<4>, valid: Tensor<4>) -> Tens
     quadratic.mask_where(small, magnitude).sum() / count
 }
 
+/// Cross-entropy of the class logits (`[n, classes]`), averaged over the pixels whose class
+/// is known (`known` 1; FCRN's softmax loss, dissertation §4.3):
+///
+/// ```text
+/// L = −(1/N) Σ_{known i} log softmax(z_i)[y_i],   N = number of known pixels
+/// ```
+///
+/// Pixels without a class (255 in the data: nothing was rendered there) neither count nor pull;
+/// their `targets` may be any valid class index.
+#[must_use]
+pub fn masked_cross_entropy(
+    logits: Tensor<2>,
+    targets: Tensor<1, Int>,
+    known: Tensor<1>,
+) -> Tensor<1> {
+    let [n, _] = logits.dims();
+    let log_p = burn::tensor::activation::log_softmax(logits, 1);
+    let picked = log_p.gather(1, targets.reshape([n, 1])).reshape([n]);
+    let count = known.clone().sum().into_scalar::<f32>().max(1.0);
+    -(picked * known).sum() / count
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -62,5 +84,55 @@ mod tests {
         for (a, b) in g.iter().zip(expected) {
             assert!((a - b).abs() < 1e-5, "{g:?}");
         }
+    }
+
+    #[test]
+    fn cross_entropy_by_hand_without_the_unknown_pixels() {
+        let device = Device::flex().autodiff();
+        // Two known pixels and one without a class, four classes.
+        let values = [
+            0.0f32, 1.0, 2.0, 3.0, 1.0, 1.0, 1.0, 1.0, 9.0, -9.0, 4.0, 0.0,
+        ];
+        let logits: Tensor<2> =
+            Tensor::from_data(TensorData::new(values.to_vec(), [3, 4]), &device).require_grad();
+        let targets = Tensor::<1, Int>::from_data(TensorData::new(vec![3i64, 0, 1], [3]), &device);
+        let known = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, 1.0, 0.0], [3]), &device);
+        let loss = masked_cross_entropy(logits.clone(), targets, known);
+        // −log softmax: row 0, class 3: log(e⁰+e¹+e²+e³) − 3; row 1, uniform: log 4.
+        let row0 = (1.0f32 + 1f32.exp() + 2f32.exp() + 3f32.exp()).ln() - 3.0;
+        let expected = (row0 + 4f32.ln()) / 2.0;
+        let value = loss.clone().into_scalar::<f32>();
+        assert!(
+            (value - expected).abs() < 1e-5,
+            "{value} against {expected}"
+        );
+        let grads = loss.backward();
+        let g = logits
+            .grad(&grads)
+            .expect("gradient")
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32");
+        // (softmax − one-hot) / 2 on the known rows; nothing on the unknown one.
+        assert!((g[4] - (0.25 - 1.0) / 2.0).abs() < 1e-5, "{g:?}");
+        assert!((g[5] - 0.125).abs() < 1e-5, "{g:?}");
+        assert!(g[8..].iter().all(|&v| v == 0.0), "{g:?}");
+    }
+
+    #[test]
+    fn cross_entropy_with_every_class_known_is_burns() {
+        let device = Device::flex();
+        let values: Vec<f32> = (0..20).map(|i| ((i * 7) % 11) as f32 * 0.3 - 1.0).collect();
+        let logits: Tensor<2> = Tensor::from_data(TensorData::new(values, [5, 4]), &device);
+        let targets =
+            Tensor::<1, Int>::from_data(TensorData::new(vec![0i64, 3, 2, 1, 3], [5]), &device);
+        let known = Tensor::<1>::ones([5], &device);
+        let ours =
+            masked_cross_entropy(logits.clone(), targets.clone(), known).into_scalar::<f32>();
+        let burns = burn::nn::loss::CrossEntropyLossConfig::new()
+            .init(&device)
+            .forward(logits, targets)
+            .into_scalar::<f32>();
+        assert!((ours - burns).abs() < 1e-6, "{ours} against {burns}");
     }
 }

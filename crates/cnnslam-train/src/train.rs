@@ -1,10 +1,9 @@
 //! One training step: the forward pass, FCRN's losses, the backward pass and an Adam update.
 
-use burn::nn::loss::CrossEntropyLossConfig;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 
-use crate::loss::berhu;
+use crate::loss::{berhu, masked_cross_entropy};
 use crate::model::{Fcrn, FcrnOutput};
 
 /// A batch: images at the network's input resolution, targets at its output resolution (half).
@@ -16,8 +15,10 @@ pub struct Batch {
     pub depth: Tensor<4>,
     /// `[b, 1, h/2, w/2]`: 1 where the depth is known.
     pub valid: Tensor<4>,
-    /// `[b, h/2, w/2]`: the class of each pixel.
+    /// `[b, h/2, w/2]`: the class of each pixel (0 where it has none).
     pub labels: Tensor<3, Int>,
+    /// `[b, h/2, w/2]`: 1 where the pixel has a class.
+    pub known: Tensor<3>,
 }
 
 /// The losses of one batch.
@@ -45,9 +46,8 @@ pub fn losses(output: FcrnOutput, batch: &Batch, weights: Weights) -> Losses {
     let [b, c, h, w] = output.logits.dims();
     let logits = output.logits.permute([0, 2, 3, 1]).reshape([b * h * w, c]);
     let targets = batch.labels.clone().reshape([b * h * w]);
-    let classes = CrossEntropyLossConfig::new()
-        .init(&logits.device())
-        .forward(logits, targets);
+    let known = batch.known.clone().reshape([b * h * w]);
+    let classes = masked_cross_entropy(logits, targets, known);
     let (d, k) = (
         depth.clone().into_scalar::<f32>(),
         classes.clone().into_scalar::<f32>(),
@@ -119,11 +119,13 @@ mod tests {
             }
         }
         let valid = vec![1.0f32; depth.len()];
+        let known = vec![1.0f32; labels.len()];
         Batch {
             images: Tensor::from_data(TensorData::new(images, [b, 3, h, w]), device),
             depth: Tensor::from_data(TensorData::new(depth, [b, 1, h / 2, w / 2]), device),
             valid: Tensor::from_data(TensorData::new(valid, [b, 1, h / 2, w / 2]), device),
             labels: Tensor::from_data(TensorData::new(labels, [b, h / 2, w / 2]), device),
+            known: Tensor::from_data(TensorData::new(known, [b, h / 2, w / 2]), device),
         }
     }
 
