@@ -8,6 +8,7 @@ mod error;
 mod messages;
 mod reader;
 mod sequence;
+mod summary;
 
 pub use error::{BagError, BagProblem};
 pub use reader::{list_topics, BagMessage, BagReader, TopicInfo};

@@ -150,9 +150,13 @@ pub struct TopicInfo {
     pub last_ns: u64,
 }
 
-/// Every topic of the bag, in order of first appearance (reads the whole file).
+/// Every topic of the bag, in order of first appearance: from the summary section where the
+/// bag has a complete one, else by reading the whole file.
 pub fn list_topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
-    scan(path, |_| {})
+    match crate::summary::topics_from_summary(path) {
+        Some(topics) => Ok(topics),
+        None => scan(path, |_| {}),
+    }
 }
 
 /// Reads the whole file once: every message to `visit`, and every topic with its counts.

@@ -1,0 +1,185 @@
+//! A bag's topics from its summary section — the channels, the statistics and each chunk's
+//! message indexes — read by seeking, without decompressing a chunk: what `cnnslam info` shows
+//! of a bag of any size at once, as `ros2 bag info` does.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Read, Seek};
+use std::path::Path;
+
+use mcap::records::Record;
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+
+use crate::reader::TopicInfo;
+
+/// The topics with their counts and time spans, in order of their first message; `None` when
+/// the file has no complete summary (no statistics, a chunk without message indexes, messages
+/// outside chunks, or an index that disagrees with the statistics) or it cannot be read: the
+/// caller then reads the whole file.
+pub fn topics_from_summary(path: &Path) -> Option<Vec<TopicInfo>> {
+    let mut file = File::open(path).ok()?;
+    let size = file.metadata().ok()?.len();
+    let mut reader =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    while let Some(event) = reader.next_event() {
+        match event.ok()? {
+            SummaryReadEvent::ReadRequest(n) => {
+                let read = file.read(reader.insert(n)).ok()?;
+                reader.notify_read(read);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let at = file.seek(to).ok()?;
+                reader.notify_seeked(at);
+            }
+        }
+    }
+    let summary = reader.finish()?;
+    let stats = summary.stats.as_ref()?;
+    // channel id → (messages, first, last log time)
+    let mut spans: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
+    for chunk in &summary.chunk_indexes {
+        for (&channel, &offset) in &chunk.message_index_offsets {
+            for entry in read_message_index(&mut file, offset, channel)? {
+                let span = spans
+                    .entry(channel)
+                    .or_insert((0, entry.log_time, entry.log_time));
+                span.0 += 1;
+                span.1 = span.1.min(entry.log_time);
+                span.2 = span.2.max(entry.log_time);
+            }
+        }
+    }
+    let indexed: u64 = spans.values().map(|s| s.0).sum();
+    let agrees = spans
+        .iter()
+        .all(|(id, s)| stats.channel_message_counts.get(id) == Some(&s.0));
+    if indexed != stats.message_count || !agrees {
+        return None;
+    }
+    let mut topics = Vec::with_capacity(spans.len());
+    for (id, (messages, first_ns, last_ns)) in spans {
+        let channel = summary.channels.get(&id)?;
+        topics.push(TopicInfo {
+            topic: channel.topic.clone(),
+            schema: channel
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default(),
+            encoding: channel.message_encoding.clone(),
+            messages: usize::try_from(messages).ok()?,
+            first_ns,
+            last_ns,
+        });
+    }
+    topics.sort_by_key(|t| t.first_ns);
+    Some(topics)
+}
+
+/// The message index record of `channel` at `offset`: opcode, length, then the record.
+fn read_message_index(
+    file: &mut File,
+    offset: u64,
+    channel: u16,
+) -> Option<Vec<mcap::records::MessageIndexEntry>> {
+    file.seek(std::io::SeekFrom::Start(offset)).ok()?;
+    let mut head = [0u8; 9];
+    file.read_exact(&mut head).ok()?;
+    let length = u64::from_le_bytes(head[1..9].try_into().ok()?);
+    // A message index holds 16 bytes an entry; refuse a length the file cannot hold.
+    if length > file.metadata().ok()?.len() {
+        return None;
+    }
+    let mut body = vec![0u8; usize::try_from(length).ok()?];
+    file.read_exact(&mut body).ok()?;
+    match mcap::parse_record(head[0], &body).ok()? {
+        Record::MessageIndex(index) if index.channel_id == channel => Some(index.records),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+    use std::io::BufWriter;
+
+    use super::*;
+    use crate::reader::scan;
+
+    /// A bag of three topics over many small chunks; `indexed` false writes no summary.
+    fn write_bag(path: &Path, indexed: bool) {
+        let file = BufWriter::new(File::create(path).expect("create"));
+        let mut writer = mcap::WriteOptions::new()
+            .chunk_size(Some(600))
+            .emit_summary_records(indexed)
+            .emit_summary_offsets(indexed)
+            .emit_statistics(indexed)
+            .emit_chunk_indexes(indexed)
+            .emit_message_indexes(indexed)
+            .create(file)
+            .expect("writer");
+        let none = BTreeMap::new();
+        let image = writer
+            .add_schema("sensor_msgs/msg/Image", "ros2msg", b"")
+            .expect("schema");
+        let pose = writer
+            .add_schema("geometry_msgs/msg/PoseStamped", "ros2msg", b"")
+            .expect("schema");
+        let channels = [
+            writer
+                .add_channel(image, "/rgb", "cdr", &none)
+                .expect("channel"),
+            writer
+                .add_channel(pose, "/pose", "cdr", &none)
+                .expect("channel"),
+            writer
+                .add_channel(image, "/depth", "cdr", &none)
+                .expect("channel"),
+        ];
+        for i in 0..50u64 {
+            for (k, &channel_id) in channels.iter().enumerate() {
+                // /pose starts later and /depth ends earlier than /rgb.
+                if (k == 1 && i < 5) || (k == 2 && i > 40) {
+                    continue;
+                }
+                let header = mcap::records::MessageHeader {
+                    channel_id,
+                    sequence: u32::try_from(i).expect("small"),
+                    log_time: 1_000_000_000 + i * 33_000_000 + k as u64,
+                    publish_time: 0,
+                };
+                writer
+                    .write_to_known_channel(&header, &[k as u8; 40])
+                    .expect("message");
+            }
+        }
+        writer.finish().expect("finish");
+    }
+
+    #[test]
+    fn the_summary_gives_what_reading_the_whole_file_gives() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("indexed.mcap");
+        write_bag(&path, true);
+        let from_summary = topics_from_summary(&path).expect("a summary");
+        let scanned = scan(&path, |_| {}).expect("scan");
+        assert_eq!(from_summary, scanned);
+        assert_eq!(
+            from_summary.iter().map(|t| t.messages).collect::<Vec<_>>(),
+            vec![50, 41, 45],
+            "/rgb, /depth, then /pose (its first message is later)"
+        );
+    }
+
+    #[test]
+    fn without_a_summary_the_file_is_read_whole() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("plain.mcap");
+        write_bag(&path, false);
+        assert!(topics_from_summary(&path).is_none());
+        let topics = crate::list_topics(&path).expect("topics");
+        assert_eq!(topics.len(), 3);
+        assert_eq!(topics[2].topic, "/pose");
+        assert_eq!(topics[2].first_ns, 1_000_000_000 + 5 * 33_000_000 + 1);
+    }
+}
