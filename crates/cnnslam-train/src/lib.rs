@@ -9,5 +9,6 @@ pub mod export;
 pub mod loss;
 pub mod model;
 pub mod plot;
+pub mod resume;
 pub mod train;
 pub mod upprojection;

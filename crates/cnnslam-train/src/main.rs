@@ -12,7 +12,8 @@ use cnnslam_train::checkpoint;
 use cnnslam_train::data::{batch, load_views, Augmentation, View};
 use cnnslam_train::evaluate::score;
 use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
-use cnnslam_train::plot::{loss_curves, parse_log, EpochScores};
+use cnnslam_train::plot::{loss_curves, parse_log, EpochScores, LossLog};
+use cnnslam_train::resume::{self, EpochState};
 use cnnslam_train::train::{Trainer, Weights};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
@@ -24,22 +25,32 @@ use rand::SeedableRng;
 struct Args {
     /// Folders of training rooms (`cnnslam synth --rooms N --views M --out DIR`; use seeds the
     /// evaluation presets do not use), one or more.
-    #[arg(long, num_args = 1.., required_unless_present = "replot")]
+    #[arg(long, num_args = 1.., required_unless_present_any = ["replot", "continue_run"])]
     data: Vec<PathBuf>,
     /// Folders of held-out rooms, scored after every epoch.
     #[arg(long, num_args = 1..)]
     holdout: Vec<PathBuf>,
     /// Output folder (created; must not exist): checkpoints and the loss log.
-    #[arg(long, required_unless_present = "replot")]
+    #[arg(long, required_unless_present_any = ["replot", "continue_run"])]
     out: Option<PathBuf>,
     /// Only redraw RUN/losses.png from RUN/losses.csv (a run of an older binary, or resumed).
-    #[arg(long, value_name = "RUN", conflicts_with_all = ["data", "out", "resume"])]
+    #[arg(long, value_name = "RUN", conflicts_with_all = ["data", "out", "resume", "continue_run"])]
     replot: Option<PathBuf>,
-    /// Weights to start from (a checkpoint of an earlier run).
+    /// Weights to start from (a checkpoint of an earlier run); a new run with its own Adam.
     #[arg(long)]
     resume: Option<PathBuf>,
-    #[arg(long, default_value_t = 10)]
-    epochs: usize,
+    /// Go on with an interrupted or finished run in its folder, from its last complete epoch,
+    /// exactly as if it had not stopped: its own arguments, weights, Adam state, random
+    /// generator and loss log (only --epochs may be given, to train for longer).
+    #[arg(
+        long = "continue",
+        value_name = "RUN",
+        conflicts_with_all = ["data", "holdout", "out", "resume"]
+    )]
+    continue_run: Option<PathBuf>,
+    /// Epochs in all (default 10).
+    #[arg(long)]
+    epochs: Option<usize>,
     #[arg(long, default_value_t = 8)]
     batch: usize,
     /// Adam's learning rate, halved every `--halve-every` epochs.
@@ -98,13 +109,35 @@ fn run(args: &Args) -> Result<()> {
         eprintln!("wrote {}", path.display());
         return Ok(());
     }
-    let out = args.out.as_deref().unwrap_or(Path::new("."));
-    if out.exists() {
+    if let Some(run) = &args.continue_run {
+        let path = run.join(ARGS_FILE);
+        let text =
+            fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let argv: Vec<String> = serde_json::from_str(&text)
+            .with_context(|| format!("{}: expected the run's arguments", path.display()))?;
+        let mut original = Args::try_parse_from(&argv)
+            .with_context(|| format!("{}: not the arguments of a run", path.display()))?;
+        if args.epochs.is_some() {
+            original.epochs = args.epochs;
+        }
+        return train(&original, Some(run));
+    }
+    train(args, None)
+}
+
+/// The run's own arguments (JSON), read back by `--continue`.
+const ARGS_FILE: &str = "args.json";
+
+/// A new run into `--out`, or `continuing` the run in that folder.
+fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
+    let out = continuing.unwrap_or(args.out.as_deref().unwrap_or(Path::new(".")));
+    if continuing.is_none() && out.exists() {
         bail!(
             "{} exists; choose a new --out folder (nothing was overwritten)",
             out.display()
         );
     }
+    let epochs = args.epochs.unwrap_or(10);
     let stride = cnnslam_train::model::STRIDE;
     if !args.crop_width.is_multiple_of(stride)
         || !args.crop_height.is_multiple_of(stride)
@@ -125,11 +158,16 @@ fn run(args: &Args) -> Result<()> {
             );
         }
     }
-    fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    // The exact command, so that a checkpoint can be reproduced.
     let command: Vec<String> = std::env::args().collect();
-    fs::write(out.join("command.txt"), command.join(" ") + "\n")
-        .with_context(|| format!("cannot write {}", out.join("command.txt").display()))?;
+    if continuing.is_none() {
+        fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        // The exact command, so that a checkpoint can be reproduced, and the arguments for
+        // `--continue`.
+        fs::write(out.join("command.txt"), command.join(" ") + "\n")
+            .with_context(|| format!("cannot write {}", out.join("command.txt").display()))?;
+        fs::write(out.join(ARGS_FILE), serde_json::to_string(&command)?)
+            .with_context(|| format!("cannot write {}", out.join(ARGS_FILE).display()))?;
+    }
     let config = FcrnConfig::new().with_base_channels(args.base_channels);
     let Some(first) = views.first() else {
         bail!("no training views");
@@ -173,6 +211,46 @@ fn run(args: &Args) -> Result<()> {
         },
     };
     let mut trainer = Trainer::new(model, weights);
+    // Where the loop starts: epoch 0 of a new run, or the last complete epoch of the one
+    // continued (its weights, Adam state and generator).
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
+    let mut order: Vec<usize> = (0..views.len()).collect();
+    let (mut done, mut step) = (0usize, 0usize);
+    if let Some(run) = continuing {
+        let Some(epoch) = resume::latest_epoch(run) else {
+            bail!(
+                "{}: no complete epoch to continue from (model-, optimizer-epoch-NNN.bpk and state-epoch-NNN.json)",
+                run.display()
+            );
+        };
+        let state = resume::load_epoch(run, epoch, &mut trainer).map_err(anyhow::Error::msg)?;
+        if state.order.len() != views.len() {
+            bail!(
+                "{}: the run had {} training views, its data folders now hold {}",
+                run.display(),
+                state.order.len(),
+                views.len()
+            );
+        }
+        if epoch >= epochs {
+            bail!(
+                "{}: already trained for {epoch} epochs; give --epochs above {epoch} to go on",
+                run.display()
+            );
+        }
+        (done, step, rng, order) = (epoch, state.step, state.rng, state.order);
+        let path = run.join("command.txt");
+        let mut file = fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("cannot append to {}", path.display()))?;
+        writeln!(
+            file,
+            "# continued after epoch {epoch}: {}",
+            command.join(" ")
+        )?;
+        eprintln!("continuing {} after epoch {epoch}", run.display());
+    }
     let aug = Augmentation {
         width: args.crop_width,
         height: args.crop_height,
@@ -180,26 +258,36 @@ fn run(args: &Args) -> Result<()> {
         max_zoom: 1.5,
         max_rotation_deg: 5.0,
     };
-    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
     let log_path = out.join("losses.csv");
-    let mut log = fs::File::create(&log_path)
-        .with_context(|| format!("cannot create {}", log_path.display()))?;
-    writeln!(
-        log,
-        "epoch,step,depth_loss,class_loss,holdout_rel,holdout_delta1,holdout_rmse,holdout_accurate_percent,holdout_pixel_accuracy,holdout_mean_iou"
-    )?;
+    // A continued run keeps the log of its finished epochs (an interrupted epoch's rows go).
+    let kept = if continuing.is_some() {
+        let text = fs::read_to_string(&log_path)
+            .with_context(|| format!("cannot read {}", log_path.display()))?;
+        resume::log_through(&text, done)
+    } else {
+        "epoch,step,depth_loss,class_loss,holdout_rel,holdout_delta1,holdout_rmse,holdout_accurate_percent,holdout_pixel_accuracy,holdout_mean_iou\n".to_owned()
+    };
+    let earlier = if continuing.is_some() {
+        parse_log(&kept).map_err(|e| anyhow::anyhow!("{}: {e}", log_path.display()))?
+    } else {
+        LossLog::default()
+    };
+    fs::write(&log_path, &kept).with_context(|| format!("cannot write {}", log_path.display()))?;
+    let mut log = fs::OpenOptions::new()
+        .append(true)
+        .open(&log_path)
+        .with_context(|| format!("cannot append to {}", log_path.display()))?;
     let steps_per_epoch = views.len().div_ceil(args.batch);
     eprintln!(
         "network: {} parameters; {} training views, {} held out; {} epochs of {steps_per_epoch} batches",
         trainer.model.num_params(),
         views.len(),
         holdout.len(),
-        args.epochs,
+        epochs,
     );
-    let (mut depth_losses, mut class_losses, mut history) = (Vec::new(), Vec::new(), Vec::new());
-    let mut order: Vec<usize> = (0..views.len()).collect();
-    let mut step = 0usize;
-    for epoch in 1..=args.epochs {
+    let (mut depth_losses, mut class_losses, mut history) =
+        (earlier.depth, earlier.classes, earlier.scores);
+    for epoch in done + 1..=epochs {
         order.shuffle(&mut rng);
         #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
         let lr = args.lr * 0.5f64.powi(((epoch - 1) / args.halve_every.max(1)) as i32);
@@ -222,11 +310,13 @@ fn run(args: &Args) -> Result<()> {
             bar.inc(1);
         }
         bar.finish();
-        checkpoint::save(
-            &trainer.model,
-            &out.join(format!("model-epoch-{epoch:03}.bpk")),
-        )
-        .map_err(anyhow::Error::msg)?;
+        let state = EpochState {
+            epoch,
+            step,
+            rng: rng.clone(),
+            order: order.clone(),
+        };
+        resume::save_epoch(out, &trainer, &state).map_err(anyhow::Error::msg)?;
         if !holdout.is_empty() {
             let inference = trainer.model.valid();
             let s = score(&inference, &holdout, &Device::flex()).map_err(anyhow::Error::msg)?;

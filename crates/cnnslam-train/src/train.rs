@@ -77,6 +77,22 @@ impl Trainer {
         }
     }
 
+    /// Writes Adam's state (its moments and step counts per weight) to `path` (burnpack).
+    pub fn save_optimizer(&self, path: &std::path::Path) -> Result<(), String> {
+        self.optimizer
+            .save(path)
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Reads Adam's state from `path`, as [`Trainer::save_optimizer`] wrote it for this network.
+    pub fn load_optimizer(&mut self, path: &std::path::Path) -> Result<(), String> {
+        let optimizer = std::mem::replace(&mut self.optimizer, AdamConfig::new().init());
+        self.optimizer = optimizer
+            .load(path)
+            .map_err(|e| format!("{}: not an optimiser state: {e}", path.display()))?;
+        Ok(())
+    }
+
     /// One step at learning rate `lr`; returns the losses before the update.
     pub fn step(&mut self, batch: &Batch, lr: f64) -> Losses {
         let output = self.model.forward(batch.images.clone());

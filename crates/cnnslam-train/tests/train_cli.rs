@@ -119,3 +119,66 @@ fn trains_scores_and_refuses_to_overwrite() {
     let (ok, err) = train(&["--data", &s(tmp.path()), "--out", &s(&tmp.path().join("x"))]);
     assert!(!ok && err.contains("no sequence folders"), "{err}");
 }
+
+#[test]
+fn a_continued_run_is_the_run_that_did_not_stop() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("data");
+    render("living0", 4, &data.join("room-000"));
+    let s = |p: &Path| p.to_str().expect("utf-8").to_owned();
+    let common = |out: &Path, epochs: &str| -> Vec<String> {
+        [
+            "--data",
+            &s(&data),
+            "--out",
+            &s(out),
+            "--epochs",
+            epochs,
+            "--batch",
+            "2",
+            "--base-channels",
+            "8",
+            "--crop-width",
+            "64",
+            "--crop-height",
+            "32",
+        ]
+        .iter()
+        .map(|a| (*a).to_owned())
+        .collect()
+    };
+    let run = |args: &[String]| {
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        train(&refs)
+    };
+    let (straight, stopped) = (tmp.path().join("straight"), tmp.path().join("stopped"));
+    let (ok, err) = run(&common(&straight, "3"));
+    assert!(ok, "{err}");
+    let (ok, err) = run(&common(&stopped, "1"));
+    assert!(ok, "{err}");
+    // An epoch cut short: rows of epoch 2 in the log, no state for it.
+    let log = stopped.join("losses.csv");
+    let mut text = std::fs::read_to_string(&log).expect("log");
+    text.push_str("2,3,9.9,9.9,,,,,,\n");
+    std::fs::write(&log, text).expect("log");
+    let continued = [
+        "--continue".to_owned(),
+        s(&stopped),
+        "--epochs".to_owned(),
+        "3".to_owned(),
+    ];
+    let (ok, err) = run(&continued);
+    assert!(ok && err.contains("after epoch 1"), "{err}");
+    let read = |p: &Path| std::fs::read_to_string(p.join("losses.csv")).expect("log");
+    // The same steps with the same losses: weights, Adam's state and the generator went on.
+    assert_eq!(read(&straight), read(&stopped));
+    let command = std::fs::read_to_string(stopped.join("command.txt")).expect("command");
+    assert!(command.contains("# continued after epoch 1"), "{command}");
+    // A finished run goes on only with more epochs; a folder without epochs is refused.
+    let (ok, err) = run(&continued);
+    assert!(!ok && err.contains("already trained for 3 epochs"), "{err}");
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir_all(&empty).expect("dir");
+    let (ok, err) = run(&["--continue".to_owned(), s(&empty)]);
+    assert!(!ok && err.contains("args.json"), "{err}");
+}
