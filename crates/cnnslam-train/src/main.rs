@@ -213,44 +213,21 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
     let mut trainer = Trainer::new(model, weights);
     // Where the loop starts: epoch 0 of a new run, or the last complete epoch of the one
     // continued (its weights, Adam state and generator).
-    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
-    let mut order: Vec<usize> = (0..views.len()).collect();
-    let (mut done, mut step) = (0usize, 0usize);
-    if let Some(run) = continuing {
-        let Some(epoch) = resume::latest_epoch(run) else {
-            bail!(
-                "{}: no complete epoch to continue from (model-, optimizer-epoch-NNN.bpk and state-epoch-NNN.json)",
-                run.display()
-            );
-        };
-        let state = resume::load_epoch(run, epoch, &mut trainer).map_err(anyhow::Error::msg)?;
-        if state.order.len() != views.len() {
-            bail!(
-                "{}: the run had {} training views, its data folders now hold {}",
-                run.display(),
-                state.order.len(),
-                views.len()
-            );
-        }
-        if epoch >= epochs {
-            bail!(
-                "{}: already trained for {epoch} epochs; give --epochs above {epoch} to go on",
-                run.display()
-            );
-        }
-        (done, step, rng, order) = (epoch, state.step, state.rng, state.order);
-        let path = run.join("command.txt");
-        let mut file = fs::OpenOptions::new()
-            .append(true)
-            .open(&path)
-            .with_context(|| format!("cannot append to {}", path.display()))?;
-        writeln!(
-            file,
-            "# continued after epoch {epoch}: {}",
-            command.join(" ")
-        )?;
-        eprintln!("continuing {} after epoch {epoch}", run.display());
-    }
+    let start = match continuing {
+        Some(run) => continue_from(run, &mut trainer, views.len(), epochs, &command)?,
+        None => EpochState {
+            epoch: 0,
+            step: 0,
+            rng: rand_pcg::Pcg64Mcg::seed_from_u64(args.seed),
+            order: (0..views.len()).collect(),
+        },
+    };
+    let EpochState {
+        epoch: done,
+        mut step,
+        mut rng,
+        mut order,
+    } = start;
     let aug = Augmentation {
         width: args.crop_width,
         height: args.crop_height,
@@ -258,25 +235,7 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         max_zoom: 1.5,
         max_rotation_deg: 5.0,
     };
-    let log_path = out.join("losses.csv");
-    // A continued run keeps the log of its finished epochs (an interrupted epoch's rows go).
-    let kept = if continuing.is_some() {
-        let text = fs::read_to_string(&log_path)
-            .with_context(|| format!("cannot read {}", log_path.display()))?;
-        resume::log_through(&text, done)
-    } else {
-        "epoch,step,depth_loss,class_loss,holdout_rel,holdout_delta1,holdout_rmse,holdout_accurate_percent,holdout_pixel_accuracy,holdout_mean_iou\n".to_owned()
-    };
-    let earlier = if continuing.is_some() {
-        parse_log(&kept).map_err(|e| anyhow::anyhow!("{}: {e}", log_path.display()))?
-    } else {
-        LossLog::default()
-    };
-    fs::write(&log_path, &kept).with_context(|| format!("cannot write {}", log_path.display()))?;
-    let mut log = fs::OpenOptions::new()
-        .append(true)
-        .open(&log_path)
-        .with_context(|| format!("cannot append to {}", log_path.display()))?;
+    let (mut log, earlier) = open_log(&out.join("losses.csv"), continuing.map(|_| done))?;
     let steps_per_epoch = views.len().div_ceil(args.batch);
     eprintln!(
         "network: {} parameters; {} training views, {} held out; {} epochs of {steps_per_epoch} batches",
@@ -354,6 +313,74 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
     }
     eprintln!("wrote {}", out.display());
     Ok(())
+}
+
+/// The last complete epoch of `run`, loaded into `trainer`: where a continued run starts.
+fn continue_from(
+    run: &Path,
+    trainer: &mut Trainer,
+    views: usize,
+    epochs: usize,
+    command: &[String],
+) -> Result<EpochState> {
+    let Some(epoch) = resume::latest_epoch(run) else {
+        bail!(
+            "{}: no complete epoch to continue from (model-, optimizer-epoch-NNN.bpk and state-epoch-NNN.json)",
+            run.display()
+        );
+    };
+    let state = resume::load_epoch(run, epoch, trainer).map_err(anyhow::Error::msg)?;
+    if state.order.len() != views {
+        bail!(
+            "{}: the run had {} training views, its data folders now hold {views}",
+            run.display(),
+            state.order.len(),
+        );
+    }
+    if epoch >= epochs {
+        bail!(
+            "{}: already trained for {epoch} epochs; give --epochs above {epoch} to go on",
+            run.display()
+        );
+    }
+    let path = run.join("command.txt");
+    let mut file = fs::OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .with_context(|| format!("cannot append to {}", path.display()))?;
+    writeln!(
+        file,
+        "# continued after epoch {epoch}: {}",
+        command.join(" ")
+    )?;
+    eprintln!("continuing {} after epoch {epoch}", run.display());
+    Ok(state)
+}
+
+/// `losses.csv` opened for appending: new (a header only), or, continuing after epoch `done`,
+/// with the rows of the finished epochs, which are returned for the plot (an interrupted
+/// epoch's rows are dropped).
+fn open_log(path: &Path, done: Option<usize>) -> Result<(fs::File, LossLog)> {
+    let (kept, earlier) = match done {
+        Some(epoch) => {
+            let text = fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            let kept = resume::log_through(&text, epoch);
+            let earlier =
+                parse_log(&kept).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            (kept, earlier)
+        }
+        None => (
+            "epoch,step,depth_loss,class_loss,holdout_rel,holdout_delta1,holdout_rmse,holdout_accurate_percent,holdout_pixel_accuracy,holdout_mean_iou\n".to_owned(),
+            LossLog::default(),
+        ),
+    };
+    fs::write(path, &kept).with_context(|| format!("cannot write {}", path.display()))?;
+    let file = fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot append to {}", path.display()))?;
+    Ok((file, earlier))
 }
 
 fn load_all(folders: &[PathBuf]) -> Result<Vec<View>> {
