@@ -17,6 +17,7 @@ pub(crate) use say;
 mod bag;
 mod demo;
 mod eval;
+mod eval_report;
 mod info;
 mod keyframe_maps;
 mod plots;

@@ -1,0 +1,191 @@
+//! What `cnnslam eval` reports: every figure (the JSON report), and the same as a table on
+//! stdout or as Markdown.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use cnnslam_core::SemanticClass;
+use cnnslam_eval::{
+    Alignment, Association, AteOptions, AteResult, ConfusionMatrix, DepthMetrics, RpeResult,
+    SegmentationMetrics, Stats,
+};
+use serde::Serialize;
+
+/// Every figure of an evaluation (the JSON report).
+#[derive(Debug, Default, Serialize)]
+pub struct Report {
+    pub ground_truth: String,
+    pub estimate: String,
+    pub ate: Option<AteReport>,
+    pub rpe: Vec<RpeResult>,
+    /// Final keyframe depth maps of the run.
+    pub depth: Option<DepthMetrics>,
+    /// The raw predictions beside them.
+    pub prediction_depth: Option<DepthMetrics>,
+    pub segmentation: Option<SegmentationReport>,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct AteReport {
+    pub alignment: Alignment,
+    pub association: Association,
+    pub max_dt: f64,
+    pub offset: f64,
+    pub pairs: usize,
+    pub scale: f64,
+    pub rotation: [[f64; 3]; 3],
+    pub translation: [f64; 3],
+    pub translation_error_m: Stats,
+}
+
+#[derive(Debug, Serialize)]
+pub struct SegmentationReport {
+    pub metrics: SegmentationMetrics,
+    /// Rows: true class (floor, wall, large, small); columns: predicted, then "none".
+    pub confusion: ConfusionMatrix,
+}
+
+pub fn ate_report(r: &AteResult, options: &AteOptions) -> AteReport {
+    let m = r.transform.rotation;
+    AteReport {
+        alignment: r.alignment,
+        association: options.association,
+        max_dt: options.max_dt,
+        offset: options.offset,
+        pairs: r.stats.count,
+        scale: r.transform.scale,
+        rotation: [
+            [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+            [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+            [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+        ],
+        translation: [
+            r.transform.translation.x,
+            r.transform.translation.y,
+            r.transform.translation.z,
+        ],
+        translation_error_m: r.stats,
+    }
+}
+
+/// The human-readable table (also the body of the Markdown report).
+pub fn table(report: &Report, markdown: bool) -> String {
+    let mut s = String::new();
+    let (h, row) = if markdown { ("## ", "| ") } else { ("", "  ") };
+    let end = if markdown { " |" } else { "" };
+    let sep = if markdown { " | " } else { "  " };
+    if markdown {
+        let _ = writeln!(
+            s,
+            "# cnnslam evaluation\n\n- ground truth: `{}`\n- estimate: `{}`\n",
+            report.ground_truth, report.estimate
+        );
+    }
+    if let Some(a) = &report.ate {
+        let _ = writeln!(s, "{h}ATE ({:?} alignment, {} pairs by the {:?} rule, max Δt {} s, offset {} s, scale {:.6})", a.alignment, a.pairs, a.association, a.max_dt, a.offset, a.scale);
+        if markdown {
+            s.push_str("\n| statistic | translation error (m) |\n|---|---|\n");
+        }
+        let st = &a.translation_error_m;
+        for (name, v) in [
+            ("rmse", st.rmse),
+            ("mean", st.mean),
+            ("median", st.median),
+            ("std", st.std),
+            ("min", st.min),
+            ("max", st.max),
+        ] {
+            let _ = writeln!(s, "{row}{name:<8}{sep}{v:.6}{end}");
+        }
+        s.push('\n');
+    }
+    if !report.rpe.is_empty() {
+        let _ = writeln!(s, "{h}RPE");
+        if markdown {
+            s.push_str("\n| interval | pairs | translation rmse (m) | rotation rmse (deg) |\n|---|---|---|---|\n");
+        }
+        for r in &report.rpe {
+            let _ = writeln!(
+                s,
+                "{row}{:<8}{sep}{:>5} pairs{sep}{:.6} m{sep}{:.4} deg{end}",
+                r.delta.to_string(),
+                r.translation.count,
+                r.translation.rmse,
+                r.rotation_deg.rmse
+            );
+        }
+        s.push('\n');
+    }
+    for (name, m) in [
+        ("Depth (final keyframes)", &report.depth),
+        ("Depth (raw predictions)", &report.prediction_depth),
+    ] {
+        if let Some(m) = m {
+            let _ = writeln!(
+                s,
+                "{h}{name}: {} images, {} pixels with ground truth",
+                m.images, m.gt_pixels
+            );
+            if markdown {
+                s.push_str("\n| metric | value |\n|---|---|\n");
+            }
+            for (k, v) in [
+                ("accurate %", m.accurate_percent),
+                ("rel", m.rel),
+                ("rmse (m)", m.rmse),
+                ("rmse log", m.rmse_log),
+                ("log10", m.log10),
+                ("δ<1.25", m.delta1),
+                ("δ<1.25²", m.delta2),
+                ("δ<1.25³", m.delta3),
+            ] {
+                let _ = writeln!(s, "{row}{k:<10}{sep}{v:.4}{end}");
+            }
+            s.push('\n');
+        }
+    }
+    if let Some(seg) = &report.segmentation {
+        let m = &seg.metrics;
+        let _ = writeln!(s, "{h}Segmentation: {} pixels", m.pixels);
+        if markdown {
+            s.push_str("\n| metric | value |\n|---|---|\n");
+        }
+        for (k, v) in [
+            ("pixel acc", m.pixel_accuracy),
+            ("class acc", m.mean_class_accuracy),
+            ("mean IoU", m.mean_iou),
+            ("fw IoU", m.frequency_weighted_iou),
+        ] {
+            let _ = writeln!(s, "{row}{k:<10}{sep}{:.2} %{end}", 100.0 * v);
+        }
+        let _ = writeln!(
+            s,
+            "\n{row}confusion (rows true, columns predicted: floor wall large small none){end}"
+        );
+        for (c, counts) in SemanticClass::ALL.iter().zip(&seg.confusion.counts) {
+            let cells: Vec<String> = counts.iter().map(u64::to_string).collect();
+            let _ = writeln!(s, "{row}{:<16}{sep}{}{end}", c.name(), cells.join(sep));
+        }
+        s.push('\n');
+    }
+    if markdown && !report.warnings.is_empty() {
+        s.push_str("## Warnings\n\n");
+        for w in &report.warnings {
+            let _ = writeln!(s, "- {w}");
+        }
+    }
+    s
+}
+
+/// Refuses to overwrite a report file the user already has.
+pub fn write_new(path: &Path, text: &str) -> Result<()> {
+    if path.exists() {
+        bail!(
+            "{} exists; choose another file (nothing was overwritten)",
+            path.display()
+        );
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
