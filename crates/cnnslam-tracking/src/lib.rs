@@ -6,6 +6,7 @@
 //! tracked frame's. No file I/O and no threads live in this crate.
 
 mod config;
+mod linearise;
 mod plane;
 mod pyramid;
 mod reference;

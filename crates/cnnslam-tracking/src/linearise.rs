@@ -1,0 +1,441 @@
+//! The photometric residuals of one pyramid level linearised at a pose (ALGORITHM.md §2): the
+//! normal equations `H`, `g` of the variance-weighted, Huber-weighted residuals, summed lane by
+//! lane over the keyframe's points so that the compiler vectorises them.
+
+use cnnslam_core::{se3, Pose};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+use crate::config::TrackerConfig;
+use crate::pyramid::Level;
+#[cfg(test)]
+use crate::reference::ReferencePoint;
+use crate::reference::{PointChunk, LANES};
+use crate::tracker::Brightness;
+
+/// 6 pose + 2 brightness parameters.
+pub(crate) type Vec8 = SVector<f64, 8>;
+type Mat8 = SMatrix<f64, 8, 8>;
+
+/// The linearised system at one estimate.
+pub(crate) struct Linearisation {
+    pub hessian: Mat8,
+    pub gradient: Vec8,
+    /// Mean of `w r²` over residuals inside the image.
+    pub error: f64,
+    pub good: usize,
+    pub bad: usize,
+    /// Points that projected inside the image.
+    pub inside: usize,
+}
+
+impl Linearisation {
+    /// From the upper triangle of `H`, the gradient, the summed error and the residual counts.
+    fn from_sums(
+        h: &[[f64; 8]; 8],
+        g: &[f64; 8],
+        error: f64,
+        count: usize,
+        good: usize,
+        bad: usize,
+    ) -> Self {
+        let mut hessian = Mat8::zeros();
+        for a in 0..8 {
+            for b in a..8 {
+                hessian[(a, b)] = h[a][b];
+                hessian[(b, a)] = h[a][b];
+            }
+        }
+        #[allow(clippy::cast_precision_loss)]
+        let mean = if count > 0 {
+            error / count as f64
+        } else {
+            f64::INFINITY
+        };
+        Self {
+            hessian,
+            gradient: Vec8::from_column_slice(g),
+            error: mean,
+            good,
+            bad,
+            inside: count,
+        }
+    }
+}
+
+/// The Huber weight of a residual `r` of variance `σ²` (ALGORITHM.md §2): 1 when
+/// `|r/σ| < k`, `k / |r/σ|` outside; written with squares so that inliers need no square root.
+#[cfg(test)]
+#[inline]
+fn huber_weight(residual: f32, sigma2: f32, k: f32) -> f32 {
+    let normalised2 = residual * residual / sigma2;
+    if normalised2 < k * k {
+        1.0
+    } else {
+        k / normalised2.sqrt()
+    }
+}
+
+/// A level's intrinsics and the pose, in the f32 the residuals are computed in, and the largest
+/// coordinates a bilinear look-up with its gradient may start from.
+struct LevelCamera {
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+    r: Matrix3<f32>,
+    t: Vector3<f32>,
+    max_x: f32,
+    max_y: f32,
+}
+
+impl LevelCamera {
+    #[allow(clippy::cast_precision_loss)]
+    fn new(level: &Level, pose: &Pose) -> Self {
+        let (fx, fy, cx, cy) = level.intrinsics.f32_parts();
+        let (r, t) = se3::to_f32(pose);
+        Self {
+            fx,
+            fy,
+            cx,
+            cy,
+            r,
+            t,
+            max_x: (level.image.width - 2) as f32,
+            max_y: (level.image.height - 2) as f32,
+        }
+    }
+}
+
+/// Residuals, weights and normal equations of one level at `pose`, `brightness` (eq. of
+/// ALGORITHM.md §2):
+///
+/// ```text
+/// X' = T X,  p' = π(K X'),  r = I_t(p') − (a I_k(p) + b)
+/// σ² = 2 σ_I² + (∂r/∂ρ)² V_ρ,   w = huber(r / σ) / σ²
+/// J  = ∇I_t(p') · ∂π/∂X' · [I | −[X']×]  (left perturbation T ← exp(ξ) T),  ∂r/∂a = −I_k,  ∂r/∂b = −1
+/// ```
+///
+/// computed over chunks of [`LANES`] points: the arithmetic runs over arrays, which the
+/// compiler turns into vector instructions; only the image look-ups stay scalar. The test-only
+/// `linearise_scalar` is the point-by-point definition it is checked against.
+pub(crate) fn linearise(
+    chunks: &[PointChunk],
+    level: &Level,
+    pose: &Pose,
+    brightness: Brightness,
+    config: &TrackerConfig,
+) -> Linearisation {
+    let LevelCamera {
+        fx,
+        fy,
+        cx,
+        cy,
+        r,
+        t,
+        max_x,
+        max_y,
+    } = LevelCamera::new(level, pose);
+    let two_sigma_i2 = 2.0 * config.photometric_variance;
+    let huber = config.huber_threshold;
+    let n = if config.affine_brightness { 8 } else { 6 };
+    // Lane-wise f32 sums, reduced into f64 every few hundred points (see `flush_lanes`).
+    let mut h_lanes = [[[0.0f32; LANES]; 8]; 8];
+    let mut g_lanes = [[0.0f32; LANES]; 8];
+    let mut h = [[0.0f64; 8]; 8];
+    let mut g = [0.0f64; 8];
+    let (mut error, mut count, mut good, mut bad) = (0.0f64, 0usize, 0usize, 0usize);
+    for (chunk_index, c) in chunks.iter().enumerate() {
+        let mut x = [0.0f32; LANES];
+        let mut y = [0.0f32; LANES];
+        let mut z = [0.0f32; LANES];
+        for i in 0..LANES {
+            x[i] = r[(0, 0)] * c.x[i] + r[(0, 1)] * c.y[i] + r[(0, 2)] * c.z[i] + t.x;
+            y[i] = r[(1, 0)] * c.x[i] + r[(1, 1)] * c.y[i] + r[(1, 2)] * c.z[i] + t.y;
+            z[i] = r[(2, 0)] * c.x[i] + r[(2, 1)] * c.y[i] + r[(2, 2)] * c.z[i] + t.z;
+        }
+        let (key_z, key_i, key_var) = (&c.z, &c.intensity, &c.variance);
+        // Projection for all lanes (branch-free, vectorised), then the image look-ups.
+        let mut z_inv = [0.0f32; LANES];
+        let mut u = [0.0f32; LANES];
+        let mut v = [0.0f32; LANES];
+        let mut valid = [false; LANES];
+        for i in 0..LANES {
+            // Unused lanes have z = 0 in the keyframe; points behind the camera are dropped.
+            let in_front = key_z[i] > 0.0 && z[i] > 1e-4;
+            z_inv[i] = if in_front { 1.0 / z[i] } else { 0.0 };
+            u[i] = fx * x[i] * z_inv[i] + cx;
+            v[i] = fy * y[i] * z_inv[i] + cy;
+            valid[i] = in_front && u[i] >= 1.0 && v[i] >= 1.0 && u[i] < max_x && v[i] < max_y;
+        }
+        let mut intensity = [0.0f32; LANES];
+        let mut gx = [0.0f32; LANES];
+        let mut gy = [0.0f32; LANES];
+        let mut index = [0usize; LANES];
+        let mut weights = [[0.0f32; 4]; LANES];
+        for i in 0..LANES {
+            (index[i], weights[i]) = level.bilinear(u[i], v[i]);
+        }
+        let mut samples = [[0.0f32; 4]; LANES];
+        for i in 0..LANES {
+            if valid[i] {
+                samples[i] = level.blend(index[i], weights[i]);
+            }
+        }
+        for i in 0..LANES {
+            let [value, dx, dy, _] = samples[i];
+            (intensity[i], gx[i], gy[i]) = (value, dx * fx, dy * fy);
+        }
+        // Residual, variance (ALGORITHM.md §2), Huber weight and Jacobian, lane by lane.
+        let mut w = [0.0f32; LANES];
+        let mut residual = [0.0f32; LANES];
+        let mut inlier = [false; LANES];
+        let mut j = [[0.0f32; LANES]; 8];
+        for i in 0..LANES {
+            let res = intensity[i] - (brightness.a * key_i[i] + brightness.b);
+            let (dx, dy, dz) = (
+                -(x[i] - t.x) * key_z[i],
+                -(y[i] - t.y) * key_z[i],
+                -(z[i] - t.z) * key_z[i],
+            );
+            let (xz, yz) = (x[i] * z_inv[i], y[i] * z_inv[i]);
+            let dr_drho = gx[i] * z_inv[i] * (dx - xz * dz) + gy[i] * z_inv[i] * (dy - yz * dz);
+            let sigma2 = two_sigma_i2 + dr_drho * dr_drho * key_var[i];
+            let normalised2 = res * res / sigma2;
+            inlier[i] = normalised2 < huber * huber;
+            let hw = if inlier[i] {
+                1.0
+            } else {
+                huber / normalised2.sqrt()
+            };
+            w[i] = if valid[i] { hw / sigma2 } else { 0.0 };
+            residual[i] = res;
+            j[0][i] = gx[i] * z_inv[i];
+            j[1][i] = gy[i] * z_inv[i];
+            j[2][i] = -(gx[i] * xz + gy[i] * yz) * z_inv[i];
+            j[3][i] = -gx[i] * xz * yz - gy[i] * (1.0 + yz * yz);
+            j[4][i] = gx[i] * (1.0 + xz * xz) + gy[i] * xz * yz;
+            j[5][i] = -gx[i] * yz + gy[i] * xz;
+            j[6][i] = -key_i[i];
+            j[7][i] = -1.0;
+        }
+        for i in 0..LANES {
+            if valid[i] {
+                count += 1;
+                error += f64::from(w[i] * residual[i] * residual[i]);
+                if inlier[i] {
+                    good += 1;
+                } else {
+                    bad += 1;
+                }
+            }
+        }
+        if n == 8 {
+            accumulate::<8>(&w, &j, &residual, &mut h_lanes, &mut g_lanes);
+        } else {
+            accumulate::<6>(&w, &j, &residual, &mut h_lanes, &mut g_lanes);
+        }
+        if chunk_index % 64 == 63 {
+            flush_lanes(&mut h, &mut g, &mut h_lanes, &mut g_lanes);
+        }
+    }
+    flush_lanes(&mut h, &mut g, &mut h_lanes, &mut g_lanes);
+    Linearisation::from_sums(&h, &g, error, count, good, bad)
+}
+
+/// `H += Σ w J Jᵀ`, `g += Σ w J r` over the lanes, for the first `N` parameters (a constant, so
+/// that the loops unroll).
+#[inline]
+fn accumulate<const N: usize>(
+    w: &[f32; LANES],
+    j: &[[f32; LANES]; 8],
+    residual: &[f32; LANES],
+    h_lanes: &mut [[[f32; LANES]; 8]; 8],
+    g_lanes: &mut [[f32; LANES]; 8],
+) {
+    for a in 0..N {
+        let mut wj = [0.0f32; LANES];
+        for i in 0..LANES {
+            wj[i] = w[i] * j[a][i];
+            g_lanes[a][i] += wj[i] * residual[i];
+        }
+        for b in a..N {
+            for i in 0..LANES {
+                h_lanes[a][b][i] += wj[i] * j[b][i];
+            }
+        }
+    }
+}
+
+/// Adds the lane-wise f32 sums into the f64 totals and clears them.
+fn flush_lanes(
+    h: &mut [[f64; 8]; 8],
+    g: &mut [f64; 8],
+    h_lanes: &mut [[[f32; LANES]; 8]; 8],
+    g_lanes: &mut [[f32; LANES]; 8],
+) {
+    for a in 0..8 {
+        g[a] += g_lanes[a].iter().map(|&v| f64::from(v)).sum::<f64>();
+        g_lanes[a] = [0.0; LANES];
+        for b in a..8 {
+            h[a][b] += h_lanes[a][b].iter().map(|&v| f64::from(v)).sum::<f64>();
+            h_lanes[a][b] = [0.0; LANES];
+        }
+    }
+}
+
+/// The point-by-point definition of [`linearise`] (ALGORITHM.md §2), its test reference.
+#[cfg(test)]
+fn linearise_scalar(
+    points: &[ReferencePoint],
+    level: &Level,
+    pose: &Pose,
+    brightness: Brightness,
+    config: &TrackerConfig,
+) -> Linearisation {
+    let LevelCamera {
+        fx,
+        fy,
+        cx,
+        cy,
+        r,
+        t,
+        max_x,
+        max_y,
+    } = LevelCamera::new(level, pose);
+    let two_sigma_i2 = 2.0 * config.photometric_variance;
+    // Sums are kept in f32 over blocks of points (fast, vectorisable) and flushed into f64 (so
+    // that tens of thousands of terms do not lose precision).
+    let n = if config.affine_brightness { 8 } else { 6 };
+    let mut h = [[0.0f64; 8]; 8];
+    let mut g = [0.0f64; 8];
+    let mut hb = [[0.0f32; 8]; 8];
+    let mut gb = [0.0f32; 8];
+    let mut in_block = 0usize;
+    let (mut error, mut count, mut good, mut bad) = (0.0f64, 0usize, 0usize, 0usize);
+    for p in points {
+        let [px, py, pz] = p.point;
+        let x = r[(0, 0)] * px + r[(0, 1)] * py + r[(0, 2)] * pz + t.x;
+        let y = r[(1, 0)] * px + r[(1, 1)] * py + r[(1, 2)] * pz + t.y;
+        let z = r[(2, 0)] * px + r[(2, 1)] * py + r[(2, 2)] * pz + t.z;
+        if z <= 1e-4 {
+            continue;
+        }
+        let z_inv = 1.0 / z;
+        let u = fx * x * z_inv + cx;
+        let v = fy * y * z_inv + cy;
+        if !(u >= 1.0 && v >= 1.0 && u < max_x && v < max_y) {
+            continue;
+        }
+        let [intensity, gx, gy] = level.sample(u, v);
+        let (gx, gy) = (gx * fx, gy * fy);
+        let residual = intensity - (brightness.a * p.intensity + brightness.b);
+        // ∂X'/∂ρ = −(X' − t) / ρ = −(X' − t) · z_keyframe; ∂r/∂ρ through the projection.
+        let (dx, dy, dz) = (-(x - t.x) * pz, -(y - t.y) * pz, -(z - t.z) * pz);
+        let dr_drho = gx * z_inv * (dx - x * z_inv * dz) + gy * z_inv * (dy - y * z_inv * dz);
+        let sigma2 = two_sigma_i2 + dr_drho * dr_drho * p.inverse_depth_variance;
+        let hw = huber_weight(residual, sigma2, config.huber_threshold);
+        let w = hw / sigma2;
+        count += 1;
+        error += f64::from(w * residual * residual);
+        if hw >= 1.0 {
+            good += 1;
+        } else {
+            bad += 1;
+        }
+        let (xz, yz) = (x * z_inv, y * z_inv);
+        let j = [
+            gx * z_inv,
+            gy * z_inv,
+            -(gx * xz + gy * yz) * z_inv,
+            -gx * xz * yz - gy * (1.0 + yz * yz),
+            gx * (1.0 + xz * xz) + gy * xz * yz,
+            -gx * yz + gy * xz,
+            -p.intensity,
+            -1.0,
+        ];
+        for a in 0..n {
+            let wa = w * j[a];
+            gb[a] += wa * residual;
+            for b in a..n {
+                hb[a][b] += wa * j[b];
+            }
+        }
+        in_block += 1;
+        if in_block == 256 {
+            flush(&mut h, &mut g, &mut hb, &mut gb);
+            in_block = 0;
+        }
+    }
+    flush(&mut h, &mut g, &mut hb, &mut gb);
+    Linearisation::from_sums(&h, &g, error, count, good, bad)
+}
+
+/// Adds the f32 block sums into the f64 totals and clears them.
+#[cfg(test)]
+fn flush(h: &mut [[f64; 8]; 8], g: &mut [f64; 8], hb: &mut [[f32; 8]; 8], gb: &mut [f32; 8]) {
+    for a in 0..8 {
+        g[a] += f64::from(gb[a]);
+        gb[a] = 0.0;
+        for b in a..8 {
+            h[a][b] += f64::from(hb[a][b]);
+            hb[a][b] = 0.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{KeyframeReference, Plane, Pyramid};
+    use cnnslam_core::Intrinsics;
+    use nalgebra::Vector6;
+
+    /// The lane-wise normal equations equal the point-by-point ones (same sums, other order).
+    #[test]
+    fn lanes_match_the_scalar_definition() {
+        let k = Intrinsics {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 39.5,
+            cy: 29.5,
+            width: 80,
+            height: 60,
+        };
+        let mut image = Plane::new(80, 60);
+        for (i, v) in image.data.iter_mut().enumerate() {
+            let (x, y) = ((i % 80) as f32, (i / 80) as f32);
+            *v = 128.0 + 60.0 * (0.3 * x).sin() * (0.2 * y).cos() + 20.0 * (0.05 * x * y).sin();
+        }
+        let pyramid = Pyramid::new(image, &k, 2);
+        let rho: Vec<f32> = (0..80 * 60)
+            .map(|i| 0.4 + 0.001 * (i % 97) as f32)
+            .collect();
+        let var = vec![1e-4f32; rho.len()];
+        for affine in [false, true] {
+            let config = TrackerConfig {
+                affine_brightness: affine,
+                ..TrackerConfig::default()
+            };
+            let reference = KeyframeReference::new(&pyramid, &rho, &var, &config);
+            let pose = se3::exp(&Vector6::new(0.02, -0.01, 0.03, 0.01, -0.02, 0.005));
+            let b = Brightness { a: 1.05, b: -3.0 };
+            let fast = linearise(&reference.chunks[0], &pyramid.levels[0], &pose, b, &config);
+            let slow =
+                linearise_scalar(&reference.levels[0], &pyramid.levels[0], &pose, b, &config);
+            assert_eq!(
+                (fast.good, fast.bad, fast.inside),
+                (slow.good, slow.bad, slow.inside)
+            );
+            assert!(fast.inside > 1000);
+            assert!((fast.error - slow.error).abs() <= 1e-4 * slow.error.abs());
+            let scale = slow.hessian.norm();
+            assert!(
+                (fast.hessian - slow.hessian).norm() <= 1e-4 * scale,
+                "{affine}"
+            );
+            assert!(
+                (fast.gradient - slow.gradient).norm() <= 1e-4 * slow.gradient.norm().max(1e-9)
+            );
+        }
+    }
+}
