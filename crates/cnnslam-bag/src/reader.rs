@@ -150,6 +150,27 @@ pub struct TopicInfo {
     pub last_ns: u64,
 }
 
+impl TopicInfo {
+    /// A topic as its first message (at `log_time`, ns) shows it.
+    pub(crate) fn first(topic: String, schema: String, encoding: String, log_time: u64) -> Self {
+        Self {
+            topic,
+            schema,
+            encoding,
+            messages: 1,
+            first_ns: log_time,
+            last_ns: log_time,
+        }
+    }
+
+    /// One more message, at `log_time`.
+    pub(crate) fn add(&mut self, log_time: u64) {
+        self.messages += 1;
+        self.first_ns = self.first_ns.min(log_time);
+        self.last_ns = self.last_ns.max(log_time);
+    }
+}
+
 /// Every topic of the bag, in order of first appearance: from the summary section where the
 /// bag has a complete one, else by reading the whole file.
 pub fn list_topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
@@ -167,19 +188,8 @@ pub fn scan(path: &Path, mut visit: impl FnMut(&BagMessage)) -> Result<Vec<Topic
         let m = m?;
         visit(&m);
         match topics.iter_mut().find(|t| t.topic == m.topic) {
-            Some(t) => {
-                t.messages += 1;
-                t.first_ns = t.first_ns.min(m.log_time);
-                t.last_ns = t.last_ns.max(m.log_time);
-            }
-            None => topics.push(TopicInfo {
-                topic: m.topic,
-                schema: m.schema,
-                encoding: m.encoding,
-                messages: 1,
-                first_ns: m.log_time,
-                last_ns: m.log_time,
-            }),
+            Some(t) => t.add(m.log_time),
+            None => topics.push(TopicInfo::first(m.topic, m.schema, m.encoding, m.log_time)),
         }
     }
     Ok(topics)

@@ -35,50 +35,48 @@ pub fn topics_from_summary(path: &Path) -> Option<Vec<TopicInfo>> {
     }
     let summary = reader.finish()?;
     let stats = summary.stats.as_ref()?;
-    // channel id → (messages, first, last log time)
-    let mut spans: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
+    let mut topics: BTreeMap<u16, TopicInfo> = BTreeMap::new();
     for chunk in &summary.chunk_indexes {
         for (&channel, &offset) in &chunk.message_index_offsets {
-            for entry in read_message_index(&mut file, offset, channel)? {
-                let span = spans
-                    .entry(channel)
-                    .or_insert((0, entry.log_time, entry.log_time));
-                span.0 += 1;
-                span.1 = span.1.min(entry.log_time);
-                span.2 = span.2.max(entry.log_time);
+            for entry in read_message_index(&mut file, size, offset, channel)? {
+                if let Some(t) = topics.get_mut(&channel) {
+                    t.add(entry.log_time);
+                    continue;
+                }
+                let c = summary.channels.get(&channel)?;
+                let schema = c
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default();
+                let first = TopicInfo::first(
+                    c.topic.clone(),
+                    schema,
+                    c.message_encoding.clone(),
+                    entry.log_time,
+                );
+                topics.insert(channel, first);
             }
         }
     }
-    let indexed: u64 = spans.values().map(|s| s.0).sum();
-    let agrees = spans
+    let count = |t: &TopicInfo| u64::try_from(t.messages).ok();
+    let indexed: Option<u64> = topics.values().map(count).sum();
+    let agrees = topics
         .iter()
-        .all(|(id, s)| stats.channel_message_counts.get(id) == Some(&s.0));
-    if indexed != stats.message_count || !agrees {
+        .all(|(id, t)| stats.channel_message_counts.get(id).copied() == count(t));
+    if indexed != Some(stats.message_count) || !agrees {
         return None;
     }
-    let mut topics = Vec::with_capacity(spans.len());
-    for (id, (messages, first_ns, last_ns)) in spans {
-        let channel = summary.channels.get(&id)?;
-        topics.push(TopicInfo {
-            topic: channel.topic.clone(),
-            schema: channel
-                .schema
-                .as_ref()
-                .map(|s| s.name.clone())
-                .unwrap_or_default(),
-            encoding: channel.message_encoding.clone(),
-            messages: usize::try_from(messages).ok()?,
-            first_ns,
-            last_ns,
-        });
-    }
+    let mut topics: Vec<TopicInfo> = topics.into_values().collect();
     topics.sort_by_key(|t| t.first_ns);
     Some(topics)
 }
 
-/// The message index record of `channel` at `offset`: opcode, length, then the record.
+/// The message index record of `channel` at `offset` of a file of `file_size` bytes: opcode,
+/// length, then the record.
 fn read_message_index(
     file: &mut File,
+    file_size: u64,
     offset: u64,
     channel: u16,
 ) -> Option<Vec<mcap::records::MessageIndexEntry>> {
@@ -87,7 +85,7 @@ fn read_message_index(
     file.read_exact(&mut head).ok()?;
     let length = u64::from_le_bytes(head[1..9].try_into().ok()?);
     // A message index holds 16 bytes an entry; refuse a length the file cannot hold.
-    if length > file.metadata().ok()?.len() {
+    if length > file_size {
         return None;
     }
     let mut body = vec![0u8; usize::try_from(length).ok()?];

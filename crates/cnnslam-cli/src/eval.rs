@@ -232,8 +232,9 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
         ("_pred.png", KeyframeMap::Prediction, info.has_depth),
         ("_labels.png", KeyframeMap::Labels, info.has_labels),
     ] {
+        let files = keyframe_files(run, suffix)?;
         if !scored {
-            if kind == KeyframeMap::Depth && !keyframe_files(run, suffix)?.is_empty() {
+            if kind == KeyframeMap::Depth && !files.is_empty() {
                 report.warnings.push(format!(
                     "{}: no ground-truth depth; the keyframe depth maps are not scored",
                     source.display()
@@ -241,7 +242,7 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
             }
             continue;
         }
-        for (t, path) in keyframe_files(run, suffix)? {
+        for (t, path) in files {
             match associate(&[t], &stamps, args.max_dt, 0.0).first() {
                 Some(m) => maps.entry(m.second).or_default().push((kind, path)),
                 // Labels are not warned about: the frame's depth map already was.
@@ -408,8 +409,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             let e = read_poses(est, &mut report.warnings)?;
             trajectory_scores(&g, &e, args, &mut report)?;
         }
-        (None, None, Some(_), Some(run)) => run_scores(args, run, &mut report)?,
-        (None, None, None, Some(run)) if args.mcap_in.is_some() => {
+        (None, None, dataset, Some(run)) if dataset.is_some() || args.mcap_in.is_some() => {
             run_scores(args, run, &mut report)?;
         }
         (None, None, Some(dataset), None) if args.predictions.is_some() => {
