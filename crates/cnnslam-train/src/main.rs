@@ -45,7 +45,10 @@ struct Args {
     #[arg(
         long = "continue",
         value_name = "RUN",
-        conflicts_with_all = ["data", "holdout", "out", "resume"]
+        conflicts_with_all = [
+            "data", "holdout", "out", "resume", "batch", "lr", "halve_every", "class_weight",
+            "task", "base_channels", "crop_width", "crop_height", "seed"
+        ]
     )]
     continue_run: Option<PathBuf>,
     /// Epochs in all (default 10).

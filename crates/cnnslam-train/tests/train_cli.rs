@@ -174,6 +174,11 @@ fn a_continued_run_is_the_run_that_did_not_stop() {
     assert_eq!(read(&straight), read(&stopped));
     let command = std::fs::read_to_string(stopped.join("command.txt")).expect("command");
     assert!(command.contains("# continued after epoch 1"), "{command}");
+    // A setting the run would ignore is refused, not silently dropped.
+    let mut other = continued.to_vec();
+    other.extend(["--lr".to_owned(), "1e-4".to_owned()]);
+    let (ok, err) = run(&other);
+    assert!(!ok && err.contains("cannot be used with"), "{err}");
     // A finished run goes on only with more epochs; a folder without epochs is refused.
     let (ok, err) = run(&continued);
     assert!(!ok && err.contains("already trained for 3 epochs"), "{err}");
