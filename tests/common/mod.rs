@@ -2,8 +2,12 @@
 
 #![allow(dead_code)] // each test file uses a different subset
 
+pub mod venv;
+
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::{Mutex, PoisonError};
 
 /// Runs the `cnnslam` binary: (success, stdout, stderr).
 pub fn cnnslam(args: &[&str]) -> (bool, String, String) {
@@ -75,51 +79,29 @@ pub fn files(dir: &Path, suffix: &str) -> Vec<PathBuf> {
 
 /// A Python interpreter that can `import check`: `$override_var` if set (it must), otherwise a
 /// virtualenv `name` under Cargo's target directory (kept between runs), made and filled with
-/// `requirements` from PyPI on first use. Fails loudly, never skips.
+/// `requirements` from PyPI on first use, once however many tests ask at the same time
+/// (`venv::shared_venv`). Fails loudly, never skips.
 pub fn python_with(name: &str, requirements: &[&str], check: &str, override_var: &str) -> PathBuf {
-    let can_import = |python: &Path| {
-        Command::new(python)
-            .args(["-c", &format!("import {check}")])
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
     if let Ok(p) = std::env::var(override_var) {
         let p = PathBuf::from(p);
         assert!(
-            can_import(&p),
+            venv::can_import(&p, check),
             "{override_var}={} cannot import {check}",
             p.display()
         );
         return p;
     }
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let python = venv.join("bin/python");
-    if can_import(&python) {
-        return python;
+    // The tests of one binary ask one after another (the lock file would make them wait
+    // anyway); the ones after the first skip the import check.
+    static READY: Mutex<BTreeMap<String, PathBuf>> = Mutex::new(BTreeMap::new());
+    let mut ready = READY.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some(python) = ready.get(name) {
+        return python.clone();
     }
-    let made = Command::new("python3")
-        .args(["-m", "venv"])
-        .arg(&venv)
-        .output();
-    assert!(
-        made.as_ref().is_ok_and(|o| o.status.success()),
-        "cannot make a virtualenv at {}: {made:?}",
-        venv.display()
-    );
-    let pip = Command::new(&python)
-        .args(["-m", "pip", "install", "--quiet"])
-        .args(requirements)
-        .output()
-        .expect("runs pip");
-    assert!(
-        pip.status.success(),
-        "pip install {requirements:?} failed (is PyPI reachable?):\n{}",
-        String::from_utf8_lossy(&pip.stderr)
-    );
-    assert!(
-        can_import(&python),
-        "{requirements:?} installed but `import {check}` fails"
-    );
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let python =
+        venv::shared_venv(dir, name, requirements, check).unwrap_or_else(|e| panic!("{e}"));
+    ready.insert(name.to_owned(), python.clone());
     python
 }
 
