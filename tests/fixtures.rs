@@ -128,10 +128,16 @@ fn half_made_or_other_venvs_are_rebuilt() {
     std::fs::write(venv.join("leftover"), "x").expect("write");
     assert!(can_import(&other, "os"));
     make(tmp.path()).expect("rebuilt again");
-    assert!(!venv.join("leftover").exists(), "the other venv was trusted");
+    assert!(
+        !venv.join("leftover").exists(),
+        "the other venv was trusted"
+    );
 
     // The same requirements again: kept as it is.
     std::fs::write(venv.join("leftover"), "x").expect("write");
     make(tmp.path()).expect("kept");
-    assert!(venv.join("leftover").exists(), "a complete venv was rebuilt");
+    assert!(
+        venv.join("leftover").exists(),
+        "a complete venv was rebuilt"
+    );
 }

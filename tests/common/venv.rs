@@ -55,7 +55,10 @@ pub fn can_import(python: &Path, check: &str) -> bool {
 
 /// What the stamp of a complete venv says: the requirements it was made with and its check.
 fn stamp_text(requirements: &[&str], check: &str) -> String {
-    format!("requirements: {}\nimport: {check}\n", requirements.join(" "))
+    format!(
+        "requirements: {}\nimport: {check}\n",
+        requirements.join(" ")
+    )
 }
 
 /// Makes the venv from nothing (removing whatever is under its name first) and installs
@@ -84,7 +87,13 @@ fn build(venv: &Path, requirements: &[&str], check: &str) -> Result<(), String> 
     let python = venv.join("bin/python");
     if !requirements.is_empty() {
         let pip = Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+            ])
             .args(requirements)
             .output()
             .map_err(|e| format!("cannot run pip in {}: {e}", venv.display()))?;
