@@ -11,8 +11,8 @@ use cnnslam_dataset::{
     depth_to_metres, load_depth_raw, load_labels, open, read_trajectory, Load, OpenOptions,
 };
 use cnnslam_eval::{
-    ate, rpe, Alignment, Association, AteOptions, AteResult, ConfusionMatrix, DepthAccumulator,
-    RpeDelta,
+    ate, rotation_ate, rpe, Alignment, Association, AteOptions, AteResult, ConfusionMatrix,
+    DepthAccumulator, RpeDelta,
 };
 
 use crate::eval_report::{ate_report, table, write_new, Report, SegmentationReport};
@@ -145,7 +145,11 @@ fn ate_and_rpe(
         offset: args.offset,
     };
     let result = ate(gt, est, &options)?;
-    report.ate = Some(ate_report(&result, &options));
+    report.ate = Some(ate_report(
+        &result,
+        &options,
+        rotation_ate(gt, est, &result),
+    ));
     for delta in [RpeDelta::Seconds(args.rpe_delta), RpeDelta::Frame] {
         match rpe(gt, est, &result, delta) {
             Ok(r) => report.rpe.push(r),

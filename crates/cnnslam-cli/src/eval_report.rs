@@ -38,6 +38,9 @@ pub struct AteReport {
     pub rotation: [[f64; 3]; 3],
     pub translation: [f64; 3],
     pub translation_error_m: Stats,
+    /// Rotation error over the same pairs, the estimate's first pose put on the ground truth's
+    /// (evo's `--pose_relation angle_deg --align_origin`), degrees.
+    pub rotation_error_deg: Option<Stats>,
 }
 
 #[derive(Debug, Serialize)]
@@ -47,7 +50,7 @@ pub struct SegmentationReport {
     pub confusion: ConfusionMatrix,
 }
 
-pub fn ate_report(r: &AteResult, options: &AteOptions) -> AteReport {
+pub fn ate_report(r: &AteResult, options: &AteOptions, rotation: Option<Stats>) -> AteReport {
     let m = r.transform.rotation;
     AteReport {
         alignment: r.alignment,
@@ -67,6 +70,7 @@ pub fn ate_report(r: &AteResult, options: &AteOptions) -> AteReport {
             r.transform.translation.z,
         ],
         translation_error_m: r.stats,
+        rotation_error_deg: rotation,
     }
 }
 
@@ -86,18 +90,26 @@ pub fn table(report: &Report, markdown: bool) -> String {
     if let Some(a) = &report.ate {
         let _ = writeln!(s, "{h}ATE ({:?} alignment, {} pairs by the {:?} rule, max Δt {} s, offset {} s, scale {:.6})", a.alignment, a.pairs, a.association, a.max_dt, a.offset, a.scale);
         if markdown {
-            s.push_str("\n| statistic | translation error (m) |\n|---|---|\n");
+            s.push_str("\n| statistic | translation error (m) | rotation error, from the first pose (deg) |\n|---|---|---|\n");
+        } else {
+            let _ = writeln!(
+                s,
+                "{row}{:<8}{sep}{:<8}{sep}rotation from the first pose (deg)",
+                "", "m"
+            );
         }
         let st = &a.translation_error_m;
-        for (name, v) in [
-            ("rmse", st.rmse),
-            ("mean", st.mean),
-            ("median", st.median),
-            ("std", st.std),
-            ("min", st.min),
-            ("max", st.max),
+        let rt = a.rotation_error_deg.as_ref();
+        for (name, v, r) in [
+            ("rmse", st.rmse, rt.map(|r| r.rmse)),
+            ("mean", st.mean, rt.map(|r| r.mean)),
+            ("median", st.median, rt.map(|r| r.median)),
+            ("std", st.std, rt.map(|r| r.std)),
+            ("min", st.min, rt.map(|r| r.min)),
+            ("max", st.max, rt.map(|r| r.max)),
         ] {
-            let _ = writeln!(s, "{row}{name:<8}{sep}{v:.6}{end}");
+            let r = r.map_or_else(|| "—".to_owned(), |r| format!("{r:.4}"));
+            let _ = writeln!(s, "{row}{name:<8}{sep}{v:.6}{sep}{r}{end}");
         }
         s.push('\n');
     }

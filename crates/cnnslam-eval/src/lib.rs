@@ -17,4 +17,6 @@ pub use depth::{DepthAccumulator, DepthMetrics, ACCURATE_RATIO};
 pub use error::EvalError;
 pub use segmentation::{ConfusionMatrix, SegmentationMetrics};
 pub use stats::Stats;
-pub use trajectory::{ate, rpe, Association, AteOptions, AteResult, RpeDelta, RpeResult};
+pub use trajectory::{
+    ate, rotation_ate, rpe, Association, AteOptions, AteResult, RpeDelta, RpeResult,
+};

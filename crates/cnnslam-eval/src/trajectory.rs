@@ -125,6 +125,33 @@ pub fn ate(
     })
 }
 
+/// The rotation part of the ATE, with the estimate's first matched pose put on the ground
+/// truth's (evo's `evo_ape --pose_relation angle_deg --align_origin`), over the matched pairs of
+/// an ATE:
+///
+/// ```text
+/// A = Q_0 P_0⁻¹,   E_i = Q_i⁻¹ (A P_i),   e_i = angle(E_i)  (degrees)
+/// ```
+///
+/// Position-based alignment is ill-conditioned when the camera centre barely moves (a camera
+/// turning on the spot), so the rotation is scored from the start instead; it is also blind to
+/// the map's scale. `None` when the ATE has no pairs (never, for one that [`ate`] made).
+#[must_use]
+pub fn rotation_ate(gt: &[(f64, Pose)], est: &[(f64, Pose)], ate: &AteResult) -> Option<Stats> {
+    let &(g0, e0) = ate.matches.first()?;
+    let align = gt[g0].1.rotation * est[e0].1.rotation.inverse();
+    let errors: Vec<f64> = ate
+        .matches
+        .iter()
+        .map(|&(g, e)| {
+            (gt[g].1.rotation.inverse() * align * est[e].1.rotation)
+                .angle()
+                .to_degrees()
+        })
+        .collect();
+    Stats::of(&errors)
+}
+
 /// The interval over which relative motion is compared.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum RpeDelta {
@@ -289,6 +316,26 @@ mod tests {
         );
         let rel = rpe(&gt, &est, &sim3, RpeDelta::Seconds(1.0)).expect("rpe");
         assert!(rel.translation.rmse < 1e-9 && rel.rotation_deg.rmse < 1e-6);
+        let rot = rotation_ate(&gt, &est, &sim3).expect("rotation");
+        assert!(rot.rmse < 1e-6 && rot.count == est.len());
+    }
+
+    /// A rotation error that starts at frame 100 and stays: seen from the first pose on, with
+    /// the angle in degrees; a constant world rotation of the estimate alone is no error.
+    #[test]
+    fn rotation_error_from_the_origin() {
+        let gt = ground_truth();
+        let mut est = estimate(&gt, 1.0, 3);
+        let tilt = UnitQuaternion::from_euler_angles(0.0, 0.0, 2.0f64.to_radians());
+        for (_, p) in est.iter_mut().skip(100) {
+            p.rotation *= tilt;
+        }
+        let r = ate(&gt, &est, &AteOptions::default()).expect("ate");
+        let rot = rotation_ate(&gt, &est, &r).expect("rotation");
+        assert!((rot.max - 2.0).abs() < 1e-6 && rot.min < 1e-6, "{rot:?}");
+        #[allow(clippy::cast_precision_loss)]
+        let share = (est.len() - 100) as f64 / est.len() as f64;
+        assert!((rot.rmse - 2.0 * share.sqrt()).abs() < 1e-6, "{rot:?}");
     }
 
     #[test]
