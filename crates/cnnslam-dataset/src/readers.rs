@@ -133,6 +133,23 @@ fn associated(stamps: &[f64], other: &[f64], max_dt: f64) -> Vec<Option<usize>> 
     out
 }
 
+/// [`associated`], and then each stamp the one-to-one rule left without a match takes the
+/// nearest of `other` within `max_dt`, even if another stamp has it: a colour frame whose depth
+/// frame went to its neighbour still gets depth (the same image twice), as long as one is near.
+fn associated_or_nearest(stamps: &[f64], other: &[f64], max_dt: f64) -> Vec<Option<usize>> {
+    let mut out = associated(stamps, other, max_dt);
+    for (i, m) in out.iter_mut().enumerate().filter(|(_, m)| m.is_none()) {
+        *m = other
+            .iter()
+            .enumerate()
+            .map(|(j, &t)| (j, (t - stamps[i]).abs()))
+            .filter(|&(_, dt)| dt < max_dt)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(j, _)| j);
+    }
+    out
+}
+
 fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
     let rgb_list = root.join("rgb.txt");
     if !rgb_list.is_file() {
@@ -161,7 +178,7 @@ fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         }
         let entries = read_list(&list)?;
         let paths = entry_paths(root, &list, &entries)?;
-        let matched = associated(
+        let matched = associated_or_nearest(
             &stamps,
             &entries.iter().map(|e| e.timestamp).collect::<Vec<_>>(),
             options.max_dt,

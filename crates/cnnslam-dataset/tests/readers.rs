@@ -89,6 +89,51 @@ fn tum_association_and_streaming() {
     assert_eq!(i, 5);
 }
 
+/// A colour frame whose depth went to its neighbour under the one-to-one rule takes the
+/// nearest depth frame within the window instead (the same image twice); one with none within
+/// the window (a dropped depth frame) has no depth.
+#[test]
+fn tum_frames_take_the_nearest_depth_when_theirs_is_taken() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path();
+    tum_folder(d, 6);
+    let t = |i: usize| 100.0 + i as f64 / 30.0;
+    // An extra colour frame 12 ms after frame 2: its nearest depth (frame 2's, 7 ms away) goes
+    // to frame 2 (5 ms); the next is 26 ms away.
+    let mut rgb_txt = String::new();
+    for i in 0..6 {
+        rgb_txt += &format!("{:.6} rgb/{:.6}.png\n", t(i), t(i));
+        if i == 2 {
+            rgb_txt += &format!("{:.6} rgb/{:.6}.png\n", t(i) + 0.012, t(i));
+        }
+    }
+    fs::write(d.join("rgb.txt"), rgb_txt).expect("w");
+    // Frame 5's depth frame is dropped: frame 4's is 28 ms away.
+    let depth_txt: String = (0..5)
+        .map(|i| format!("{:.6} depth/{:.6}.png\n", t(i) + 0.005, t(i) + 0.005))
+        .collect();
+    fs::write(d.join("depth.txt"), depth_txt).expect("w");
+    let mut seq = open(d, &OpenOptions::default()).expect("opens");
+    assert_eq!((seq.info().frame_count, seq.info().depth_frames), (7, 6));
+    let mut depth_units = Vec::new();
+    while let Some(frame) = seq.next_frame() {
+        let frame = frame.expect("frame");
+        depth_units.push(
+            frame
+                .depth
+                .map(|d| (f64::from(d.get_pixel(3, 3).0[0]) - 1.0) * 5000.0),
+        );
+    }
+    let units: Vec<Option<i64>> = depth_units
+        .iter()
+        .map(|d| d.map(|u| u.round() as i64))
+        .collect();
+    assert_eq!(
+        units,
+        vec![Some(0), Some(1), Some(2), Some(2), Some(3), Some(4), None]
+    );
+}
+
 #[test]
 fn tum_bad_input_names_file_and_line() {
     let tmp = tempfile::tempdir().expect("tmp");

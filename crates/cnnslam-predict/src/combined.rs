@@ -26,6 +26,10 @@ impl DepthPredictor for WithLabels {
         self.depth.name()
     }
 
+    fn needs_depth(&self) -> bool {
+        self.depth.needs_depth() || matches!(&self.labels, LabelSource::Other(p) if p.needs_depth())
+    }
+
     fn predict(&self, frame: &Frame, k: &Intrinsics) -> Result<Prediction, PredictError> {
         let mut prediction = self.depth.predict(frame, k)?;
         match &self.labels {

@@ -201,6 +201,10 @@ impl DepthPredictor for DegradedGroundTruth {
         "degraded-gt"
     }
 
+    fn needs_depth(&self) -> bool {
+        true
+    }
+
     fn predict(&self, frame: &Frame, k: &Intrinsics) -> Result<Prediction, PredictError> {
         let truth = ground_truth_depth(frame, "degraded-gt")?;
         #[allow(clippy::cast_precision_loss)]

@@ -39,6 +39,10 @@ impl DepthPredictor for GroundTruth {
         "gt"
     }
 
+    fn needs_depth(&self) -> bool {
+        true
+    }
+
     fn predict(&self, frame: &Frame, k: &Intrinsics) -> Result<Prediction, PredictError> {
         Ok(Prediction {
             width: frame.rgb.width() as usize,

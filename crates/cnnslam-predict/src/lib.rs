@@ -54,6 +54,11 @@ pub trait DepthPredictor: Send {
     fn name(&self) -> &str;
     /// The prediction for `frame`, taken by a camera with intrinsics `k`.
     fn predict(&self, frame: &Frame, k: &Intrinsics) -> Result<Prediction, PredictError>;
+    /// Whether it reads the frame's ground-truth depth (`gt`, `degraded-gt`): a frame without a
+    /// depth image then cannot become a keyframe.
+    fn needs_depth(&self) -> bool {
+        false
+    }
 }
 
 /// One-hot probabilities of a label image (unknown labels: uniform).
