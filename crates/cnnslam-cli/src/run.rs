@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use cnnslam_core::Pose;
 use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
-use cnnslam_eval::{ate, Alignment, AteOptions};
+use cnnslam_eval::{ate, rotation_ate, Alignment, AteOptions};
 use cnnslam_system::{Event, Mode, RunOptions, RunOutput, SlamConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -117,9 +117,12 @@ struct RunReport<'a> {
     tracking_failures: usize,
     mean_good_ratio: f64,
     keyframes: &'a [cnnslam_system::KeyframeRecord],
+    tracking: cnnslam_system::TrackingCounts,
     ate_se3_rmse_m: Option<f64>,
     ate_sim3_rmse_m: Option<f64>,
     ate_sim3_scale: Option<f64>,
+    /// Rotation error from the first pose (evo's `--pose_relation angle_deg --align_origin`).
+    ate_rotation_rmse_deg: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     timings: Option<&'a cnnslam_system::Timings>,
 }
@@ -282,10 +285,10 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         &format!("{header}\nkeyframe poses (ids, parents and points in run.json)"),
     )?;
 
-    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset\n");
+    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset inlier_ratio correlation\n");
     for f in &output.frames {
         csv.push_str(&format!(
-            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4} {:.4} {:.3}\n",
+            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4} {:.4} {:.3} {:.4} {:.4}\n",
             f.index,
             f.timestamp,
             f.keyframe,
@@ -296,7 +299,9 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             f.iterations,
             f.keyframe_score,
             f.brightness_gain,
-            f.brightness_offset
+            f.brightness_offset,
+            f.inlier_ratio,
+            f.correlation
         ));
     }
     std::fs::write(args.out.join("tracking.txt"), csv).context("cannot write tracking.txt")?;
@@ -313,6 +318,9 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         )
         .ok();
     }
+    let rotation = se3
+        .as_ref()
+        .and_then(|r| rotation_ate(&ground_truth, &trajectory, r));
     let failures = output.frames.iter().filter(|f| !f.ok).count();
     #[allow(clippy::cast_precision_loss)]
     let mean_good_ratio =
@@ -330,9 +338,11 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         tracking_failures: failures,
         mean_good_ratio,
         keyframes: &output.keyframes,
+        tracking: output.tracking,
         ate_se3_rmse_m: se3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_rmse_m: sim3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_scale: sim3.as_ref().map(|r| r.transform.scale),
+        ate_rotation_rmse_deg: rotation.map(|r| r.rmse),
         timings: (!deterministic).then_some(&output.timings),
     };
     std::fs::write(
@@ -356,13 +366,14 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         output.timings.frames_per_sec,
         output.timings.track_ms_mean
     );
-    if let (Some(a), Some(b)) = (&se3, &sim3) {
+    if let (Some(a), Some(b), Some(r)) = (&se3, &sim3, &rotation) {
         crate::say!(
-            "ATE: {:.4} m (SE(3), {} pairs); {:.4} m (Sim(3), scale {:.4})",
+            "ATE: {:.4} m (SE(3), {} pairs); {:.4} m (Sim(3), scale {:.4}); rotation {:.3}° from the first pose",
             a.stats.rmse,
             a.stats.count,
             b.stats.rmse,
-            b.transform.scale
+            b.transform.scale,
+            r.rmse
         );
     }
     crate::say!("wrote {}", args.out.display());

@@ -24,8 +24,14 @@ pub struct KeyframeConfig {
     /// A new keyframe is made when the score exceeds this …
     pub threshold: f64,
     /// … or this, when the keyframe's depth is exact (ground truth): such depth needs no
-    /// refreshing, and fewer keyframes drift less.
+    /// refreshing, and fewer keyframes drift less; or when a trusted frame's inlier ratio falls
+    /// below this share of the first trusted frame's against the keyframe.
     pub exact_depth_threshold: f64,
+    pub quality_ratio: f64,
+    /// Before a new keyframe is made, take up an old one instead when its predicted score for
+    /// the frame is below `reuse_ratio` of the threshold and the frame tracks well against it.
+    pub reuse: bool,
+    pub reuse_ratio: f64,
 }
 
 /// Ground-truth depth as the keyframe depth source (`--depth gt`).
@@ -65,14 +71,12 @@ pub struct MappingConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackingConfig {
-    /// A good ratio below this share of its running mean is a sudden drop: the frame is tracked
-    /// again from other starts and, if it stays low, neither becomes a keyframe nor refines one.
-    pub quality_drop: f64,
-    /// Weight of each new frame in the running mean of the good ratio.
-    pub quality_smoothing: f64,
     /// A pose further than this (metres) from the constant-velocity prediction is a wrong
     /// minimum: the frame is tracked again from other starts, or keeps the prediction.
     pub max_jump: f64,
+    /// The recovery's starts turn the motion model's guess and the last pose by each of these
+    /// angles (degrees) about 26 axes.
+    pub recovery_rotations_deg: Vec<f64>,
 }
 
 /// Everything a run is configured by.
@@ -165,6 +169,16 @@ impl SlamConfig {
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} must be positive, got {v}"));
+            }
+        }
+        for (name, v) in [
+            ("keyframes.quality_ratio", self.keyframes.quality_ratio),
+            ("keyframes.reuse_ratio", self.keyframes.reuse_ratio),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(format!(
+                    "{name} must lie in [0, 1] (0 turns it off), got {v}"
+                ));
             }
         }
         if self.read_ahead == 0 {

@@ -137,6 +137,9 @@ mod tests {
             usage_weight: 3.0,
             threshold: 1.0,
             exact_depth_threshold: 2.0,
+            quality_ratio: 0.7,
+            reuse: true,
+            reuse_ratio: 0.5,
         };
         let at = |x: f64| {
             Pose::from_parts(

@@ -14,6 +14,7 @@ mod mapping;
 mod motion;
 mod predictor;
 mod system;
+mod track_frame;
 mod tracking;
 
 pub use config::{KeyframeConfig, MappingConfig, SlamConfig, DEFAULT_CONFIG};
@@ -22,3 +23,4 @@ pub use keyframe::{keyframe_score, Keyframe, KeyframeDepth, KeyframeDepthRecord,
 pub use system::{
     run, Event, FrameResult, KeyframeTiming, Mode, Refinement, RunOptions, RunOutput, Timings,
 };
+pub use tracking::TrackingCounts;

@@ -13,7 +13,7 @@ use cnnslam_predict::DepthPredictor;
 use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::keyframe::{KeyframeDepth, KeyframeDepthRecord, KeyframeRecord};
-use crate::tracking::{self, TrackingChannels};
+use crate::tracking::{self, TrackingChannels, TrackingCounts};
 
 /// What was tracked for one frame.
 #[derive(Clone, Debug, Serialize)]
@@ -24,9 +24,14 @@ pub struct FrameResult {
     pub world_from_camera: Pose,
     /// The keyframe it was tracked against.
     pub keyframe: usize,
-    /// Good / (good + bad) residuals (the tracking quality).
+    /// Good / (good + bad) residuals: the share that are not gross errors (the tracking
+    /// quality), and good residuals as a share of the finest tracked level's pixels.
     pub good_ratio: f64,
     pub good_share: f64,
+    /// The share inside the Huber threshold (how closely the frame matches), and the
+    /// normalised cross-correlation of keyframe and frame intensities at the tracked points.
+    pub inlier_ratio: f64,
+    pub correlation: f64,
     /// Share of the keyframe's points inside this frame.
     pub usage: f64,
     pub iterations: usize,
@@ -141,6 +146,7 @@ pub struct RunOutput {
     pub frames: Vec<FrameResult>,
     pub keyframes: Vec<KeyframeRecord>,
     pub keyframe_depths: Vec<KeyframeDepthRecord>,
+    pub tracking: TrackingCounts,
     pub timings: Timings,
 }
 
@@ -194,6 +200,8 @@ pub fn run(
         }
     })?;
     let tracking_config = config.clone();
+    // The stereo-only baseline fixes its scale from the first keyframe's ground truth.
+    let keyframes_need_depth = predictor.needs_depth() || !config.mapping.cnn;
     let tracking_events = event_tx.clone();
     let tracker = spawn("tracking", move || {
         let channels = TrackingChannels {
@@ -207,6 +215,7 @@ pub fn run(
             &tracking_config,
             intrinsics,
             mode == Mode::Deterministic,
+            keyframes_need_depth,
             channels,
         )
     })?;
@@ -248,7 +257,7 @@ pub fn run(
     reader.join().map_err(|_| SystemError::Thread("reader"))?;
     // The mapping error is the cause when both fail (the tracker only saw its message).
     let times = mapped?;
-    let skipped_refinements = tracked?;
+    let tracking = tracked?;
 
     let total_secs = started.elapsed().as_secs_f64();
     #[allow(clippy::cast_precision_loss)]
@@ -265,12 +274,13 @@ pub fn run(
         predict_ms_mean: mean_ms(&times.prediction),
         refine_ms_mean: mean_ms(&times.refinement),
         refinements: times.refinement.len(),
-        skipped_refinements,
+        skipped_refinements: tracking.skipped_refinements,
     };
     Ok(RunOutput {
         frames,
         keyframes,
         keyframe_depths,
+        tracking,
         timings,
     })
 }

@@ -2,15 +2,18 @@
 //! criterion fires, the frame goes to the mapping thread to become the next keyframe.
 //!
 //! Owns: the current keyframe (read-only, shared with mapping), the motion model, the pending
-//! keyframe request. Receives frames and new or refined keyframes; sends keyframe requests (to
-//! the predictor), tracked frames (to mapping, for stereo refinement) and events.
+//! keyframe request, the last trusted frame (the keyframe to fall back on when a frame fails).
+//! Receives frames and new or refined keyframes; sends keyframe requests (to the predictor),
+//! tracked frames (to mapping, for stereo refinement) and events.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Frame, Intrinsics, Pose};
-use cnnslam_tracking::{track, Brightness, Plane, Pyramid, TrackResult};
+use cnnslam_tracking::{Brightness, Plane, Pyramid, TrackResult};
 use crossbeam_channel::{Receiver, Sender};
+use serde::Serialize;
 
 use crate::config::SlamConfig;
 use crate::error::SystemError;
@@ -18,6 +21,7 @@ use crate::keyframe::{keyframe_score, Keyframe};
 use crate::mapping::TrackedFrame;
 use crate::motion::MotionModel;
 use crate::system::{Event, FrameResult};
+use crate::track_frame::{FrameTracker, Tracked};
 
 /// A frame that is to become a keyframe, with what the tracker already computed for it.
 pub struct KeyframeRequest {
@@ -37,53 +41,89 @@ pub struct TrackingChannels {
     pub events: Sender<Event>,
 }
 
+/// What the tracking thread counts over a run (`run.json`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct TrackingCounts {
+    /// Tracked frames the busy mapping thread did not take (always 0 in lock-step).
+    pub skipped_refinements: usize,
+    /// Frames that failed from the motion model's guess and tracked well from another start.
+    pub recovered: usize,
+    /// Keyframes made from the last trusted frame because the frame after it failed; and
+    /// how many of those failed frames then tracked against the new keyframe.
+    pub fallback_keyframes: usize,
+    pub recovered_by_fallback: usize,
+    /// Times an old keyframe was taken up again instead of making a new one.
+    pub reused_keyframes: usize,
+    /// Frames without a depth image where the keyframe depth needs one (`gt`, `degraded-gt`):
+    /// they never become keyframes, and those before the first keyframe are not tracked.
+    pub frames_without_depth: usize,
+    pub untracked_before_first_keyframe: usize,
+}
+
+/// What a tracked frame means for the keyframes.
+struct KeyframeDecision {
+    world_from_frame: Pose,
+    score: f64,
+    needed: bool,
+}
+
+/// A trusted frame kept until the next one, in case the next fails and it must become the
+/// keyframe.
+struct TrustedFrame {
+    frame: Frame,
+    pyramid: Pyramid,
+    world_from_frame: Pose,
+}
+
 struct Tracking<'a> {
     config: &'a SlamConfig,
     intrinsics: Intrinsics,
     deterministic: bool,
+    /// A frame can become a keyframe only with a depth image (ground-truth depth sources).
+    keyframes_need_depth: bool,
     channels: TrackingChannels,
     current: Option<Arc<Keyframe>>,
+    /// Every keyframe so far, by id, in its latest version (for reuse).
+    store: BTreeMap<usize, Arc<Keyframe>>,
     /// The id of the keyframe asked for and not yet received.
     pending: Option<usize>,
     next_id: usize,
-    /// Tracked frames mapping was too busy to take (not deterministic mode).
-    skipped_refinements: usize,
-    /// Running mean of the good ratio of tracked frames (see [`crate::config::TrackingConfig`]).
-    quality: Option<f64>,
-    /// Frames since the last one that tracked well, and its pose (the plausibility check).
-    frames_since_ok: usize,
-    last_good: Option<Pose>,
-    motion: MotionModel,
-    brightness: Brightness,
+    counts: TrackingCounts,
+    /// The inlier ratio of the first frame trusted against the current keyframe: the keyframe
+    /// criterion compares later frames with it.
+    keyframe_inliers: Option<f64>,
+    last_trusted: Option<TrustedFrame>,
+    tracker: FrameTracker,
 }
 
-/// Runs until the frames run out; returns how many tracked frames mapping was too busy to
-/// take, or an error if a frame could not be read or a keyframe could not be made.
+/// Runs until the frames run out; returns what it counted, or an error if a frame could not
+/// be read or a keyframe could not be made.
 pub fn run(
     config: &SlamConfig,
     intrinsics: Intrinsics,
     deterministic: bool,
+    keyframes_need_depth: bool,
     channels: TrackingChannels,
-) -> Result<usize, SystemError> {
+) -> Result<TrackingCounts, SystemError> {
     let mut t = Tracking {
         config,
         intrinsics,
         deterministic,
+        keyframes_need_depth,
         channels,
         current: None,
+        store: BTreeMap::new(),
         pending: None,
         next_id: 0,
-        skipped_refinements: 0,
-        quality: None,
-        frames_since_ok: 0,
-        last_good: None,
-        motion: MotionModel::default(),
-        brightness: Brightness::default(),
+        counts: TrackingCounts::default(),
+        keyframe_inliers: None,
+        last_trusted: None,
+        tracker: FrameTracker::new(MotionModel::default(), Brightness::default()),
     };
     while let Ok(item) = t.channels.frames.recv() {
         t.process(item?)?;
     }
-    Ok(t.skipped_refinements)
+    Ok(t.counts)
 }
 
 impl Tracking<'_> {
@@ -109,22 +149,17 @@ impl Tracking<'_> {
                 }
             };
             let keyframe = received?;
+            self.store.insert(keyframe.id, Arc::clone(&keyframe));
             if Some(keyframe.id) == self.pending {
                 self.current = Some(keyframe);
                 self.pending = None;
+                self.keyframe_inliers = None;
                 // A new keyframe starts with its own brightness reference.
-                self.brightness = Brightness::default();
+                self.tracker.brightness = Brightness::default();
             } else if self.current.as_ref().is_some_and(|c| c.id == keyframe.id) {
                 self.current = Some(keyframe);
             }
         }
-    }
-
-    /// Whether `r`'s good ratio fell suddenly below its running mean: the sign of a track that
-    /// converged to a wrong pose, while its residuals may still look acceptable.
-    fn is_drop(&self, r: &TrackResult) -> bool {
-        self.quality
-            .is_some_and(|m| r.good_ratio < self.config.tracking.quality_drop * m)
     }
 
     /// Waits until the pending keyframe has arrived.
@@ -133,6 +168,11 @@ impl Tracking<'_> {
             self.receive(true)?;
         }
         Ok(())
+    }
+
+    /// Whether `frame` may become a keyframe (it has depth, where keyframe depth needs it).
+    fn can_be_keyframe(&self, frame: &Frame) -> bool {
+        !self.keyframes_need_depth || frame.depth.is_some()
     }
 
     fn request_keyframe(
@@ -150,10 +190,15 @@ impl Tracking<'_> {
         };
         self.pending = Some(self.next_id);
         self.next_id += 1;
+        // The new keyframe is later than any frame trusted so far.
+        self.last_trusted = None;
         self.channels
             .requests
             .send(request)
             .map_err(|_| SystemError::Thread("predictor"))?;
+        if self.deterministic {
+            self.receive_pending()?;
+        }
         Ok(())
     }
 
@@ -173,17 +218,26 @@ impl Tracking<'_> {
             self.config.tracker.pyramid_levels,
             self.config.tracker.finest_width,
         );
+        let has_depth = self.can_be_keyframe(&frame);
+        if !has_depth {
+            self.counts.frames_without_depth += 1;
+        }
         if self.deterministic {
             self.receive_pending()?;
         } else {
             self.receive(false)?;
         }
-        let Some(keyframe) = self.current.clone() else {
+        let Some(mut keyframe) = self.current.clone() else {
+            if !has_depth {
+                // Nothing to track against, and this frame cannot start the map.
+                self.counts.untracked_before_first_keyframe += 1;
+                return Ok(());
+            }
             // The first frame is the first keyframe, at the origin of the world frame.
             let (index, timestamp) = (frame.index, frame.timestamp);
             self.request_keyframe(frame, pyramid, Pose::identity())?;
             self.receive_pending()?;
-            self.motion.update(timestamp, Pose::identity());
+            self.tracker.motion.update(timestamp, Pose::identity());
             let id = self.current.as_ref().map_or(0, |k| k.id);
             return self.emit(FrameResult::keyframe(
                 index,
@@ -192,121 +246,163 @@ impl Tracking<'_> {
                 started.elapsed().as_secs_f64(),
             ));
         };
-        let predicted = self
-            .motion
-            .predict(frame.timestamp)
-            .unwrap_or(keyframe.world_from_keyframe);
-        let guess = predicted.inverse() * keyframe.world_from_keyframe;
-        let track_from = |start: &Pose, brightness| {
-            track(
-                &keyframe.reference,
-                &pyramid,
-                start,
-                brightness,
-                &self.config.tracker,
-            )
-        };
-        // A result that puts the camera implausibly far from the constant-velocity prediction
-        // (or, after frames that did not track well, from the last one that did) converged to
-        // a wrong minimum, whatever its residuals say. The allowance grows with each frame
-        // since that last good one, so that the track can be found again.
-        let anchor = match (self.frames_since_ok, self.last_good) {
-            (0, _) | (_, None) => predicted,
-            (_, Some(good)) => good,
-        };
-        #[allow(clippy::cast_precision_loss)]
-        let max_jump = self.config.tracking.max_jump * (1 + self.frames_since_ok) as f64;
-        let plausible = |r: &TrackResult| {
-            let world_from_frame = keyframe.world_from_keyframe * r.pose.inverse();
-            (world_from_frame.translation.vector - anchor.translation.vector).norm() <= max_jump
-        };
-        let mut result = track_from(&guess, self.brightness);
-        let mut jumped = !plausible(&result);
-        if !result.ok || jumped || self.is_drop(&result) {
-            // Retry from the last trusted pose (no motion) and from the keyframe's own pose; take
-            // a plausible retry only if it passes the checks (a lower error alone can mean
-            // fewer points in view, not a better pose) and its residuals are better.
-            let mut starts = vec![Pose::identity()];
-            if let Some(last) = self.motion.last() {
-                starts.insert(0, last.inverse() * keyframe.world_from_keyframe);
-            }
-            for start in starts {
-                let retry = track_from(&start, self.brightness);
-                if retry.ok
-                    && plausible(&retry)
-                    && (jumped || !result.ok || retry.good_ratio > result.good_ratio)
-                {
-                    result = retry;
-                    jumped = false;
+        let mut tracked =
+            self.tracker
+                .track(&keyframe, &pyramid, frame.timestamp, None, self.config);
+        if tracked.recovered {
+            self.counts.recovered += 1;
+        }
+        if !tracked.trusted(self.config) && self.pending.is_none() {
+            // The keyframe has lost this frame: the last frame it tracked well becomes the
+            // keyframe, and in lock-step this frame is tracked again against that one (LSD-SLAM
+            // and DSO make keyframes while tracking is still good for the same reason).
+            if let Some(last) = self.last_trusted.take() {
+                self.counts.fallback_keyframes += 1;
+                self.request_keyframe(last.frame, last.pyramid, last.world_from_frame)?;
+                if let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) {
+                    let again =
+                        self.tracker
+                            .track(&fresh, &pyramid, frame.timestamp, None, self.config);
+                    if again.trusted(self.config) {
+                        self.counts.recovered_by_fallback += 1;
+                    }
+                    (keyframe, tracked) = (fresh, again);
                 }
             }
         }
-        if jumped {
-            // Nothing plausible: the frame stays where the last good one was, untrusted.
-            result.pose = anchor.inverse() * keyframe.world_from_keyframe;
-            result.ok = false;
-            result.good_ratio = 0.0;
+        let trusted = tracked.trusted(self.config);
+        let mut decision = self.keyframe_decision(&keyframe, &tracked, self.keyframe_inliers);
+        if trusted && decision.needed && self.pending.is_none() && self.config.keyframes.reuse {
+            // Before a new keyframe, an old one that sees this view better (the camera came
+            // back): tracking against it adds no new link to the chain of keyframes.
+            if let Some((old, again)) =
+                self.reusable_keyframe(&keyframe, &pyramid, decision.world_from_frame, &frame)
+            {
+                self.counts.reused_keyframes += 1;
+                self.current = Some(Arc::clone(&old));
+                self.keyframe_inliers = None;
+                decision = self.keyframe_decision(&old, &again, None);
+                (keyframe, tracked) = (old, again);
+            }
         }
-        let dropped = self.is_drop(&result);
-        if result.ok && !dropped {
-            self.frames_since_ok = 0;
-            self.last_good = Some(keyframe.world_from_keyframe * result.pose.inverse());
-        } else {
-            self.frames_since_ok += 1;
+        self.tracker.accept(&tracked, &keyframe, frame.timestamp);
+        let result = &tracked.result;
+        if trusted && self.keyframe_inliers.is_none() {
+            self.keyframe_inliers = Some(result.inlier_ratio);
         }
-        if result.ok {
-            let q = self.config.tracking.quality_smoothing;
-            self.quality = Some(
-                self.quality
-                    .map_or(result.good_ratio, |m| m + q * (result.good_ratio - m)),
-            );
-        }
-        let world_from_frame =
-            cnnslam_core::se3::renormalized(keyframe.world_from_keyframe * result.pose.inverse());
-        // A frame after a sudden drop of quality still moves the motion model: with exact depth
-        // such frames are mostly right, and leaving them out raised office2's ATE (`--depth
-        // gt`) from 6.5 to 8.4 mm.
-        if result.ok {
-            self.motion.update(frame.timestamp, world_from_frame);
-            self.brightness = result.brightness;
-        }
-        let score = keyframe_score(
-            &result.pose.inverse(),
-            keyframe.reference.mean_inverse_depth,
-            result.usage,
-            &self.config.keyframes,
-        );
-        let frame_result = FrameResult::tracked(
+        let world_from_frame = decision.world_from_frame;
+        self.emit(FrameResult::tracked(
             &frame,
             keyframe.id,
             world_from_frame,
-            &result,
-            score,
+            result,
+            decision.score,
             started.elapsed().as_secs_f64(),
-        );
-        self.emit(frame_result)?;
-        // A frame may become a keyframe when its residuals are mostly good, even if few pixels
-        // have texture (a painted wall in view): waiting would only age the keyframe further;
-        // not after a sudden drop of quality (a wrong pose would become a keyframe's).
-        let trusted = result.good_ratio > self.config.tracker.min_good_ratio && !dropped;
-        // A new keyframe when the score says the frame is far enough, or when tracking is
-        // still trusted but too few good pixels remain (the keyframe is losing the view):
-        // waiting longer would end in a lost track.
-        let threshold = if keyframe.exact_depth {
-            self.config.keyframes.exact_depth_threshold
-        } else {
-            self.config.keyframes.threshold
-        };
-        let needed = score > threshold || !result.ok;
-        if trusted && self.pending.is_none() && needed {
+        ))?;
+        if !tracked.trusted(self.config) {
+            return Ok(());
+        }
+        if self.pending.is_none() && decision.needed && has_depth {
             self.request_keyframe(frame, pyramid, world_from_frame)?;
-            if self.deterministic {
-                self.receive_pending()?;
-            }
-        } else if trusted && self.config.mapping.refine && !keyframe.exact_depth {
-            self.send_for_refinement(&frame, keyframe.id, pyramid, result.pose)?;
+            return Ok(());
+        }
+        // Only the newest keyframe is being refined by mapping; a reused one keeps its depth.
+        let newest = self.next_id.checked_sub(1) == Some(keyframe.id);
+        if self.config.mapping.refine && !keyframe.exact_depth && newest {
+            self.send_for_refinement(&frame, keyframe.id, &pyramid, result.pose)?;
+        }
+        if has_depth {
+            self.last_trusted = Some(TrustedFrame {
+                frame,
+                pyramid,
+                world_from_frame,
+            });
         }
         Ok(())
+    }
+
+    /// The frame's world pose, its keyframe score and whether it needs a new keyframe: when
+    /// the score says the frame is far enough, when the frame matches the keyframe much worse
+    /// than the first frame after it did (motion blur, exposure, parallax the score does not
+    /// see), or when too few good pixels remain (the keyframe is losing the view): waiting
+    /// longer would end in a lost track.
+    /// `first_inliers` is the inlier ratio of the first frame trusted against the keyframe.
+    fn keyframe_decision(
+        &self,
+        keyframe: &Keyframe,
+        tracked: &Tracked,
+        first_inliers: Option<f64>,
+    ) -> KeyframeDecision {
+        let r = &tracked.result;
+        let k = &self.config.keyframes;
+        let score = keyframe_score(
+            &r.pose.inverse(),
+            keyframe.reference.mean_inverse_depth,
+            r.usage,
+            k,
+        );
+        let faded = first_inliers.is_some_and(|first| r.inlier_ratio < k.quality_ratio * first);
+        KeyframeDecision {
+            world_from_frame: cnnslam_core::se3::renormalized(
+                keyframe.world_from_keyframe * r.pose.inverse(),
+            ),
+            score,
+            needed: score > self.threshold(keyframe) || faded || !r.ok,
+        }
+    }
+
+    /// The keyframe score above which a new keyframe is made.
+    fn threshold(&self, keyframe: &Keyframe) -> f64 {
+        let k = &self.config.keyframes;
+        if keyframe.exact_depth {
+            k.exact_depth_threshold
+        } else {
+            k.threshold
+        }
+    }
+
+    /// The old keyframe (not `current`) whose keyframe score for a camera at
+    /// `world_from_frame` is lowest, predicted from the share of its points in view, if that is
+    /// below `reuse_ratio` of the threshold and the frame tracks well against it and stays
+    /// below the threshold: the keyframe and the frame tracked against it.
+    fn reusable_keyframe(
+        &self,
+        current: &Keyframe,
+        pyramid: &Pyramid,
+        world_from_frame: Pose,
+        frame: &Frame,
+    ) -> Option<(Arc<Keyframe>, Tracked)> {
+        let widths: Vec<usize> = pyramid.levels.iter().map(|l| l.image.width).collect();
+        let (_, level) = self.config.tracker.tracked_levels(&widths);
+        let k = &pyramid.levels.get(level)?.intrinsics;
+        let (score, best) = self
+            .store
+            .values()
+            .filter(|old| old.id != current.id)
+            .map(|old| {
+                let frame_from_keyframe = world_from_frame.inverse() * old.world_from_keyframe;
+                let usage = old.reference.visible_share(level, k, &frame_from_keyframe);
+                let score = keyframe_score(
+                    &frame_from_keyframe.inverse(),
+                    old.reference.mean_inverse_depth,
+                    usage,
+                    &self.config.keyframes,
+                );
+                (score, old)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))?;
+        if score > self.config.keyframes.reuse_ratio * self.threshold(best) {
+            return None;
+        }
+        let tracked = self.tracker.track(
+            best,
+            pyramid,
+            frame.timestamp,
+            Some(world_from_frame),
+            self.config,
+        );
+        let decision = self.keyframe_decision(best, &tracked, None);
+        (tracked.trusted(self.config) && !decision.needed).then(|| (Arc::clone(best), tracked))
     }
 
     /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In deterministic
@@ -316,17 +412,17 @@ impl Tracking<'_> {
         &mut self,
         frame: &Frame,
         keyframe: usize,
-        pyramid: Pyramid,
+        pyramid: &Pyramid,
         frame_from_keyframe: Pose,
     ) -> Result<(), SystemError> {
-        let Some(level0) = pyramid.levels.into_iter().next() else {
+        let Some(level0) = pyramid.levels.first() else {
             return Ok(());
         };
         let tracked = TrackedFrame {
             frame_index: frame.index,
             timestamp: frame.timestamp,
             keyframe,
-            image: level0.image,
+            image: level0.image.clone(),
             frame_from_keyframe,
         };
         if self.deterministic {
@@ -338,7 +434,7 @@ impl Tracking<'_> {
         } else if let Err(crossbeam_channel::TrySendError::Full(_)) =
             self.channels.tracked.try_send(tracked)
         {
-            self.skipped_refinements += 1;
+            self.counts.skipped_refinements += 1;
         }
         Ok(())
     }
@@ -356,6 +452,8 @@ impl FrameResult {
             keyframe,
             good_ratio: 1.0,
             good_share: 1.0,
+            inlier_ratio: 1.0,
+            correlation: 1.0,
             usage: 1.0,
             iterations: 0,
             residual: 0.0,
@@ -382,6 +480,8 @@ impl FrameResult {
             keyframe,
             good_ratio: r.good_ratio,
             good_share: r.good_share,
+            inlier_ratio: r.inlier_ratio,
+            correlation: r.correlation,
             usage: r.usage,
             iterations: r.iterations,
             residual: r.error,

@@ -199,3 +199,93 @@ fn live_reports_come_when_asked_for() {
     let (_, none) = count(0);
     assert!(none.is_empty());
 }
+
+/// Frames without a depth image (ground-truth depth): the run neither aborts nor makes such a
+/// frame a keyframe, the frames before the first one with depth are not tracked, and all of
+/// them are counted.
+#[test]
+fn frames_without_depth_never_become_keyframes() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.exact_depth_threshold = 1e-9;
+    let mut seq = rendered(14);
+    let mut frames: Vec<Frame> = seq.frames.by_ref().collect();
+    for f in &mut frames {
+        if f.index < 2 || f.index % 3 == 0 {
+            f.depth = None;
+        }
+    }
+    let without: Vec<usize> = frames
+        .iter()
+        .filter(|f| f.depth.is_none())
+        .map(|f| f.index)
+        .collect();
+    seq.frames = frames.into_iter();
+    let out = run(
+        Box::new(seq),
+        depth(),
+        &config,
+        RunOptions::new(Mode::Deterministic),
+        |_| {},
+    )
+    .expect("runs through frames without depth");
+    assert_eq!(out.tracking.frames_without_depth, without.len());
+    assert_eq!(out.tracking.untracked_before_first_keyframe, 2);
+    assert_eq!(out.frames.len(), 12);
+    assert_eq!(out.frames[0].index, 2);
+    assert!(out.keyframes.len() >= 4, "{}", out.keyframes.len());
+    for k in &out.keyframes {
+        assert!(!without.contains(&k.frame_index), "keyframe {k:?}");
+    }
+}
+
+/// Grey noise growing from frame to frame, deterministic: the frames match their keyframe
+/// worse and worse though the camera barely moves.
+fn with_growing_noise(mut seq: Rendered) -> Rendered {
+    let mut state = 12_345u32;
+    let frames: Vec<Frame> = seq
+        .frames
+        .by_ref()
+        .map(|mut f| {
+            let sigma = 3.0 * f.index as f32;
+            for p in f.rgb.pixels_mut() {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let uniform = (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5;
+                // A uniform variable of standard deviation sigma.
+                let n = uniform * sigma * 12f32.sqrt();
+                for c in &mut p.0 {
+                    *c = (f32::from(*c) + n).clamp(0.0, 255.0) as u8;
+                }
+            }
+            f
+        })
+        .collect();
+    seq.frames = frames.into_iter();
+    seq
+}
+
+/// The keyframe rule on a sequence whose quality falls: with the score never reaching its
+/// threshold, a new keyframe still comes once the inlier ratio falls below `quality_ratio` of
+/// the first frame's; without that rule the first keyframe stays.
+#[test]
+fn a_fading_match_makes_a_keyframe() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.exact_depth_threshold = 1e9;
+    let keyframes = |config: &SlamConfig| {
+        let out = run(
+            Box::new(with_growing_noise(rendered(10))),
+            depth(),
+            config,
+            RunOptions::new(Mode::Deterministic),
+            |_| {},
+        )
+        .expect("run");
+        assert!(
+            out.frames.iter().all(|f| f.ok),
+            "noise alone loses no frame"
+        );
+        out.keyframes.len()
+    };
+    assert!(keyframes(&config) >= 2);
+    config.keyframes.quality_ratio = 0.0;
+    assert_eq!(keyframes(&config), 1);
+}

@@ -27,10 +27,18 @@ pub struct TrackerConfig {
     pub convergence_step: f64,
     /// λ after the first failed step (Levenberg–Marquardt damping; 0 = Gauss–Newton).
     pub lambda_initial: f64,
+    /// A residual is a gross error, "bad", when `r² ≥ gross_error_constant +
+    /// gross_error_gradient_weight · ‖∇I‖²` (LSD-SLAM's 40² and 0.5²; intensities 0–255, the
+    /// gradient per pixel of the level); every other residual is "good".
+    pub gross_error_constant: f32,
+    pub gross_error_gradient_weight: f32,
     /// Tracking is good when good pixels exceed this share of the finest tracked level …
     pub min_good_share: f64,
-    /// … and good / (good + bad) exceeds this.
+    /// … and good / (good + bad) exceeds this …
     pub min_good_ratio: f64,
+    /// … and the keyframe's and the frame's intensities at the tracked points correlate
+    /// better than this (normalised cross-correlation).
+    pub min_correlation: f64,
     /// Estimate an affine brightness change `a·I + b` between keyframe and frame.
     pub affine_brightness: bool,
 }
@@ -48,8 +56,11 @@ impl Default for TrackerConfig {
             convergence_ratio: 0.999,
             convergence_step: 1e-8,
             lambda_initial: 0.2,
+            gross_error_constant: 1600.0,
+            gross_error_gradient_weight: 0.25,
             min_good_share: 0.04,
             min_good_ratio: 0.5,
+            min_correlation: 0.5,
             affine_brightness: false,
         }
     }

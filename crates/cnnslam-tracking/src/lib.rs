@@ -16,4 +16,4 @@ pub use config::TrackerConfig;
 pub use plane::Plane;
 pub use pyramid::{Level, Pyramid};
 pub use reference::{KeyframeReference, ReferencePoint};
-pub use tracker::{track, Brightness, TrackResult};
+pub use tracker::{rotated_starts, track, track_from_starts, Brightness, TrackResult};

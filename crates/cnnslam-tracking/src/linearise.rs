@@ -22,8 +22,14 @@ pub(crate) struct Linearisation {
     pub gradient: Vec8,
     /// Mean of `w r²` over residuals inside the image.
     pub error: f64,
+    /// Residuals that are not gross errors ([`is_gross_error`]), and those that are …
     pub good: usize,
     pub bad: usize,
+    /// … and those inside the Huber threshold (weight 1).
+    pub inliers: usize,
+    /// Normalised cross-correlation of the keyframe's intensities and the frame's at the
+    /// warped points ([`Correlation`]).
+    pub correlation: f64,
     /// Points that projected inside the image.
     pub inside: usize,
 }
@@ -34,10 +40,15 @@ impl Linearisation {
         h: &[[f64; 8]; 8],
         g: &[f64; 8],
         error: f64,
-        count: usize,
-        good: usize,
-        bad: usize,
+        counts: Counts,
+        correlation: &Correlation,
     ) -> Self {
+        let Counts {
+            inside: count,
+            good,
+            bad,
+            inliers,
+        } = counts;
         let mut hessian = Mat8::zeros();
         for a in 0..8 {
             for b in a..8 {
@@ -57,9 +68,93 @@ impl Linearisation {
             error: mean,
             good,
             bad,
+            inliers,
+            correlation: correlation.value(),
             inside: count,
         }
     }
+}
+
+/// Sums for the normalised cross-correlation of two intensity series `a` (the keyframe's)
+/// and `b` (the frame's at the warped points):
+///
+/// ```text
+/// ncc = Σ (a − ā)(b − b̄) / sqrt(Σ (a − ā)² · Σ (b − b̄)²)
+/// ```
+///
+/// Unlike the residuals it does not depend on the images' contrast, brightness or noise
+/// level: a blurred or badly exposed real frame at the right pose still correlates well with
+/// its keyframe, an unrelated image of smooth rendered walls does not, though most of its
+/// residuals are small.
+#[derive(Clone, Copy, Debug, Default)]
+struct Correlation {
+    n: f64,
+    a: f64,
+    b: f64,
+    aa: f64,
+    bb: f64,
+    ab: f64,
+}
+
+impl Correlation {
+    #[inline]
+    fn add(&mut self, a: f32, b: f32) {
+        let (a, b) = (f64::from(a), f64::from(b));
+        self.n += 1.0;
+        self.a += a;
+        self.b += b;
+        self.aa += a * a;
+        self.bb += b * b;
+        self.ab += a * b;
+    }
+
+    /// The correlation, 0 when either series is constant or empty.
+    fn value(&self) -> f64 {
+        if self.n < 2.0 {
+            return 0.0;
+        }
+        let cov = self.ab - self.a * self.b / self.n;
+        let var_a = self.aa - self.a * self.a / self.n;
+        let var_b = self.bb - self.b * self.b / self.n;
+        if var_a <= 0.0 || var_b <= 0.0 {
+            return 0.0;
+        }
+        cov / (var_a * var_b).sqrt()
+    }
+}
+
+/// Residual counts of one linearisation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Counts {
+    inside: usize,
+    good: usize,
+    bad: usize,
+    inliers: usize,
+}
+
+impl Counts {
+    #[inline]
+    fn add(&mut self, gross: bool, inlier: bool) {
+        self.inside += 1;
+        if gross {
+            self.bad += 1;
+        } else {
+            self.good += 1;
+        }
+        if inlier {
+            self.inliers += 1;
+        }
+    }
+}
+
+/// LSD-SLAM's test for a residual that is a gross error (an occlusion, a wrong match) rather
+/// than noise, blur or a small misalignment: `r² ≥ c + m ‖∇I‖²`, with `∇I` the frame's
+/// gradient at the warped point (intensity per pixel of the level). A real camera's residuals
+/// are mostly outside the Huber threshold and yet not gross errors; the tracker's quality
+/// check counts these, not the Huber inliers.
+#[inline]
+fn is_gross_error(residual: f32, gradient2: f32, constant: f32, gradient_weight: f32) -> bool {
+    residual * residual >= constant + gradient_weight * gradient2
 }
 
 /// The Huber weight of a residual `r` of variance `σ²` (ALGORITHM.md §2): 1 when
@@ -137,13 +232,19 @@ pub(crate) fn linearise(
     } = LevelCamera::new(level, pose);
     let two_sigma_i2 = 2.0 * config.photometric_variance;
     let huber = config.huber_threshold;
+    let (gross_c, gross_m) = (
+        config.gross_error_constant,
+        config.gross_error_gradient_weight,
+    );
     let n = if config.affine_brightness { 8 } else { 6 };
     // Lane-wise f32 sums, reduced into f64 every few hundred points (see `flush_lanes`).
     let mut h_lanes = [[[0.0f32; LANES]; 8]; 8];
     let mut g_lanes = [[0.0f32; LANES]; 8];
     let mut h = [[0.0f64; 8]; 8];
     let mut g = [0.0f64; 8];
-    let (mut error, mut count, mut good, mut bad) = (0.0f64, 0usize, 0usize, 0usize);
+    let mut error = 0.0f64;
+    let mut counts = Counts::default();
+    let mut correlation = Correlation::default();
     for (chunk_index, c) in chunks.iter().enumerate() {
         let mut x = [0.0f32; LANES];
         let mut y = [0.0f32; LANES];
@@ -170,6 +271,7 @@ pub(crate) fn linearise(
         let mut intensity = [0.0f32; LANES];
         let mut gx = [0.0f32; LANES];
         let mut gy = [0.0f32; LANES];
+        let mut gradient2 = [0.0f32; LANES];
         let mut index = [0usize; LANES];
         let mut weights = [[0.0f32; 4]; LANES];
         for i in 0..LANES {
@@ -184,6 +286,7 @@ pub(crate) fn linearise(
         for i in 0..LANES {
             let [value, dx, dy, _] = samples[i];
             (intensity[i], gx[i], gy[i]) = (value, dx * fx, dy * fy);
+            gradient2[i] = dx * dx + dy * dy;
         }
         // Residual, variance (ALGORITHM.md §2), Huber weight and Jacobian, lane by lane.
         let mut w = [0.0f32; LANES];
@@ -220,13 +323,10 @@ pub(crate) fn linearise(
         }
         for i in 0..LANES {
             if valid[i] {
-                count += 1;
                 error += f64::from(w[i] * residual[i] * residual[i]);
-                if inlier[i] {
-                    good += 1;
-                } else {
-                    bad += 1;
-                }
+                let gross = is_gross_error(residual[i], gradient2[i], gross_c, gross_m);
+                counts.add(gross, inlier[i]);
+                correlation.add(key_i[i], intensity[i]);
             }
         }
         if n == 8 {
@@ -239,7 +339,7 @@ pub(crate) fn linearise(
         }
     }
     flush_lanes(&mut h, &mut g, &mut h_lanes, &mut g_lanes);
-    Linearisation::from_sums(&h, &g, error, count, good, bad)
+    Linearisation::from_sums(&h, &g, error, counts, &correlation)
 }
 
 /// `H += Σ w J Jᵀ`, `g += Σ w J r` over the lanes, for the first `N` parameters (a constant, so
@@ -311,7 +411,9 @@ fn linearise_scalar(
     let mut hb = [[0.0f32; 8]; 8];
     let mut gb = [0.0f32; 8];
     let mut in_block = 0usize;
-    let (mut error, mut count, mut good, mut bad) = (0.0f64, 0usize, 0usize, 0usize);
+    let mut error = 0.0f64;
+    let mut counts = Counts::default();
+    let mut correlation = Correlation::default();
     for p in points {
         let [px, py, pz] = p.point;
         let x = r[(0, 0)] * px + r[(0, 1)] * py + r[(0, 2)] * pz + t.x;
@@ -326,8 +428,8 @@ fn linearise_scalar(
         if !(u >= 1.0 && v >= 1.0 && u < max_x && v < max_y) {
             continue;
         }
-        let [intensity, gx, gy] = level.sample(u, v);
-        let (gx, gy) = (gx * fx, gy * fy);
+        let [intensity, dx_image, dy_image] = level.sample(u, v);
+        let (gx, gy) = (dx_image * fx, dy_image * fy);
         let residual = intensity - (brightness.a * p.intensity + brightness.b);
         // ∂X'/∂ρ = −(X' − t) / ρ = −(X' − t) · z_keyframe; ∂r/∂ρ through the projection.
         let (dx, dy, dz) = (-(x - t.x) * pz, -(y - t.y) * pz, -(z - t.z) * pz);
@@ -335,13 +437,18 @@ fn linearise_scalar(
         let sigma2 = two_sigma_i2 + dr_drho * dr_drho * p.inverse_depth_variance;
         let hw = huber_weight(residual, sigma2, config.huber_threshold);
         let w = hw / sigma2;
-        count += 1;
         error += f64::from(w * residual * residual);
-        if hw >= 1.0 {
-            good += 1;
-        } else {
-            bad += 1;
-        }
+        let gradient2 = dx_image * dx_image + dy_image * dy_image;
+        counts.add(
+            is_gross_error(
+                residual,
+                gradient2,
+                config.gross_error_constant,
+                config.gross_error_gradient_weight,
+            ),
+            hw >= 1.0,
+        );
+        correlation.add(p.intensity, intensity);
         let (xz, yz) = (x * z_inv, y * z_inv);
         let j = [
             gx * z_inv,
@@ -367,7 +474,7 @@ fn linearise_scalar(
         }
     }
     flush(&mut h, &mut g, &mut hb, &mut gb);
-    Linearisation::from_sums(&h, &g, error, count, good, bad)
+    Linearisation::from_sums(&h, &g, error, counts, &correlation)
 }
 
 /// Adds the f32 block sums into the f64 totals and clears them.
@@ -389,6 +496,35 @@ mod tests {
     use crate::{KeyframeReference, Plane, Pyramid};
     use cnnslam_core::Intrinsics;
     use nalgebra::Vector6;
+
+    /// LSD-SLAM's constants, c = 40², m = 0.5²: a 45-level residual is a gross error on a flat
+    /// patch but not beside a gradient of 60 levels per pixel (1600 + 0.25 · 3600 = 2500 > 2025).
+    #[test]
+    fn gross_errors_allow_more_where_the_gradient_is_steep() {
+        assert!(is_gross_error(45.0, 0.0, 1600.0, 0.25));
+        assert!(!is_gross_error(45.0, 3600.0, 1600.0, 0.25));
+        assert!(!is_gross_error(-39.0, 0.0, 1600.0, 0.25));
+        assert!(is_gross_error(-40.0, 0.0, 1600.0, 0.25));
+    }
+
+    /// A series correlates perfectly with itself under any gain and offset, negatively with
+    /// its negative, and not at all with a constant.
+    #[test]
+    fn correlation_ignores_gain_and_offset() {
+        let a: Vec<f32> = (0..50)
+            .map(|i| (i as f32 * 0.7).sin() * 40.0 + 100.0)
+            .collect();
+        let of = |f: &dyn Fn(f32) -> f32| {
+            let mut c = Correlation::default();
+            for &x in &a {
+                c.add(x, f(x));
+            }
+            c.value()
+        };
+        assert!((of(&|x| 0.6 * x + 30.0) - 1.0).abs() < 1e-9);
+        assert!((of(&|x| 255.0 - x) + 1.0).abs() < 1e-9);
+        assert_eq!(of(&|_| 7.0), 0.0);
+    }
 
     /// The lane-wise normal equations equal the point-by-point ones (same sums, other order).
     #[test]
@@ -423,10 +559,20 @@ mod tests {
             let slow =
                 linearise_scalar(&reference.levels[0], &pyramid.levels[0], &pose, b, &config);
             assert_eq!(
-                (fast.good, fast.bad, fast.inside),
-                (slow.good, slow.bad, slow.inside)
+                (fast.good, fast.bad, fast.inliers, fast.inside),
+                (slow.good, slow.bad, slow.inliers, slow.inside)
+            );
+            assert!(
+                fast.inliers < fast.good,
+                "the pose is off: some residuals are large"
             );
             assert!(fast.inside > 1000);
+            assert!((fast.correlation - slow.correlation).abs() < 1e-9);
+            assert!(
+                fast.correlation > 0.3 && fast.correlation < 0.999,
+                "{}",
+                fast.correlation
+            );
             assert!((fast.error - slow.error).abs() <= 1e-4 * slow.error.abs());
             let scale = slow.hessian.norm();
             assert!(

@@ -1,6 +1,8 @@
 //! What a keyframe offers the tracker: at every pyramid level, its pixels with enough gradient
 //! and a known inverse depth, as 3-D points with intensity and inverse-depth variance.
 
+use cnnslam_core::Pose;
+
 use crate::config::TrackerConfig;
 use crate::pyramid::Pyramid;
 
@@ -128,6 +130,39 @@ fn level_or<'a>(
 }
 
 impl KeyframeReference {
+    /// The share of this keyframe's points at `level` that a camera at `frame_from_keyframe`
+    /// would see (in front of it and inside its image at that level's intrinsics `k`): the
+    /// "usage" of LSD-SLAM's keyframe criterion, predicted without tracking.
+    #[must_use]
+    pub fn visible_share(
+        &self,
+        level: usize,
+        k: &cnnslam_core::Intrinsics,
+        frame_from_keyframe: &Pose,
+    ) -> f64 {
+        let Some(points) = self.levels.get(level).filter(|p| !p.is_empty()) else {
+            return 0.0;
+        };
+        #[allow(clippy::cast_precision_loss)]
+        let (w, h) = (k.width as f64, k.height as f64);
+        let seen = points
+            .iter()
+            .filter(|p| {
+                let [x, y, z] = p.point.map(f64::from);
+                let q = frame_from_keyframe * nalgebra::Point3::new(x, y, z);
+                if q.z <= 1e-4 {
+                    return false;
+                }
+                let u = k.fx * q.x / q.z + k.cx;
+                let v = k.fy * q.y / q.z + k.cy;
+                (0.0..w).contains(&u) && (0.0..h).contains(&v)
+            })
+            .count();
+        #[allow(clippy::cast_precision_loss)]
+        let share = seen as f64 / points.len() as f64;
+        share
+    }
+
     /// Selects, at every level, the pixels with gradient ≥ `config.min_gradient` and a positive
     /// inverse depth. `inverse_depth` and `variance` are at the pyramid's level 0 (row-major).
     #[must_use]

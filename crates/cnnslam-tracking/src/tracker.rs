@@ -27,10 +27,18 @@ pub struct TrackResult {
     /// `frame_from_keyframe`.
     pub pose: Pose,
     pub brightness: Brightness,
-    /// Good / (good + bad) residuals at the finest level.
+    /// Good / (good + bad) residuals at the finest level: the share that are not gross errors
+    /// (LSD-SLAM's tracking quality).
     pub good_ratio: f64,
     /// Good residuals at the finest level, as a share of that level's pixels.
     pub good_share: f64,
+    /// The share of residuals at the finest level inside the Huber threshold: how closely the
+    /// frame matches, where `good_ratio` says whether it matches at all.
+    pub inlier_ratio: f64,
+    /// Normalised cross-correlation of keyframe and frame intensities at the finest level's
+    /// points: high for the right pose whatever the blur or exposure, low for an unrelated
+    /// view.
+    pub correlation: f64,
     /// Mean weighted squared residual at the finest level.
     pub error: f64,
     /// Share of the keyframe's finest-level points that land inside the frame (the "usage" of
@@ -43,7 +51,7 @@ pub struct TrackResult {
     pub evaluations: usize,
     pub finest_evaluations: usize,
     /// Whether the result passed the quality checks ([`TrackerConfig::min_good_share`],
-    /// [`TrackerConfig::min_good_ratio`]).
+    /// [`TrackerConfig::min_good_ratio`], [`TrackerConfig::min_correlation`]).
     pub ok: bool,
 }
 
@@ -77,12 +85,90 @@ fn apply(step: &Vec8, pose: &Pose, brightness: Brightness) -> (Pose, Brightness)
     (se3::renormalized(se3::exp(&xi) * pose), b)
 }
 
+/// One level's alignment: the estimate it ended at, its linearisation there, and its cost.
+struct LevelAlignment {
+    pose: Pose,
+    brightness: Brightness,
+    lin: Linearisation,
+    iterations: usize,
+    evaluations: usize,
+}
+
+/// Levenberg–Marquardt at one pyramid level from `pose`, with LSD-SLAM's damping schedule: λ
+/// starts at 0; after a success λ → 0 if ≤ 0.2, else λ/2; after the k-th failed try of an
+/// iteration λ → `lambda_initial` if 0, else λ·2^k. It ends when the error ratio exceeds
+/// `convergence_ratio`, the step is below `convergence_step`, or `max_iterations` run out.
+fn align_level(
+    reference: &KeyframeReference,
+    frame: &Pyramid,
+    level_index: usize,
+    start: (Pose, Brightness),
+    max_iterations: usize,
+    config: &TrackerConfig,
+) -> LevelAlignment {
+    let level = &frame.levels[level_index];
+    let points = &reference.chunks[level_index];
+    let (mut pose, mut brightness) = start;
+    let mut lin = linearise(points, level, &pose, brightness, config);
+    let (mut evaluations, mut iterations) = (1, 0);
+    let mut lambda = 0.0;
+    for _ in 0..max_iterations {
+        iterations += 1;
+        let mut tries = 0;
+        let converged = loop {
+            let Some(step) = solve(&lin, lambda, config.affine_brightness) else {
+                break true;
+            };
+            let (new_pose, new_brightness) = apply(&step, &pose, brightness);
+            let new_lin = linearise(points, level, &new_pose, new_brightness, config);
+            evaluations += 1;
+            if new_lin.error < lin.error {
+                let converged = new_lin.error / lin.error > config.convergence_ratio;
+                (pose, brightness, lin) = (new_pose, new_brightness, new_lin);
+                lambda = if lambda <= 0.2 { 0.0 } else { lambda * 0.5 };
+                break converged;
+            }
+            if step.norm_squared() < config.convergence_step {
+                break true;
+            }
+            // LSD-SLAM's schedule: λ·2^k at the k-th retry of one iteration, so that a
+            // step near the optimum that keeps failing ends in a few tries, not dozens.
+            tries += 1;
+            lambda = if lambda == 0.0 {
+                config.lambda_initial
+            } else {
+                lambda * f64::from(1u32 << tries.min(20))
+            };
+        };
+        if converged {
+            break;
+        }
+    }
+    LevelAlignment {
+        pose,
+        brightness,
+        lin,
+        iterations,
+        evaluations,
+    }
+}
+
+/// The finest and coarsest levels tracked for this frame and keyframe.
+fn tracked_levels(
+    reference: &KeyframeReference,
+    frame: &Pyramid,
+    config: &TrackerConfig,
+) -> (usize, usize) {
+    let usable = frame.levels.len().min(reference.levels.len());
+    let widths: Vec<usize> = frame.levels[..usable]
+        .iter()
+        .map(|l| l.image.width)
+        .collect();
+    config.tracked_levels(&widths)
+}
+
 /// Tracks `frame` against `reference` starting from `initial` (`frame_from_keyframe`, e.g.
-/// a constant-velocity guess), coarse to fine, with LSD-SLAM's damping schedule: λ starts at 0;
-/// after a success λ → 0 if ≤ 0.2, else λ/2; after the k-th failed try of an iteration
-/// λ → `lambda_initial` if 0, else λ·2^k.
-/// A level ends when the error ratio exceeds `convergence_ratio`, the step is below
-/// `convergence_step`, or its iterations run out.
+/// a constant-velocity guess), coarse to fine ([`align_level`] at each level).
 #[must_use]
 pub fn track(
     reference: &KeyframeReference,
@@ -91,79 +177,55 @@ pub fn track(
     initial_brightness: Brightness,
     config: &TrackerConfig,
 ) -> TrackResult {
-    let mut pose = *initial;
-    let mut brightness = initial_brightness;
+    let (finest, coarsest) = tracked_levels(reference, frame, config);
+    let mut estimate = (*initial, initial_brightness);
     let (mut iterations, mut evaluations, mut finest_evaluations) = (0, 0, 0);
-    let usable = frame.levels.len().min(reference.levels.len());
-    let widths: Vec<usize> = frame.levels[..usable]
-        .iter()
-        .map(|l| l.image.width)
-        .collect();
-    let (finest, coarsest) = config.tracked_levels(&widths);
     let mut last = None;
     for level_index in (finest..=coarsest).rev() {
-        let level = &frame.levels[level_index];
-        let points = &reference.chunks[level_index];
-        let mut lin = linearise(points, level, &pose, brightness, config);
-        let mut evaluated = 1;
-        let mut lambda = 0.0;
-        for _ in 0..config.iterations_at(level_index, finest) {
-            iterations += 1;
-            let mut tries = 0;
-            let converged = loop {
-                let Some(step) = solve(&lin, lambda, config.affine_brightness) else {
-                    break true;
-                };
-                let (new_pose, new_brightness) = apply(&step, &pose, brightness);
-                let new_lin = linearise(points, level, &new_pose, new_brightness, config);
-                evaluated += 1;
-                if new_lin.error < lin.error {
-                    let converged = new_lin.error / lin.error > config.convergence_ratio;
-                    (pose, brightness, lin) = (new_pose, new_brightness, new_lin);
-                    lambda = if lambda <= 0.2 { 0.0 } else { lambda * 0.5 };
-                    break converged;
-                }
-                if step.norm_squared() < config.convergence_step {
-                    break true;
-                }
-                // LSD-SLAM's schedule: λ·2^k at the k-th retry of one iteration, so that a
-                // step near the optimum that keeps failing ends in a few tries, not dozens.
-                tries += 1;
-                lambda = if lambda == 0.0 {
-                    config.lambda_initial
-                } else {
-                    lambda * f64::from(1u32 << tries.min(20))
-                };
-            };
-            if converged {
-                break;
-            }
-        }
-        evaluations += evaluated;
+        let max_iterations = config.iterations_at(level_index, finest);
+        let aligned = align_level(
+            reference,
+            frame,
+            level_index,
+            estimate,
+            max_iterations,
+            config,
+        );
+        iterations += aligned.iterations;
+        evaluations += aligned.evaluations;
         if level_index == finest {
-            finest_evaluations = evaluated;
+            finest_evaluations = aligned.evaluations;
         }
-        last = Some((lin, level_index));
+        estimate = (aligned.pose, aligned.brightness);
+        last = Some((aligned.lin, level_index));
     }
-    let (good, bad, error, pixels, inside, points) =
-        last.map_or((0, 0, f64::INFINITY, 1, 0, 1), |(l, i)| {
+    let (pose, brightness) = estimate;
+    let (good, bad, inliers, error, pixels, inside, points, correlation) =
+        last.map_or((0, 0, 0, f64::INFINITY, 1, 0, 1, 0.0), |(l, i)| {
             let level = &frame.levels[i].image;
             let points = reference.levels[i].len().max(1);
             (
                 l.good,
                 l.bad,
+                l.inliers,
                 l.error,
                 level.width * level.height,
                 l.inside,
                 points,
+                l.correlation,
             )
         });
     #[allow(clippy::cast_precision_loss)]
-    let good_ratio = if good + bad > 0 {
-        good as f64 / (good + bad) as f64
-    } else {
-        0.0
+    let share_of_inside = |n: usize| {
+        if inside > 0 {
+            n as f64 / inside as f64
+        } else {
+            0.0
+        }
     };
+    debug_assert_eq!(good + bad, inside);
+    let good_ratio = share_of_inside(good);
+    let inlier_ratio = share_of_inside(inliers);
     #[allow(clippy::cast_precision_loss)]
     let good_share = good as f64 / pixels as f64;
     #[allow(clippy::cast_precision_loss)]
@@ -173,6 +235,8 @@ pub fn track(
         brightness,
         good_ratio,
         good_share,
+        inlier_ratio,
+        correlation,
         error,
         usage,
         iterations,
@@ -180,6 +244,76 @@ pub fn track(
         finest_evaluations,
         ok: good_share > config.min_good_share
             && good_ratio > config.min_good_ratio
+            && correlation > config.min_correlation
             && error.is_finite(),
     }
+}
+
+/// A start is ranked only if at least this share of the most points any start keeps in view
+/// stay in view at its coarse-level optimum: a lower mean error with half the keyframe out of
+/// sight is not a better fit.
+const MIN_RELATIVE_INSIDE: f64 = 0.7;
+
+/// Tracks from the best of several starting guesses (DSO's recovery after a failed frame):
+/// each start is aligned at the coarsest level only, the one that ends there with the lowest
+/// mean error (among those that keep most points in view) is tracked coarse to fine from where
+/// it ended. Earlier starts win ties, so list the likelier first. `None` without starts.
+///
+/// (Tracking the best three to the finest level and taking the lowest error there instead
+/// was measured and not kept: the fr1/rpy clip from five start frames 6.1° rotation ATE
+/// against 5.3°, docs/real-data.md.)
+#[must_use]
+pub fn track_from_starts(
+    reference: &KeyframeReference,
+    frame: &Pyramid,
+    starts: &[Pose],
+    brightness: Brightness,
+    config: &TrackerConfig,
+) -> Option<TrackResult> {
+    let (finest, coarsest) = tracked_levels(reference, frame, config);
+    let max_iterations = config.iterations_at(coarsest, finest);
+    let coarse: Vec<LevelAlignment> = starts
+        .iter()
+        .map(|start| {
+            align_level(
+                reference,
+                frame,
+                coarsest,
+                (*start, brightness),
+                max_iterations,
+                config,
+            )
+        })
+        .collect();
+    let most_inside = coarse.iter().map(|a| a.lin.inside).max()?;
+    #[allow(clippy::cast_precision_loss)]
+    let best = coarse
+        .iter()
+        .filter(|a| a.lin.inside as f64 >= MIN_RELATIVE_INSIDE * most_inside as f64)
+        .min_by(|a, b| a.lin.error.total_cmp(&b.lin.error))?;
+    let mut result = track(reference, frame, &best.pose, best.brightness, config);
+    result.iterations += coarse.iter().map(|a| a.iterations).sum::<usize>();
+    result.evaluations += coarse.iter().map(|a| a.evaluations).sum::<usize>();
+    Some(result)
+}
+
+/// DSO's set of rotated starts: `start` turned by `angle` (radians) about each of the 26
+/// directions `(±1 | 0, ±1 | 0, ±1 | 0) ≠ 0` (normalised), in the frame's camera coordinates,
+/// for a camera whose rotation the motion model did not foresee.
+#[must_use]
+pub fn rotated_starts(start: &Pose, angle: f64) -> Vec<Pose> {
+    let mut starts = Vec::with_capacity(26);
+    for x in -1i8..=1 {
+        for y in -1i8..=1 {
+            for z in -1i8..=1 {
+                if (x, y, z) == (0, 0, 0) {
+                    continue;
+                }
+                let axis = nalgebra::Vector3::new(f64::from(x), f64::from(y), f64::from(z));
+                let turn = nalgebra::UnitQuaternion::from_scaled_axis(axis.normalize() * angle);
+                starts.push(Pose::from_parts(nalgebra::Translation3::identity(), turn) * start);
+            }
+        }
+    }
+    starts
 }

@@ -4,7 +4,10 @@
 
 use cnnslam_core::{se3, DepthImage, Pose};
 use cnnslam_synth::{preset, Synthesizer};
-use cnnslam_tracking::{track, Brightness, KeyframeReference, Plane, Pyramid, TrackerConfig};
+use cnnslam_tracking::{
+    rotated_starts, track, track_from_starts, Brightness, KeyframeReference, Plane, Pyramid,
+    TrackerConfig,
+};
 use nalgebra::Vector6;
 
 fn synth(name: &str, frames: usize) -> Synthesizer {
@@ -132,6 +135,46 @@ fn basin_of_convergence() {
     );
 }
 
+/// A start turned 12° about the vertical axis from the truth, outside the basin: tracked from
+/// there alone the pose is wrong; from the best of it and its turns by 4° and 8° about the 26
+/// axes (the system's recovery) the truth is found.
+#[test]
+fn the_best_of_rotated_starts_recovers_a_wrong_guess() {
+    let config = TrackerConfig::default();
+    let s = synth("office0", 6);
+    let p = pair(&s, 0, 5, &config);
+    let off = se3::exp(&Vector6::new(0.0, 0.0, 0.0, 0.0, 12f64.to_radians(), 0.0)) * p.truth;
+    let alone = track(&p.reference, &p.frame, &off, Brightness::default(), &config);
+    let (_, alone_deg) = errors(&alone.pose, &p.truth);
+    let mut starts = vec![off];
+    for degrees in [4.0f64, 8.0] {
+        starts.extend(rotated_starts(&off, degrees.to_radians()));
+    }
+    let best = track_from_starts(
+        &p.reference,
+        &p.frame,
+        &starts,
+        Brightness::default(),
+        &config,
+    )
+    .expect("starts");
+    let (dt, dr) = errors(&best.pose, &p.truth);
+    eprintln!(
+        "12° off: alone {alone_deg:.2}°; best of {} starts {:.2} mm {dr:.3}°",
+        starts.len(),
+        dt * 1e3
+    );
+    assert!(
+        alone_deg > 1.0,
+        "the start must lie outside the basin: {alone_deg}°"
+    );
+    assert!(
+        best.ok && dt < 2e-3 && dr < 0.1,
+        "{:.2} mm {dr:.3}°",
+        dt * 1e3
+    );
+}
+
 #[test]
 fn unrelated_images_fail_the_quality_check() {
     let config = TrackerConfig::default();
@@ -155,9 +198,12 @@ fn unrelated_images_fail_the_quality_check() {
         &config,
     );
     eprintln!(
-        "unrelated: good ratio {:.3}, share {:.3}",
-        r.good_ratio, r.good_share
+        "unrelated: good ratio {:.3}, share {:.3}, inliers {:.3}, correlation {:.3}",
+        r.good_ratio, r.good_share, r.inlier_ratio, r.correlation
     );
+    // Most residuals of smooth rendered walls are small whatever the pose (good ratio 0.83
+    // here); the intensities do not correlate.
+    assert!(r.correlation < 0.5, "{}", r.correlation);
     assert!(!r.ok, "tracking another room must be reported as failed");
 }
 

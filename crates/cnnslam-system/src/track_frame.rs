@@ -1,0 +1,155 @@
+//! One frame's pose against one keyframe, with the checks a photometric track needs beyond its
+//! residuals: the motion model's guess, a recovery from other starts when that fails, and the
+//! plausibility of what comes out. Used by the tracking thread (and only there).
+
+use cnnslam_core::Pose;
+use cnnslam_tracking::{
+    rotated_starts, track, track_from_starts, Brightness, Pyramid, TrackResult,
+};
+
+use crate::config::SlamConfig;
+use crate::keyframe::Keyframe;
+use crate::motion::MotionModel;
+
+/// What the tracker keeps from frame to frame.
+pub struct FrameTracker {
+    pub motion: MotionModel,
+    /// The brightness change of the last trusted frame from its keyframe: the next frame's
+    /// starting value.
+    pub brightness: Brightness,
+    /// Frames since the last one that tracked well, and its pose (the plausibility check).
+    frames_since_ok: usize,
+    last_good: Option<Pose>,
+}
+
+/// One frame tracked against one keyframe.
+pub struct Tracked {
+    /// `frame_from_keyframe` and the quality figures.
+    pub result: TrackResult,
+    /// Nothing plausible was found: the pose is the last good one's, and not trusted.
+    pub jumped: bool,
+    /// The motion model's guess failed and another start gave a result that passed.
+    pub recovered: bool,
+}
+
+impl Tracked {
+    /// Whether the frame's pose can be built on: most residuals are not gross errors and the
+    /// pose is plausible. (A trusted frame may still fail the good-pixel share of
+    /// [`TrackResult::ok`]: a painted wall in view.)
+    pub fn trusted(&self, config: &SlamConfig) -> bool {
+        self.result.good_ratio > config.tracker.min_good_ratio && !self.jumped
+    }
+}
+
+impl FrameTracker {
+    pub fn new(motion: MotionModel, brightness: Brightness) -> Self {
+        Self {
+            motion,
+            brightness,
+            frames_since_ok: 0,
+            last_good: None,
+        }
+    }
+
+    /// Tracks the frame of `pyramid`, taken at `timestamp`, against `keyframe`: from the
+    /// constant-velocity guess (or `predicted`, a `world_from_frame` known better), and when
+    /// that fails, jumps or drops, from the best of the other starts (no motion, the keyframe's
+    /// pose, and both turned about every axis, DSO's set).
+    pub fn track(
+        &self,
+        keyframe: &Keyframe,
+        pyramid: &Pyramid,
+        timestamp: f64,
+        predicted: Option<Pose>,
+        config: &SlamConfig,
+    ) -> Tracked {
+        let predicted = predicted
+            .or_else(|| self.motion.predict(timestamp))
+            .unwrap_or(keyframe.world_from_keyframe);
+        let guess = predicted.inverse() * keyframe.world_from_keyframe;
+        // A result that puts the camera implausibly far from the constant-velocity prediction
+        // (or, after frames that did not track well, from the last one that did) converged to
+        // a wrong minimum, whatever its residuals say. The allowance grows with each frame
+        // since that last good one, so that the track can be found again.
+        let anchor = match (self.frames_since_ok, self.last_good) {
+            (0, _) | (_, None) => predicted,
+            (_, Some(good)) => good,
+        };
+        #[allow(clippy::cast_precision_loss)]
+        let max_jump = config.tracking.max_jump * (1 + self.frames_since_ok) as f64;
+        let plausible = |r: &TrackResult| {
+            let world_from_frame = keyframe.world_from_keyframe * r.pose.inverse();
+            (world_from_frame.translation.vector - anchor.translation.vector).norm() <= max_jump
+        };
+        let reference = &keyframe.reference;
+        let mut result = track(reference, pyramid, &guess, self.brightness, &config.tracker);
+        let mut jumped = !plausible(&result);
+        let mut recovered = false;
+        if !result.ok || jumped {
+            let starts = self.recovery_starts(&guess, keyframe, config);
+            // Take a plausible retry only if it passes the checks (a lower error alone can
+            // mean fewer points in view, not a better pose) and matches better.
+            if let Some(retry) = track_from_starts(
+                reference,
+                pyramid,
+                &starts,
+                self.brightness,
+                &config.tracker,
+            ) {
+                if retry.ok
+                    && plausible(&retry)
+                    && (jumped || !result.ok || retry.inlier_ratio > result.inlier_ratio)
+                {
+                    recovered = !result.ok || jumped;
+                    result = retry;
+                    jumped = false;
+                }
+            }
+        }
+        if jumped {
+            result.pose = anchor.inverse() * keyframe.world_from_keyframe;
+            result.ok = false;
+            result.good_ratio = 0.0;
+            result.inlier_ratio = 0.0;
+        }
+        Tracked {
+            result,
+            jumped,
+            recovered,
+        }
+    }
+
+    /// The starts of a recovery, `frame_from_keyframe`, likeliest first: the motion model's
+    /// guess, no motion since the last trusted frame, the keyframe's own pose, then the first
+    /// two turned by each of `recovery_rotations_deg` about the 26 axes.
+    fn recovery_starts(&self, guess: &Pose, keyframe: &Keyframe, config: &SlamConfig) -> Vec<Pose> {
+        let mut starts = vec![*guess];
+        if let Some(last) = self.motion.last() {
+            starts.push(last.inverse() * keyframe.world_from_keyframe);
+        }
+        starts.push(Pose::identity());
+        let bases: Vec<Pose> = starts.iter().take(2).copied().collect();
+        for &degrees in &config.tracking.recovery_rotations_deg {
+            for base in &bases {
+                starts.extend(rotated_starts(base, degrees.to_radians()));
+            }
+        }
+        starts
+    }
+
+    /// Takes what `tracked` says about the camera into the motion model, the brightness and
+    /// the quality checks of the next frame.
+    pub fn accept(&mut self, tracked: &Tracked, keyframe: &Keyframe, timestamp: f64) {
+        let r = &tracked.result;
+        let world_from_frame =
+            cnnslam_core::se3::renormalized(keyframe.world_from_keyframe * r.pose.inverse());
+        if r.ok {
+            self.frames_since_ok = 0;
+            self.last_good = Some(world_from_frame);
+            self.motion.update(timestamp, world_from_frame);
+            self.brightness = r.brightness;
+        } else {
+            self.frames_since_ok += 1;
+        }
+    }
+}
