@@ -32,6 +32,9 @@ pub struct KeyframeConfig {
     /// the frame is below `reuse_ratio` of the threshold and the frame tracks well against it.
     pub reuse: bool,
     pub reuse_ratio: f64,
+    /// … and the frame's intensities correlate with the old keyframe's at least this share of
+    /// how well they correlate with the current keyframe's.
+    pub reuse_correlation: f64,
 }
 
 /// Ground-truth depth as the keyframe depth source (`--depth gt`).
@@ -174,6 +177,10 @@ impl SlamConfig {
         for (name, v) in [
             ("keyframes.quality_ratio", self.keyframes.quality_ratio),
             ("keyframes.reuse_ratio", self.keyframes.reuse_ratio),
+            (
+                "keyframes.reuse_correlation",
+                self.keyframes.reuse_correlation,
+            ),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(format!(

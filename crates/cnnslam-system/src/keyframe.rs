@@ -140,6 +140,7 @@ mod tests {
             quality_ratio: 0.7,
             reuse: true,
             reuse_ratio: 0.5,
+            reuse_correlation: 0.94,
         };
         let at = |x: f64| {
             Pose::from_parts(

@@ -53,14 +53,15 @@ impl FrameTracker {
 
     /// Tracks the frame of `pyramid`, taken at `timestamp`, against `keyframe`: from the
     /// constant-velocity guess (or `predicted`, a `world_from_frame` known better), and when
-    /// that fails, jumps or drops, from the best of the other starts (no motion, the keyframe's
-    /// pose, and both turned about every axis, DSO's set).
+    /// that fails or jumps (or always, when `wide`), from the best of the other starts (no
+    /// motion, the keyframe's pose, and both turned about every axis, DSO's set).
     pub fn track(
         &self,
         keyframe: &Keyframe,
         pyramid: &Pyramid,
         timestamp: f64,
         predicted: Option<Pose>,
+        wide: bool,
         config: &SlamConfig,
     ) -> Tracked {
         let predicted = predicted
@@ -85,7 +86,7 @@ impl FrameTracker {
         let mut result = track(reference, pyramid, &guess, self.brightness, &config.tracker);
         let mut jumped = !plausible(&result);
         let mut recovered = false;
-        if !result.ok || jumped {
+        if wide || !result.ok || jumped {
             let starts = self.recovery_starts(&guess, keyframe, config);
             // Take a plausible retry only if it passes the checks (a lower error alone can
             // mean fewer points in view, not a better pose) and matches better.

@@ -246,9 +246,14 @@ impl Tracking<'_> {
                 started.elapsed().as_secs_f64(),
             ));
         };
-        let mut tracked =
-            self.tracker
-                .track(&keyframe, &pyramid, frame.timestamp, None, self.config);
+        let mut tracked = self.tracker.track(
+            &keyframe,
+            &pyramid,
+            frame.timestamp,
+            None,
+            false,
+            self.config,
+        );
         if tracked.recovered {
             self.counts.recovered += 1;
         }
@@ -260,9 +265,14 @@ impl Tracking<'_> {
                 self.counts.fallback_keyframes += 1;
                 self.request_keyframe(last.frame, last.pyramid, last.world_from_frame)?;
                 if let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) {
-                    let again =
-                        self.tracker
-                            .track(&fresh, &pyramid, frame.timestamp, None, self.config);
+                    let again = self.tracker.track(
+                        &fresh,
+                        &pyramid,
+                        frame.timestamp,
+                        None,
+                        false,
+                        self.config,
+                    );
                     if again.trusted(self.config) {
                         self.counts.recovered_by_fallback += 1;
                     }
@@ -275,9 +285,13 @@ impl Tracking<'_> {
         if trusted && decision.needed && self.pending.is_none() && self.config.keyframes.reuse {
             // Before a new keyframe, an old one that sees this view better (the camera came
             // back): tracking against it adds no new link to the chain of keyframes.
-            if let Some((old, again)) =
-                self.reusable_keyframe(&keyframe, &pyramid, decision.world_from_frame, &frame)
-            {
+            if let Some((old, again)) = self.reusable_keyframe(
+                &keyframe,
+                &tracked,
+                &pyramid,
+                decision.world_from_frame,
+                &frame,
+            ) {
                 self.counts.reused_keyframes += 1;
                 self.current = Some(Arc::clone(&old));
                 self.keyframe_inliers = None;
@@ -363,11 +377,16 @@ impl Tracking<'_> {
 
     /// The old keyframe (not `current`) whose keyframe score for a camera at
     /// `world_from_frame` is lowest, predicted from the share of its points in view, if that is
-    /// below `reuse_ratio` of the threshold and the frame tracks well against it and stays
-    /// below the threshold: the keyframe and the frame tracked against it.
+    /// below `reuse_ratio` of the threshold, the frame tracks well against it (from the wide
+    /// set of starts: the camera's estimate may have drifted from the old keyframe's), stays
+    /// below the threshold and correlates with it nearly as well as with `current` (as
+    /// `tracked`, `reuse_correlation`): the keyframe and the frame tracked against it. (Without
+    /// the last check a blurred old keyframe was taken up with a pose 3° off and led tracking
+    /// astray.)
     fn reusable_keyframe(
         &self,
         current: &Keyframe,
+        tracked_current: &Tracked,
         pyramid: &Pyramid,
         world_from_frame: Pose,
         frame: &Frame,
@@ -399,10 +418,14 @@ impl Tracking<'_> {
             pyramid,
             frame.timestamp,
             Some(world_from_frame),
+            true,
             self.config,
         );
         let decision = self.keyframe_decision(best, &tracked, None);
-        (tracked.trusted(self.config) && !decision.needed).then(|| (Arc::clone(best), tracked))
+        let matches = tracked.result.correlation
+            >= self.config.keyframes.reuse_correlation * tracked_current.result.correlation;
+        (tracked.trusted(self.config) && !decision.needed && matches)
+            .then(|| (Arc::clone(best), tracked))
     }
 
     /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In deterministic
