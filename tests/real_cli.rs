@@ -1,0 +1,66 @@
+//! `cnnslam run` on real frames: the first 16 frames of TUM RGB-D fr1/rpy (`tests/data/real/`,
+//! CC BY 4.0, attribution in its README), a fast hand-held rotation with motion blur and auto
+//! exposure, lock-step. Before session 9 the tracker lost 11 of these 16 frames with the
+//! Kinect's own depth (ATE 11.8 cm).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{cnnslam, json, s};
+
+fn clip() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/real/rgbd_dataset_freiburg1_rpy_first16")
+}
+
+/// Runs the clip with `depth`: (failed frames, keyframes, ATE SE(3) m, rotation ATE deg).
+fn run(depth: &str) -> (u64, usize, f64, f64) {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("run");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&clip()),
+        "--out",
+        s(&out),
+        "--depth",
+        depth,
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let report = json(&out.join("run.json"));
+    let number = |key: &str| {
+        report[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} in run.json"))
+    };
+    let failures = report["tracking_failures"].as_u64().expect("failures");
+    let keyframes = report["keyframes"].as_array().expect("keyframes").len();
+    (
+        failures,
+        keyframes,
+        number("ate_se3_rmse_m"),
+        number("ate_rotation_rmse_deg"),
+    )
+}
+
+/// With the Kinect's depth (the upper bound): measured 0 failed frames, 3 keyframes, ATE
+/// 1.18 cm, rotation 1.10°.
+#[test]
+fn real_frames_track_with_their_own_depth() {
+    let (failures, keyframes, ate, rotation) = run("gt");
+    eprintln!("gt: {failures} failed, {keyframes} keyframes, ATE {ate:.4} m, rotation {rotation:.2}°");
+    assert!(failures <= 1, "{failures} of 16 frames failed");
+    assert!(keyframes >= 2, "the camera turns 30°: one keyframe cannot hold");
+    assert!(ate < 0.02 && rotation < 1.5, "ATE {ate} m, rotation {rotation}°");
+}
+
+/// With the shipped network's depth: measured 0 failed frames, ATE 1.57 cm, rotation 1.88°.
+#[test]
+fn real_frames_track_with_the_networks_depth() {
+    let (failures, _, ate, rotation) = run("cnn");
+    eprintln!("cnn: {failures} failed, ATE {ate:.4} m, rotation {rotation:.2}°");
+    assert!(failures <= 1, "{failures} of 16 frames failed");
+    assert!(ate < 0.025 && rotation < 2.5, "ATE {ate} m, rotation {rotation}°");
+}
