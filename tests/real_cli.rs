@@ -50,10 +50,18 @@ fn run(depth: &str) -> (u64, usize, f64, f64) {
 #[test]
 fn real_frames_track_with_their_own_depth() {
     let (failures, keyframes, ate, rotation) = run("gt");
-    eprintln!("gt: {failures} failed, {keyframes} keyframes, ATE {ate:.4} m, rotation {rotation:.2}°");
+    eprintln!(
+        "gt: {failures} failed, {keyframes} keyframes, ATE {ate:.4} m, rotation {rotation:.2}°"
+    );
     assert!(failures <= 1, "{failures} of 16 frames failed");
-    assert!(keyframes >= 2, "the camera turns 30°: one keyframe cannot hold");
-    assert!(ate < 0.02 && rotation < 1.5, "ATE {ate} m, rotation {rotation}°");
+    assert!(
+        keyframes >= 2,
+        "the camera turns 30°: one keyframe cannot hold"
+    );
+    assert!(
+        ate < 0.02 && rotation < 1.5,
+        "ATE {ate} m, rotation {rotation}°"
+    );
 }
 
 /// With the shipped network's depth: measured 0 failed frames, ATE 1.57 cm, rotation 1.88°.
@@ -62,5 +70,8 @@ fn real_frames_track_with_the_networks_depth() {
     let (failures, _, ate, rotation) = run("cnn");
     eprintln!("cnn: {failures} failed, ATE {ate:.4} m, rotation {rotation:.2}°");
     assert!(failures <= 1, "{failures} of 16 frames failed");
-    assert!(ate < 0.025 && rotation < 2.5, "ATE {ate} m, rotation {rotation}°");
+    assert!(
+        ate < 0.025 && rotation < 2.5,
+        "ATE {ate} m, rotation {rotation}°"
+    );
 }

@@ -144,3 +144,30 @@ fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
     }
     out
 }
+
+/// `--realistic` renders what a real camera gives: the same room and path with blur, JPEG and
+/// auto exposure (other colours), and depth with holes at depth edges and quantised steps
+/// where the exact render has none.
+#[test]
+fn realistic_renders_have_a_real_cameras_faults() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (plain, real) = (tmp.path().join("plain"), tmp.path().join("real"));
+    synth(&plain, &[]);
+    synth(&real, &["--realistic"]);
+    let (a, b) = (
+        open(&plain, &OpenOptions::default()).expect("plain"),
+        open(&real, &OpenOptions::default()).expect("realistic"),
+    );
+    assert_eq!(a.info().frame_count, b.info().frame_count);
+    for i in 0..4 {
+        let (fa, fb) = (a.frame(i).expect("frame"), b.frame(i).expect("frame"));
+        assert_ne!(fa.rgb, fb.rgb, "frame {i}");
+        let (da, db) = (fa.depth.expect("depth"), fb.depth.expect("depth"));
+        let holes = |d: &cnnslam_core::DepthImage| d.pixels().filter(|p| p.0[0] == 0.0).count();
+        assert!(
+            holes(&db) > holes(&da) + 50,
+            "frame {i}: the sensor misses edges"
+        );
+        assert_eq!(fa.world_from_camera, fb.world_from_camera, "the same path");
+    }
+}

@@ -60,6 +60,10 @@ pub struct SynthArgs {
     /// Also write frame 0 as colour | depth | labels side by side to this PNG.
     #[arg(long)]
     pub preview: Option<PathBuf>,
+    /// Render what a real hand-held RGB-D camera does: motion blur, rolling shutter, auto
+    /// exposure, JPEG, Kinect-like depth (docs/real-data.md); on top of the preset's settings.
+    #[arg(long)]
+    pub realistic: bool,
     /// List the presets and exit.
     #[arg(long)]
     pub list: bool,
@@ -99,6 +103,10 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
     config.height = args.height.or(config.height);
     if args.trajectory.is_some() {
         config.trajectory.kind = PathKind::Replay;
+    }
+    if args.realistic {
+        config.render = config.render.realistic();
+        config.name = format!("{}-realistic", config.name);
     }
     Ok(config)
 }

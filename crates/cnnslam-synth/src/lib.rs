@@ -11,6 +11,7 @@ mod layout;
 mod preset;
 mod render;
 mod scene;
+mod sensor;
 mod texture;
 mod trajectory;
 
@@ -19,7 +20,8 @@ pub use layout::{RoomConfig, RoomKind};
 pub use preset::{
     embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS,
 };
-pub use render::{render, RenderConfig, RenderedFrame};
+pub use render::{render, render_moving, RenderConfig, RenderedFrame, Shutter};
 pub use scene::{Decal, Light, Object, Scene, ShellSurface};
+pub use sensor::{auto_exposure, jpeg_round_trip, kinect_depth, AutoExposure, KinectDepth};
 pub use texture::Material;
 pub use trajectory::{interpolate, look_at, PathKind, TrajectoryConfig};

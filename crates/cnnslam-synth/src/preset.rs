@@ -9,8 +9,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::geometry::Vec3;
 use crate::layout::{self, RoomConfig};
-use crate::render::{render, RenderConfig, RenderedFrame};
+use crate::render::{render, render_moving, RenderConfig, RenderedFrame, Shutter};
 use crate::scene::Scene;
+use crate::sensor::{auto_exposure, jpeg_round_trip, kinect_depth};
 use crate::trajectory::{self, PathKind, TrajectoryConfig};
 
 /// Errors from building a synthetic sequence.
@@ -147,6 +148,8 @@ pub struct Synthesizer {
     intrinsics: Intrinsics,
     scene: Scene,
     poses: Vec<Pose>,
+    /// The exposure of each frame (drift times auto exposure).
+    exposures: Vec<f32>,
 }
 
 impl Synthesizer {
@@ -159,6 +162,7 @@ impl Synthesizer {
             PathKind::Handheld => trajectory::handheld(&size, frames, fps, t, &mut rng),
             PathKind::Rotation => trajectory::rotation(&size, frames, fps, t, &mut rng),
             PathKind::Loop => trajectory::closed_loop(&size, frames, t, &mut rng),
+            PathKind::Rpy => trajectory::rpy(&size, frames, fps, t, &mut rng),
             PathKind::Replay => {
                 let stamped = replay.ok_or_else(|| {
                     SynthError::Trajectory("replay path without a trajectory".into())
@@ -178,12 +182,82 @@ impl Synthesizer {
             .collect();
         #[allow(clippy::cast_possible_truncation)]
         let scene = layout::generate(&config.room, size.map(|v| v as f32), &cameras, &mut rng);
-        Ok(Self {
+        let mut synth = Self {
             intrinsics: config.output_intrinsics(),
             config,
             scene,
             poses,
-        })
+            exposures: Vec::new(),
+        };
+        synth.exposures = synth.frame_exposures();
+        Ok(synth)
+    }
+
+    /// The exposure of every frame: the slow drift of the preset, times what auto exposure
+    /// makes of each scene's brightness (metered on a 40-pixel-wide render at exposure 1).
+    fn frame_exposures(&self) -> Vec<f32> {
+        let r = &self.config.render;
+        #[allow(clippy::cast_possible_truncation)]
+        let drift = |i: usize| {
+            let t = self.timestamp(i) as f32;
+            1.0 + r.exposure_drift
+                * (std::f32::consts::TAU * t / r.exposure_period_secs.max(0.1)).sin()
+        };
+        let n = self.poses.len();
+        if !r.auto_exposure.enabled {
+            return (0..n).map(drift).collect();
+        }
+        let small = self.intrinsics.resized(40, 30);
+        let meter = RenderConfig {
+            supersample: false,
+            noise_sigma: 0.0,
+            ..RenderConfig::default()
+        };
+        let metered: Vec<f32> = (0..n)
+            .map(|i| {
+                let frame = render(&self.scene, &small, &self.poses[i], &meter, drift(i), 0);
+                let sum: f32 = frame
+                    .rgb
+                    .as_raw()
+                    .iter()
+                    .map(|&v| crate::sensor::srgb_decode(f32::from(v) / 255.0))
+                    .sum();
+                #[allow(clippy::cast_precision_loss)]
+                let mean = sum / frame.rgb.as_raw().len().max(1) as f32;
+                mean
+            })
+            .collect();
+        #[allow(clippy::cast_possible_truncation)]
+        let dt = (1.0 / self.config.fps) as f32;
+        auto_exposure(&metered, dt, &r.auto_exposure)
+            .into_iter()
+            .enumerate()
+            .map(|(i, e)| e * drift(i))
+            .collect()
+    }
+
+    /// `world_from_camera` `dt` seconds after frame `index`'s timestamp, interpolated along the
+    /// path (extrapolated from the last or first step beyond its ends).
+    #[must_use]
+    pub fn pose_at(&self, index: usize, dt: f64) -> Pose {
+        let n = self.poses.len();
+        if n < 2 {
+            return self
+                .poses
+                .get(index)
+                .copied()
+                .unwrap_or_else(Pose::identity);
+        }
+        let period = 1.0 / self.config.fps;
+        #[allow(clippy::cast_precision_loss)]
+        let t = index as f64 + dt / period;
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let i = (t.floor().max(0.0) as usize).min(n - 2);
+        #[allow(clippy::cast_precision_loss)]
+        let f = t - i as f64;
+        let (a, b) = (&self.poses[i], &self.poses[i + 1]);
+        let step = cnnslam_core::se3::log(&(a.inverse() * b));
+        cnnslam_core::se3::renormalized(a * cnnslam_core::se3::exp(&(step * f)))
     }
 
     #[must_use]
@@ -215,24 +289,46 @@ impl Synthesizer {
         i / self.config.fps
     }
 
-    /// Renders frame `index` (with the preset's exposure drift and sensor noise).
+    /// Renders frame `index` with the preset's camera: its exposure (drift, auto exposure),
+    /// motion blur and rolling shutter, sensor noise, JPEG and depth sensor.
     #[must_use]
     pub fn render_frame(&self, index: usize) -> RenderedFrame {
         let r = &self.config.render;
-        #[allow(clippy::cast_possible_truncation)]
-        let t = self.timestamp(index) as f32;
-        let exposure = 1.0
-            + r.exposure_drift
-                * (std::f32::consts::TAU * t / r.exposure_period_secs.max(0.1)).sin();
+        let exposure = self.exposures.get(index).copied().unwrap_or(1.0);
         let noise_seed = self.config.seed ^ (index as u64 + 1).wrapping_mul(0xa076_1d64_78bd_642f);
-        render(
-            &self.scene,
-            &self.intrinsics,
-            &self.poses[index],
-            r,
-            exposure,
-            noise_seed,
-        )
+        let mut frame = if r.moving_shutter() {
+            let pose_at = |dt: f64| self.pose_at(index, dt);
+            let shutter = Shutter {
+                pose_at: &pose_at,
+                exposure_secs: f64::from(r.exposure_secs),
+                readout_secs: f64::from(r.rolling_shutter_secs),
+                samples: r.shutter_samples,
+            };
+            render_moving(
+                &self.scene,
+                &self.intrinsics,
+                &shutter,
+                r,
+                exposure,
+                noise_seed,
+            )
+        } else {
+            render(
+                &self.scene,
+                &self.intrinsics,
+                &self.poses[index],
+                r,
+                exposure,
+                noise_seed,
+            )
+        };
+        if r.jpeg_quality > 0 {
+            frame.rgb = jpeg_round_trip(&frame.rgb, r.jpeg_quality);
+        }
+        if r.kinect_depth.enabled {
+            frame.depth = kinect_depth(&frame.depth, &r.kinect_depth, noise_seed);
+        }
+        frame
     }
 
     /// Random camera poses inside the room, for network training data: clear of furniture by
@@ -286,7 +382,7 @@ impl Synthesizer {
 }
 
 /// The named suite shipped in `configs/synth/`, embedded so the binary works anywhere.
-pub const PRESETS: [(&str, &str); 10] = [
+pub const PRESETS: [(&str, &str); 11] = [
     (
         "office0",
         include_str!("../../../configs/synth/office0.toml"),
@@ -324,6 +420,7 @@ pub const PRESETS: [(&str, &str); 10] = [
         include_str!("../../../configs/synth/rotation.toml"),
     ),
     ("loop", include_str!("../../../configs/synth/loop.toml")),
+    ("rpy", include_str!("../../../configs/synth/rpy.toml")),
 ];
 
 /// Real TUM ground-truth trajectories (CC BY 4.0) that `replay` presets may name.

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::geometry::{Ray, Vec3};
 use crate::scene::{Scene, SurfaceHit};
+use crate::sensor::{AutoExposure, KinectDepth};
 
 /// How frames are rendered.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,6 +37,17 @@ pub struct RenderConfig {
     pub exposure_drift: f32,
     /// Period of the exposure drift, seconds.
     pub exposure_period_secs: f32,
+    /// Shutter open time, seconds: the camera's motion meanwhile blurs the image (0 = none).
+    pub exposure_secs: f32,
+    /// Time to read the rows out, top row first, seconds (0 = a global shutter).
+    pub rolling_shutter_secs: f32,
+    /// Instants a moving exposure is rendered at and averaged.
+    pub shutter_samples: usize,
+    pub auto_exposure: AutoExposure,
+    /// Colour images pass through JPEG at this quality (0: not).
+    pub jpeg_quality: u8,
+    /// Depth as a Kinect-like sensor measures it instead of exact.
+    pub kinect_depth: KinectDepth,
 }
 
 impl Default for RenderConfig {
@@ -47,7 +59,44 @@ impl Default for RenderConfig {
             vignetting: 0.2,
             exposure_drift: 0.0,
             exposure_period_secs: 8.0,
+            exposure_secs: 0.0,
+            rolling_shutter_secs: 0.0,
+            shutter_samples: 8,
+            auto_exposure: AutoExposure::default(),
+            jpeg_quality: 0,
+            kinect_depth: KinectDepth::default(),
         }
+    }
+}
+
+impl RenderConfig {
+    /// The effects of a real hand-held RGB-D camera like the Kinect of the TUM benchmark, on
+    /// top of this config: 20 ms exposure, a rolling shutter read out over 25 ms, auto
+    /// exposure (lag 0.25 s, sixth-stop steps), JPEG at quality 85, Kinect-like depth, sensor
+    /// noise of 2 levels. Measured against the fr1/rpy clip in docs/real-data.md.
+    #[must_use]
+    pub fn realistic(self) -> Self {
+        Self {
+            noise_sigma: self.noise_sigma.max(2.0),
+            exposure_secs: 0.02,
+            rolling_shutter_secs: 0.025,
+            auto_exposure: AutoExposure {
+                enabled: true,
+                ..AutoExposure::default()
+            },
+            jpeg_quality: 85,
+            kinect_depth: KinectDepth {
+                enabled: true,
+                ..KinectDepth::default()
+            },
+            ..self
+        }
+    }
+
+    /// Whether the camera's motion during a frame is rendered.
+    #[must_use]
+    pub fn moving_shutter(&self) -> bool {
+        self.exposure_secs > 0.0 || self.rolling_shutter_secs > 0.0
     }
 }
 
@@ -58,6 +107,42 @@ pub struct RenderedFrame {
     /// Depth along the optical axis, metres.
     pub depth: DepthImage,
     pub labels: LabelImage,
+}
+
+/// How the camera moves while a frame is exposed: a real camera's shutter stays open for
+/// `exposure_secs` (motion blur) and reads its rows out one after another over
+/// `readout_secs` (rolling shutter, top row first).
+#[derive(Clone, Copy)]
+pub struct Shutter<'a> {
+    /// `world_from_camera` at a time in seconds relative to the frame's timestamp.
+    pub pose_at: &'a (dyn Fn(f64) -> Pose + Sync),
+    pub exposure_secs: f64,
+    pub readout_secs: f64,
+    /// Instants the exposure is sampled at (rendered and averaged in linear light).
+    pub samples: usize,
+}
+
+impl Shutter<'_> {
+    /// When row `row` of `rows` is exposed, relative to the frame's timestamp (the middle row's
+    /// mid-exposure), and the offsets of its samples within the exposure:
+    ///
+    /// ```text
+    /// t_row = (row / (rows − 1) − ½) · readout,   t_s = t_row + ((s + ½) / S − ½) · exposure
+    /// ```
+    #[must_use]
+    pub fn sample_times(&self, row: usize, rows: usize) -> Vec<f64> {
+        #[allow(clippy::cast_precision_loss)]
+        let t_row = if rows > 1 {
+            (row as f64 / (rows - 1) as f64 - 0.5) * self.readout_secs
+        } else {
+            0.0
+        };
+        let n = self.samples.max(1);
+        #[allow(clippy::cast_precision_loss)]
+        (0..n)
+            .map(|s| t_row + ((s as f64 + 0.5) / n as f64 - 0.5) * self.exposure_secs)
+            .collect()
+    }
 }
 
 /// Renders `scene` from `world_from_camera` with intrinsics `k`. `exposure` scales radiance
@@ -71,18 +156,91 @@ pub fn render(
     exposure: f32,
     noise_seed: u64,
 ) -> RenderedFrame {
+    render_frame(
+        scene,
+        k,
+        world_from_camera,
+        None,
+        config,
+        exposure,
+        noise_seed,
+    )
+}
+
+/// [`render`] with the camera moving during the exposure ([`Shutter`]): the colour averages the
+/// scene over each row's exposure; depth and labels are those of the frame's own pose (the
+/// depth sensor's, as a registered RGB-D camera gives them).
+#[must_use]
+pub fn render_moving(
+    scene: &Scene,
+    k: &Intrinsics,
+    shutter: &Shutter,
+    config: &RenderConfig,
+    exposure: f32,
+    noise_seed: u64,
+) -> RenderedFrame {
+    let nominal = (shutter.pose_at)(0.0);
+    render_frame(
+        scene,
+        k,
+        &nominal,
+        Some(shutter),
+        config,
+        exposure,
+        noise_seed,
+    )
+}
+
+/// A camera's rays in the world, in the `f32` the tracer works in.
+struct Camera {
+    r: nalgebra::Matrix3<f32>,
+    origin: Vec3,
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+}
+
+impl Camera {
+    fn new(k: &Intrinsics, world_from_camera: &Pose) -> Self {
+        let (r, origin) = cnnslam_core::se3::to_f32(world_from_camera);
+        let (fx, fy, cx, cy) = k.f32_parts();
+        Self {
+            r,
+            origin,
+            fx,
+            fy,
+            cx,
+            cy,
+        }
+    }
+
+    fn ray(&self, u: f32, v: f32) -> Ray {
+        Ray::new(
+            self.origin,
+            self.r * Vec3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0),
+        )
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_frame(
+    scene: &Scene,
+    k: &Intrinsics,
+    world_from_camera: &Pose,
+    shutter: Option<&Shutter>,
+    config: &RenderConfig,
+    exposure: f32,
+    noise_seed: u64,
+) -> RenderedFrame {
     let (w, h) = (k.width as usize, k.height as usize);
-    let (r, origin) = cnnslam_core::se3::to_f32(world_from_camera);
-    let (fx, fy, cx, cy) = k.f32_parts();
-    let ray_through =
-        |u: f32, v: f32| Ray::new(origin, r * Vec3::new((u - cx) / fx, (v - cy) / fy, 1.0));
+    let nominal = Camera::new(k, world_from_camera);
+    let (cx, cy) = (nominal.cx, nominal.cy);
     let offsets: &[(f32, f32)] = if config.supersample {
         &[(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
     } else {
         &[(0.0, 0.0)]
     };
-    #[allow(clippy::cast_precision_loss)]
-    let inv_samples = 1.0 / offsets.len() as f32;
     let max_r2 = cx * cx + cy * cy;
 
     let mut rgb = vec![0u8; w * h * 3];
@@ -98,77 +256,36 @@ pub fn render(
             );
             let noise = Normal::new(0.0f32, config.noise_sigma.max(0.0)).ok();
             let mut blockers = [None; MAX_LIGHTS];
+            // The cameras this row is exposed from (the frame's own without a shutter).
+            let moving: Vec<Camera> = shutter.map_or_else(Vec::new, |s| {
+                s.sample_times(row, h)
+                    .into_iter()
+                    .map(|t| Camera::new(k, &(s.pose_at)(t)))
+                    .collect()
+            });
             #[allow(clippy::cast_precision_loss)]
             let v = row as f32;
             for col in 0..w {
                 #[allow(clippy::cast_precision_loss)]
                 let u = col as f32;
-                let mut samples = [None; 4];
-                if offsets.len() == 4 {
-                    let rays =
-                        [0, 1, 2, 3].map(|i| ray_through(u + offsets[i].0, v + offsets[i].1));
-                    let hits = scene.intersect4(&rays);
-                    for ((s, hit), ray) in samples.iter_mut().zip(hits).zip(&rays) {
-                        *s = hit.map(|h| (h, ray.direction));
-                    }
+                let (radiance, centre) = if moving.is_empty() {
+                    shade_pixel(scene, &nominal, u, v, offsets, config, &mut blockers)
                 } else {
-                    let ray = ray_through(u, v);
-                    samples[0] = scene.intersect(&ray).map(|h| (h, ray.direction));
-                }
-                let samples = &samples[..offsets.len()];
-                let centre_ray = ray_through(u, v);
-                let first = samples[0].map(|(h, _)| h);
-                let one_flat_face = first.is_some_and(|f| {
-                    f.planar
-                        && samples
-                            .iter()
-                            .all(|s| s.is_some_and(|(h, _)| h.surface_id == f.surface_id))
-                });
-                let centre = match first {
-                    Some(f) if one_flat_face && samples.len() > 1 => {
-                        #[allow(clippy::cast_precision_loss)]
-                        let inv_depth = samples
-                            .iter()
-                            .flatten()
-                            .map(|(h, _)| 1.0 / h.t)
-                            .sum::<f32>()
-                            / samples.len() as f32;
-                        let t = 1.0 / inv_depth;
-                        Some(SurfaceHit {
-                            t,
-                            point: centre_ray.at(t),
-                            ..f
-                        })
+                    let mut sum = [0.0f32; 3];
+                    for camera in &moving {
+                        let (r, _) =
+                            shade_pixel(scene, camera, u, v, offsets, config, &mut blockers);
+                        for c in 0..3 {
+                            sum[c] += r[c];
+                        }
                     }
-                    Some(f) if samples.len() == 1 => Some(f),
-                    _ => scene.intersect(&centre_ray),
+                    #[allow(clippy::cast_precision_loss)]
+                    let n = moving.len() as f32;
+                    (sum.map(|x| x / n), scene.intersect(&nominal.ray(u, v)))
                 };
                 if let Some(hit) = &centre {
                     depth_row[col] = hit.t;
                     label_row[col] = hit.class.id();
-                }
-                let shared = one_flat_face
-                    .then(|| {
-                        centre.map(|c| {
-                            lit_by(
-                                scene,
-                                &c,
-                                &centre_ray.direction,
-                                config.shadows,
-                                &mut blockers,
-                            )
-                        })
-                    })
-                    .flatten();
-                let mut radiance = [0.0f32; 3];
-                for (hit, direction) in samples.iter().flatten() {
-                    let lights = shared.unwrap_or_else(|| {
-                        lit_by(scene, hit, direction, config.shadows, &mut blockers)
-                    });
-                    let sample = shade(scene, hit, direction, &lights, 1.0 / fx);
-                    for c in 0..3 {
-                        radiance[c] += sample[c] * inv_samples;
-                    }
                 }
                 let (du, dv) = (u - cx, v - cy);
                 let gain = exposure * (1.0 - config.vignetting * (du * du + dv * dv) / max_r2);
@@ -192,6 +309,73 @@ pub fn render(
         depth: DepthImage::from_raw(wu, hu, depth).unwrap_or_else(|| DepthImage::new(wu, hu)),
         labels: LabelImage::from_raw(wu, hu, labels).unwrap_or_else(|| LabelImage::new(wu, hu)),
     }
+}
+
+/// The linear radiance of pixel `(u, v)` seen by `camera` (the mean of its supersamples) and
+/// the surface at its centre.
+fn shade_pixel(
+    scene: &Scene,
+    camera: &Camera,
+    u: f32,
+    v: f32,
+    offsets: &[(f32, f32)],
+    config: &RenderConfig,
+    blockers: &mut [Option<usize>; MAX_LIGHTS],
+) -> ([f32; 3], Option<SurfaceHit>) {
+    #[allow(clippy::cast_precision_loss)]
+    let inv_samples = 1.0 / offsets.len() as f32;
+    let mut samples = [None; 4];
+    if offsets.len() == 4 {
+        let rays = [0, 1, 2, 3].map(|i| camera.ray(u + offsets[i].0, v + offsets[i].1));
+        let hits = scene.intersect4(&rays);
+        for ((s, hit), ray) in samples.iter_mut().zip(hits).zip(&rays) {
+            *s = hit.map(|h| (h, ray.direction));
+        }
+    } else {
+        let ray = camera.ray(u, v);
+        samples[0] = scene.intersect(&ray).map(|h| (h, ray.direction));
+    }
+    let samples = &samples[..offsets.len()];
+    let centre_ray = camera.ray(u, v);
+    let first = samples[0].map(|(h, _)| h);
+    let one_flat_face = first.is_some_and(|f| {
+        f.planar
+            && samples
+                .iter()
+                .all(|s| s.is_some_and(|(h, _)| h.surface_id == f.surface_id))
+    });
+    let centre = match first {
+        Some(f) if one_flat_face && samples.len() > 1 => {
+            #[allow(clippy::cast_precision_loss)]
+            let inv_depth = samples
+                .iter()
+                .flatten()
+                .map(|(h, _)| 1.0 / h.t)
+                .sum::<f32>()
+                / samples.len() as f32;
+            let t = 1.0 / inv_depth;
+            Some(SurfaceHit {
+                t,
+                point: centre_ray.at(t),
+                ..f
+            })
+        }
+        Some(f) if samples.len() == 1 => Some(f),
+        _ => scene.intersect(&centre_ray),
+    };
+    let shared = one_flat_face
+        .then(|| centre.map(|c| lit_by(scene, &c, &centre_ray.direction, config.shadows, blockers)))
+        .flatten();
+    let mut radiance = [0.0f32; 3];
+    for (hit, direction) in samples.iter().flatten() {
+        let lights =
+            shared.unwrap_or_else(|| lit_by(scene, hit, direction, config.shadows, blockers));
+        let sample = shade(scene, hit, direction, &lights, 1.0 / camera.fx);
+        for c in 0..3 {
+            radiance[c] += sample[c] * inv_samples;
+        }
+    }
+    (radiance, centre)
 }
 
 /// At most this many lights contribute to a point.

@@ -20,6 +20,8 @@ pub enum PathKind {
     Rotation,
     /// A loop that ends exactly where and as it started.
     Loop,
+    /// A hand-held camera turned about all three axes in turn, fast, as in TUM's fr1/rpy.
+    Rpy,
 }
 
 /// Settings of a path.
@@ -200,6 +202,37 @@ pub fn rotation(
             let e = -0.2 + pitch.at(t);
             let dir = direction(a, e);
             look_at(eye, eye + dir, 0.0)
+        })
+        .collect()
+}
+
+/// A hand-held camera swung about all three axes, as in TUM's fr1/rpy: yaw, pitch and roll
+/// each a sum of three sinusoids of 0.3–0.7 Hz (times `speed`) with amplitudes of 25°, 19° and
+/// 19°, about a view slightly down into the room from its middle, the centre wandering by a
+/// few centimetres, with hand tremor. At `speed` 1 the mean angular speed is about 55°/s, as
+/// fr1/rpy's first 10 s (54°/s; tests/renderer.rs measures it).
+pub fn rpy(
+    room: &Vector3<f64>,
+    frames: usize,
+    fps: f64,
+    config: &TrajectoryConfig,
+    rng: &mut impl Rng,
+) -> Vec<Pose> {
+    let eye = Vector3::new(room.x * 0.5, room.y * 0.5, config.height);
+    let yaw0 = rng.random_range(0.0..TAU);
+    let (lo, hi) = (0.3 * config.speed, 0.7 * config.speed);
+    let yaw = Wobble::new(rng, 25f64.to_radians(), lo, hi);
+    let pitch = Wobble::new(rng, 19f64.to_radians(), lo, hi);
+    let roll = Wobble::new(rng, 19f64.to_radians(), lo, hi);
+    let wander = [0, 1, 2].map(|_| Wobble::new(rng, 0.04, 0.1, 0.3));
+    let tremor = Tremor::new(rng);
+    (0..frames)
+        .map(|i| {
+            #[allow(clippy::cast_precision_loss)]
+            let t = i as f64 / fps;
+            let centre = eye + Vector3::new(wander[0].at(t), wander[1].at(t), wander[2].at(t));
+            let dir = direction(yaw0 + yaw.at(t), -0.3 + pitch.at(t));
+            tremor.apply(&look_at(centre, centre + dir, roll.at(t)), t)
         })
         .collect()
 }

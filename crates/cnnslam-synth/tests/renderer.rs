@@ -338,3 +338,107 @@ fn random_views_for_training_data() {
         );
     }
 }
+
+/// The camera of the moving-shutter tests: at (2, 1.5, 1.25) looking along +x at the box,
+/// turning about the vertical at 1 rad/s; its left edge (y = 1.75) is at u ≈ 46.2 at t = 0.
+fn turning(t: f64) -> cnnslam_core::Pose {
+    let eye = Vector3::new(2.0, 1.5, 1.25);
+    look_at(eye, eye + Vector3::new(t.cos(), t.sin(), 0.0), 0.0)
+}
+
+/// Where along `row` the green channel, in linear light, crosses `share` of the way from the
+/// wall (u = 20) to the box (u = 70), to a tenth of a pixel by linear interpolation.
+fn crossing(frame: &cnnslam_synth::RenderedFrame, row: u32, share: f64) -> f64 {
+    let linear = |u: u32| {
+        let v = f64::from(frame.rgb.get_pixel(u, row).0[1]) / 255.0;
+        if v <= 0.040_45 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let (wall, boxed) = (linear(20), linear(70));
+    let level = wall + share * (boxed - wall);
+    for u in 20..70 {
+        let (a, b) = (linear(u), linear(u + 1));
+        if (a - level) * (b - level) <= 0.0 && a != b {
+            return f64::from(u) + (level - a) / (b - a);
+        }
+    }
+    panic!("no crossing of {share} on row {row}");
+}
+
+fn moving(exposure_secs: f64, readout_secs: f64) -> cnnslam_synth::RenderedFrame {
+    let shutter = cnnslam_synth::Shutter {
+        pose_at: &turning,
+        exposure_secs,
+        readout_secs,
+        samples: 32,
+    };
+    let config = RenderConfig {
+        supersample: false,
+        shadows: false,
+        ..quiet()
+    };
+    cnnslam_synth::render_moving(&test_scene(), &K, &shutter, &config, 1.0, 0)
+}
+
+/// Motion blur of a moving edge, hand-computed: turning at 1 rad/s for 0.1 s moves the edge
+/// (33 px left of the centre, so by f · (1 + (33/f)²) = 129 px per radian) by 12.9 px, and a
+/// box blur of that length takes the linear intensity from 10 % to 90 % of the step over
+/// 0.8 × 12.9 = 10.3 px, centred on the edge's mid-exposure position.
+#[test]
+fn motion_blur_spreads_a_moving_edge_over_the_distance_it_moves() {
+    let still = moving(0.0, 0.0);
+    let sharp = crossing(&still, 59, 0.9) - crossing(&still, 59, 0.1);
+    assert!(sharp.abs() < 1.5, "a still edge is sharp: {sharp:.2} px");
+    let blurred = moving(0.1, 0.0);
+    let width = crossing(&blurred, 59, 0.9) - crossing(&blurred, 59, 0.1);
+    assert!(
+        (width.abs() - 10.3).abs() < 1.0,
+        "10–90 % width {width:.2} px"
+    );
+    let (middle, edge) = (crossing(&blurred, 59, 0.5), crossing(&still, 59, 0.5));
+    assert!(
+        (middle - edge).abs() < 0.7,
+        "centre {middle:.2} against {edge:.2}"
+    );
+}
+
+/// A rolling shutter read out over 0.1 s while turning at 1 rad/s: rows 30 and 90 are exposed
+/// 60/119 × 0.1 s apart, so the vertical edge is 129 px/rad × 0.0504 rad = 6.5 px further along
+/// on one than on the other; with a global shutter it is vertical.
+#[test]
+fn a_rolling_shutter_slants_a_vertical_edge_while_turning() {
+    let global = moving(0.0, 0.0);
+    let upright = crossing(&global, 90, 0.5) - crossing(&global, 30, 0.5);
+    assert!(upright.abs() < 0.3, "{upright:.2} px");
+    let rolling = moving(0.0, 0.1);
+    let slant = crossing(&rolling, 90, 0.5) - crossing(&rolling, 30, 0.5);
+    assert!((slant.abs() - 6.5).abs() < 0.7, "{slant:.2} px");
+}
+
+/// The `rpy` preset turns as fast as TUM's fr1/rpy (54°/s on average over its first 10 s) and
+/// barely moves its centre.
+#[test]
+fn the_rpy_preset_turns_like_fr1_rpy() {
+    let config = preset("rpy").expect("preset");
+    let synth = Synthesizer::new(config, None).expect("synth");
+    let poses = synth.poses();
+    let rates: Vec<f64> = poses
+        .windows(2)
+        .map(|w| {
+            (w[0].rotation.inverse() * w[1].rotation)
+                .angle()
+                .to_degrees()
+                * 30.0
+        })
+        .collect();
+    let mean = rates.iter().sum::<f64>() / rates.len() as f64;
+    let path: f64 = poses
+        .windows(2)
+        .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
+        .sum();
+    assert!((45.0..65.0).contains(&mean), "{mean:.1}°/s");
+    assert!(path < 1.0, "{path:.2} m");
+}
