@@ -16,6 +16,11 @@ struct Rendered {
 fn rendered(frames: usize) -> Rendered {
     let mut config = preset("office1").expect("preset");
     config.frames = frames;
+    rendered_from(config, frames)
+}
+
+/// The first `frames` frames of `config`'s path, at 320×240.
+fn rendered_from(mut config: cnnslam_synth::SynthConfig, frames: usize) -> Rendered {
     config.width = Some(320);
     config.height = Some(240);
     let s = Synthesizer::new(config, None).expect("synth");
@@ -288,4 +293,54 @@ fn a_fading_match_makes_a_keyframe() {
     assert!(keyframes(&config) >= 2);
     config.keyframes.quality_ratio = 0.0;
     assert_eq!(keyframes(&config), 1);
+}
+
+/// Recovery after a jump: frames 10–16 of the `rotation` preset (its 300-frame path, turning
+/// at about 1° per frame there) are missing but the stamps run on at 30 Hz, so the camera
+/// turns seven frames' worth in one frame interval and the motion model's guess is degrees
+/// off. The frame after the gap is found again (from the recovery's starts or a keyframe of
+/// the last trusted frame) and every frame tracks.
+#[test]
+fn a_jump_in_the_sequence_is_recovered() {
+    let mut seq = rendered_from(preset("rotation").expect("preset"), 30);
+    let frames: Vec<Frame> = seq
+        .frames
+        .by_ref()
+        .filter(|f| !(10..17).contains(&f.index))
+        .enumerate()
+        .map(|(i, mut f)| {
+            f.index = i;
+            f.timestamp = i as f64 / 30.0;
+            f
+        })
+        .collect();
+    let truth: Vec<_> = frames
+        .iter()
+        .map(|f| f.world_from_camera.expect("pose"))
+        .collect();
+    seq.frames = frames.into_iter();
+    let config = SlamConfig::defaults().expect("defaults");
+    let out = run(
+        Box::new(seq),
+        depth(),
+        &config,
+        RunOptions::new(Mode::Deterministic),
+        |_| {},
+    )
+    .expect("run");
+    let t = out.tracking;
+    eprintln!("{t:?}");
+    assert!(t.recovered + t.recovered_by_fallback >= 1, "{t:?}");
+    assert!(out.frames.iter().all(|f| f.ok), "every frame tracks");
+    // Rotation error of each frame against the truth, from the first.
+    let first = truth[0].rotation * out.frames[0].world_from_camera.rotation.inverse();
+    for (f, g) in out.frames.iter().zip(&truth) {
+        let error = (g.rotation.inverse() * first * f.world_from_camera.rotation).angle();
+        assert!(
+            error.to_degrees() < 0.5,
+            "frame {}: {:.2}°",
+            f.index,
+            error.to_degrees()
+        );
+    }
 }
