@@ -44,6 +44,8 @@ pub struct RenderConfig {
     /// Instants a moving exposure is rendered at and averaged.
     pub shutter_samples: usize,
     pub auto_exposure: AutoExposure,
+    /// Standard deviation of the optics' Gaussian blur, pixels (0: none).
+    pub lens_blur_px: f32,
     /// Colour images pass through JPEG at this quality (0: not).
     pub jpeg_quality: u8,
     /// Depth as a Kinect-like sensor measures it instead of exact.
@@ -63,6 +65,7 @@ impl Default for RenderConfig {
             rolling_shutter_secs: 0.0,
             shutter_samples: 8,
             auto_exposure: AutoExposure::default(),
+            lens_blur_px: 0.0,
             jpeg_quality: 0,
             kinect_depth: KinectDepth::default(),
         }
@@ -71,15 +74,17 @@ impl Default for RenderConfig {
 
 impl RenderConfig {
     /// The effects of a real hand-held RGB-D camera like the Kinect of the TUM benchmark, on
-    /// top of this config: 20 ms exposure, a rolling shutter read out over 25 ms, auto
-    /// exposure (lag 0.25 s, sixth-stop steps), JPEG at quality 85, Kinect-like depth, sensor
-    /// noise of 2 levels. Measured against the fr1/rpy clip in docs/real-data.md.
+    /// top of this config: 30 ms exposure, a rolling shutter read out over 25 ms, optics
+    /// blurring by 0.7 px, auto exposure (lag 0.25 s, sixth-stop steps), JPEG at quality 85,
+    /// Kinect-like depth, sensor noise of 2 levels. Measured against the fr1/rpy clip in
+    /// docs/real-data.md.
     #[must_use]
     pub fn realistic(self) -> Self {
         Self {
             noise_sigma: self.noise_sigma.max(2.0),
-            exposure_secs: 0.02,
+            exposure_secs: 0.03,
             rolling_shutter_secs: 0.025,
+            lens_blur_px: 0.7,
             auto_exposure: AutoExposure {
                 enabled: true,
                 ..AutoExposure::default()
@@ -243,18 +248,17 @@ fn render_frame(
     };
     let max_r2 = cx * cx + cy * cy;
 
-    let mut rgb = vec![0u8; w * h * 3];
+    // Linear light at the sensor (exposure and vignetting applied), then the optics' blur,
+    // then the tone curve and the sensor noise.
+    let mut light = vec![[0f32; 3]; w * h];
     let mut depth = vec![0f32; w * h];
     let mut labels = vec![LABEL_NONE; w * h];
-    rgb.par_chunks_mut(w * 3)
+    light
+        .par_chunks_mut(w)
         .zip(depth.par_chunks_mut(w))
         .zip(labels.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(row, ((rgb_row, depth_row), label_row))| {
-            let mut rng = Pcg64Mcg::seed_from_u64(
-                noise_seed ^ (row as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
-            );
-            let noise = Normal::new(0.0f32, config.noise_sigma.max(0.0)).ok();
+        .for_each(|(row, ((light_row, depth_row), label_row))| {
             let mut blockers = [None; MAX_LIGHTS];
             // The cameras this row is exposed from (the frame's own without a shutter).
             let moving: Vec<Camera> = shutter.map_or_else(Vec::new, |s| {
@@ -289,8 +293,24 @@ fn render_frame(
                 }
                 let (du, dv) = (u - cx, v - cy);
                 let gain = exposure * (1.0 - config.vignetting * (du * du + dv * dv) / max_r2);
+                light_row[col] = radiance.map(|r| r * gain);
+            }
+        });
+    if config.lens_blur_px > 0.0 {
+        light = gaussian_blur(&light, w, h, config.lens_blur_px);
+    }
+    let mut rgb = vec![0u8; w * h * 3];
+    rgb.par_chunks_mut(w * 3)
+        .zip(light.par_chunks(w))
+        .enumerate()
+        .for_each(|(row, (rgb_row, light_row))| {
+            let mut rng = Pcg64Mcg::seed_from_u64(
+                noise_seed ^ (row as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            );
+            let noise = Normal::new(0.0f32, config.noise_sigma.max(0.0)).ok();
+            for (col, linear) in light_row.iter().enumerate() {
                 for c in 0..3 {
-                    let mut value = 255.0 * srgb_encode(radiance[c] * gain);
+                    let mut value = 255.0 * srgb_encode(linear[c]);
                     if let Some(n) = &noise {
                         if config.noise_sigma > 0.0 {
                             value += n.sample(&mut rng);
@@ -378,6 +398,47 @@ fn shade_pixel(
     (radiance, centre)
 }
 
+/// A separable Gaussian blur of standard deviation `sigma` pixels (the kernel cut at 3σ,
+/// renormalised at the borders): the optics' point-spread function.
+fn gaussian_blur(image: &[[f32; 3]], w: usize, h: usize, sigma: f32) -> Vec<[f32; 3]> {
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let radius = (3.0 * sigma).ceil() as usize;
+    #[allow(clippy::cast_precision_loss)]
+    let kernel: Vec<f32> = (0..=2 * radius)
+        .map(|i| {
+            let x = i as f32 - radius as f32;
+            (-0.5 * x * x / (sigma * sigma)).exp()
+        })
+        .collect();
+    let pass = |src: &[[f32; 3]], horizontal: bool| -> Vec<[f32; 3]> {
+        let mut out = vec![[0f32; 3]; w * h];
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                let (mut sum, mut weight) = ([0f32; 3], 0f32);
+                for (i, kv) in kernel.iter().enumerate() {
+                    let (sx, sy) = if horizontal {
+                        ((x + i).checked_sub(radius), Some(y))
+                    } else {
+                        (Some(x), (y + i).checked_sub(radius))
+                    };
+                    if let (Some(sx), Some(sy)) = (sx, sy) {
+                        if sx < w && sy < h {
+                            let s = src[sy * w + sx];
+                            for c in 0..3 {
+                                sum[c] += kv * s[c];
+                            }
+                            weight += kv;
+                        }
+                    }
+                }
+                *px = sum.map(|v| v / weight);
+            }
+        });
+        out
+    };
+    pass(&pass(image, true), false)
+}
+
 /// At most this many lights contribute to a point.
 const MAX_LIGHTS: usize = 8;
 
@@ -449,5 +510,30 @@ fn srgb_encode(linear: f32) -> f32 {
         12.92 * x
     } else {
         1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An impulse spreads into the normalised Gaussian: along an axis the value one pixel off
+    /// is `exp(−1 / (2σ²))` of the centre's, the total is kept, and a flat image stays flat
+    /// up to its borders.
+    #[test]
+    fn lens_blur_is_a_normalised_gaussian() {
+        let (w, h, sigma) = (21, 21, 0.7f32);
+        let mut impulse = vec![[0f32; 3]; w * h];
+        impulse[10 * w + 10] = [1.0, 2.0, 0.5];
+        let out = gaussian_blur(&impulse, w, h, sigma);
+        let ratio = out[10 * w + 11][0] / out[10 * w + 10][0];
+        assert!(
+            (ratio - (-0.5 / (sigma * sigma)).exp()).abs() < 1e-5,
+            "{ratio}"
+        );
+        let total: f32 = out.iter().map(|p| p[1]).sum();
+        assert!((total - 2.0).abs() < 1e-4, "{total}");
+        let flat = gaussian_blur(&vec![[0.3f32; 3]; w * h], w, h, sigma);
+        assert!(flat.iter().all(|p| (p[2] - 0.3).abs() < 1e-6));
     }
 }
