@@ -70,6 +70,18 @@ impl Sequence for Rendered {
     }
 }
 
+/// A lock-step run of `seq` with ground-truth depth.
+fn lock_step(seq: Rendered, config: &SlamConfig) -> cnnslam_system::RunOutput {
+    run(
+        Box::new(seq),
+        depth(),
+        config,
+        RunOptions::new(Mode::Deterministic),
+        |_| {},
+    )
+    .expect("run")
+}
+
 fn depth() -> Box<GroundTruth> {
     Box::new(GroundTruth {
         inverse_depth_sigma: 0.001,
@@ -225,14 +237,7 @@ fn frames_without_depth_never_become_keyframes() {
         .map(|f| f.index)
         .collect();
     seq.frames = frames.into_iter();
-    let out = run(
-        Box::new(seq),
-        depth(),
-        &config,
-        RunOptions::new(Mode::Deterministic),
-        |_| {},
-    )
-    .expect("runs through frames without depth");
+    let out = lock_step(seq, &config);
     assert_eq!(out.tracking.frames_without_depth, without.len());
     assert_eq!(out.tracking.untracked_before_first_keyframe, 2);
     assert_eq!(out.frames.len(), 12);
@@ -276,14 +281,7 @@ fn a_fading_match_makes_a_keyframe() {
     let mut config = SlamConfig::defaults().expect("defaults");
     config.keyframes.exact_depth_threshold = 1e9;
     let keyframes = |config: &SlamConfig| {
-        let out = run(
-            Box::new(with_growing_noise(rendered(10))),
-            depth(),
-            config,
-            RunOptions::new(Mode::Deterministic),
-            |_| {},
-        )
-        .expect("run");
+        let out = lock_step(with_growing_noise(rendered(10)), config);
         assert!(
             out.frames.iter().all(|f| f.ok),
             "noise alone loses no frame"
@@ -319,15 +317,7 @@ fn a_jump_in_the_sequence_is_recovered() {
         .map(|f| f.world_from_camera.expect("pose"))
         .collect();
     seq.frames = frames.into_iter();
-    let config = SlamConfig::defaults().expect("defaults");
-    let out = run(
-        Box::new(seq),
-        depth(),
-        &config,
-        RunOptions::new(Mode::Deterministic),
-        |_| {},
-    )
-    .expect("run");
+    let out = lock_step(seq, &SlamConfig::defaults().expect("defaults"));
     let t = out.tracking;
     eprintln!("{t:?}");
     assert!(t.recovered + t.recovered_by_fallback >= 1, "{t:?}");
