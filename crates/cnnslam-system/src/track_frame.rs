@@ -11,6 +11,15 @@ use crate::config::SlamConfig;
 use crate::keyframe::Keyframe;
 use crate::motion::MotionModel;
 
+/// Where tracking starts from.
+#[derive(Clone, Copy)]
+enum Start {
+    /// The constant-velocity prediction at this timestamp.
+    MotionModel(f64),
+    /// A `world_from_frame` known better, searched around widely.
+    Wide(Pose),
+}
+
 /// What the tracker keeps from frame to frame.
 pub struct FrameTracker {
     pub motion: MotionModel,
@@ -51,22 +60,45 @@ impl FrameTracker {
         }
     }
 
-    /// Tracks the frame of `pyramid`, taken at `timestamp`, against `keyframe`: from the
-    /// constant-velocity guess (or `predicted`, a `world_from_frame` known better), and when
-    /// that fails or jumps (or always, when `wide`), from the best of the other starts (no
-    /// motion, the keyframe's pose, and both turned about every axis, DSO's set).
-    pub fn track(
+    /// Tracks the next frame (of `pyramid`, taken at `timestamp`) against `keyframe`: from the
+    /// motion model's guess, and when that fails or jumps from the best of the other starts.
+    pub fn track_next(
         &self,
         keyframe: &Keyframe,
         pyramid: &Pyramid,
         timestamp: f64,
-        predicted: Option<Pose>,
-        wide: bool,
         config: &SlamConfig,
     ) -> Tracked {
-        let predicted = predicted
-            .or_else(|| self.motion.predict(timestamp))
-            .unwrap_or(keyframe.world_from_keyframe);
+        self.track(keyframe, pyramid, Start::MotionModel(timestamp), config)
+    }
+
+    /// Tracks a frame whose pose is thought to be `world_from_frame` against `keyframe` from
+    /// the best of all the starts around it (the estimate may have drifted from the keyframe's).
+    pub fn track_wide(
+        &self,
+        keyframe: &Keyframe,
+        pyramid: &Pyramid,
+        world_from_frame: Pose,
+        config: &SlamConfig,
+    ) -> Tracked {
+        self.track(keyframe, pyramid, Start::Wide(world_from_frame), config)
+    }
+
+    /// Tracks the frame of `pyramid` against `keyframe`: from the guess of `start`, and when
+    /// that fails or jumps (or always, for [`Start::Wide`]), from the best of the other starts
+    /// (no motion, the keyframe's pose, and both turned about every axis, DSO's set).
+    fn track(
+        &self,
+        keyframe: &Keyframe,
+        pyramid: &Pyramid,
+        start: Start,
+        config: &SlamConfig,
+    ) -> Tracked {
+        let (predicted, wide) = match start {
+            Start::MotionModel(timestamp) => (self.motion.predict(timestamp), false),
+            Start::Wide(world_from_frame) => (Some(world_from_frame), true),
+        };
+        let predicted = predicted.unwrap_or(keyframe.world_from_keyframe);
         let guess = predicted.inverse() * keyframe.world_from_keyframe;
         // A result that puts the camera implausibly far from the constant-velocity prediction
         // (or, after frames that did not track well, from the last one that did) converged to

@@ -246,38 +246,15 @@ impl Tracking<'_> {
                 started.elapsed().as_secs_f64(),
             ));
         };
-        let mut tracked = self.tracker.track(
-            &keyframe,
-            &pyramid,
-            frame.timestamp,
-            None,
-            false,
-            self.config,
-        );
+        let mut tracked =
+            self.tracker
+                .track_next(&keyframe, &pyramid, frame.timestamp, self.config);
         if tracked.recovered {
             self.counts.recovered += 1;
         }
         if !tracked.trusted(self.config) && self.pending.is_none() {
-            // The keyframe has lost this frame: the last frame it tracked well becomes the
-            // keyframe, and in lock-step this frame is tracked again against that one (LSD-SLAM
-            // and DSO make keyframes while tracking is still good for the same reason).
-            if let Some(last) = self.last_trusted.take() {
-                self.counts.fallback_keyframes += 1;
-                self.request_keyframe(last.frame, last.pyramid, last.world_from_frame)?;
-                if let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) {
-                    let again = self.tracker.track(
-                        &fresh,
-                        &pyramid,
-                        frame.timestamp,
-                        None,
-                        false,
-                        self.config,
-                    );
-                    if again.trusted(self.config) {
-                        self.counts.recovered_by_fallback += 1;
-                    }
-                    (keyframe, tracked) = (fresh, again);
-                }
+            if let Some(again) = self.fall_back(&keyframe, &pyramid, frame.timestamp)? {
+                (keyframe, tracked) = again;
             }
         }
         let trusted = tracked.trusted(self.config);
@@ -285,13 +262,9 @@ impl Tracking<'_> {
         if trusted && decision.needed && self.pending.is_none() && self.config.keyframes.reuse {
             // Before a new keyframe, an old one that sees this view better (the camera came
             // back): tracking against it adds no new link to the chain of keyframes.
-            if let Some((old, again)) = self.reusable_keyframe(
-                &keyframe,
-                &tracked,
-                &pyramid,
-                decision.world_from_frame,
-                &frame,
-            ) {
+            if let Some((old, again)) =
+                self.reusable_keyframe(&keyframe, &tracked, &pyramid, decision.world_from_frame)
+            {
                 self.counts.reused_keyframes += 1;
                 self.current = Some(Arc::clone(&old));
                 self.keyframe_inliers = None;
@@ -333,6 +306,33 @@ impl Tracking<'_> {
             });
         }
         Ok(())
+    }
+
+    /// A frame that `keyframe` lost: the last frame it tracked well becomes the keyframe (LSD-SLAM
+    /// and DSO make keyframes while tracking is still good for the same reason), and in
+    /// lock-step the frame is tracked again against it: that keyframe and the new result.
+    /// `None` when there is no such frame, or (not in lock-step) the keyframe is not made yet.
+    fn fall_back(
+        &mut self,
+        keyframe: &Keyframe,
+        pyramid: &Pyramid,
+        timestamp: f64,
+    ) -> Result<Option<(Arc<Keyframe>, Tracked)>, SystemError> {
+        let Some(last) = self.last_trusted.take() else {
+            return Ok(None);
+        };
+        self.counts.fallback_keyframes += 1;
+        self.request_keyframe(last.frame, last.pyramid, last.world_from_frame)?;
+        let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) else {
+            return Ok(None);
+        };
+        let again = self
+            .tracker
+            .track_next(&fresh, pyramid, timestamp, self.config);
+        if again.trusted(self.config) {
+            self.counts.recovered_by_fallback += 1;
+        }
+        Ok(Some((fresh, again)))
     }
 
     /// The frame's world pose, its keyframe score and whether it needs a new keyframe: when
@@ -389,7 +389,6 @@ impl Tracking<'_> {
         tracked_current: &Tracked,
         pyramid: &Pyramid,
         world_from_frame: Pose,
-        frame: &Frame,
     ) -> Option<(Arc<Keyframe>, Tracked)> {
         let widths: Vec<usize> = pyramid.levels.iter().map(|l| l.image.width).collect();
         let (_, level) = self.config.tracker.tracked_levels(&widths);
@@ -413,14 +412,9 @@ impl Tracking<'_> {
         if score > self.config.keyframes.reuse_ratio * self.threshold(best) {
             return None;
         }
-        let tracked = self.tracker.track(
-            best,
-            pyramid,
-            frame.timestamp,
-            Some(world_from_frame),
-            true,
-            self.config,
-        );
+        let tracked = self
+            .tracker
+            .track_wide(best, pyramid, world_from_frame, self.config);
         let decision = self.keyframe_decision(best, &tracked, None);
         let matches = tracked.result.correlation
             >= self.config.keyframes.reuse_correlation * tracked_current.result.correlation;
