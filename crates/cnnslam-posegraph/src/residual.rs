@@ -1,0 +1,138 @@
+//! The error of one relative-pose edge and its derivatives (ALGORITHM.md §5).
+//!
+//! Poses are `world_from_keyframe`, perturbed on the left as everywhere in the workspace:
+//! `T ← exp(δ) · T`. An edge from `a` to `b` measures `Z ≈ T_a⁻¹ T_b` (the pose of `b` in `a`'s
+//! frame, what direct alignment of the two keyframes estimates).
+
+use cnnslam_core::se3::{self, hat};
+use cnnslam_core::Pose;
+use nalgebra::{Matrix6, Vector3, Vector6};
+
+/// The edge error in the tangent space at the measurement:
+///
+/// ```text
+/// r = log(Z⁻¹ · T_a⁻¹ · T_b)
+/// ```
+///
+/// zero when the two poses agree with the measurement.
+#[must_use]
+pub fn edge_residual(world_from_a: &Pose, world_from_b: &Pose, a_from_b: &Pose) -> Vector6<f64> {
+    se3::log(&(a_from_b.inverse() * world_from_a.inverse() * world_from_b))
+}
+
+/// The Jacobian of [`edge_residual`] with respect to `δ_b` (left perturbation of `T_b`); the
+/// Jacobian with respect to `δ_a` is its negative:
+///
+/// ```text
+/// Z⁻¹ T_a⁻¹ exp(δ_b) T_b = E · exp(Ad(T_b⁻¹) δ_b),   E = Z⁻¹ T_a⁻¹ T_b = exp(r)
+/// Z⁻¹ T_a⁻¹ exp(−δ_a) T_b = E · exp(−Ad(T_b⁻¹) δ_a)
+/// log(exp(r) exp(ξ)) ≈ r + J_r⁻¹(r) ξ,   J_r⁻¹(r) ≈ I + ½ ad(r)
+/// ∂r/∂δ_b = J_r⁻¹(r) Ad(T_b⁻¹),   ∂r/∂δ_a = −∂r/∂δ_b
+/// ```
+///
+/// The first-order `J_r⁻¹` is exact at `r = 0`, where a converged graph's consistent edges are.
+#[must_use]
+pub fn edge_jacobian(world_from_b: &Pose, residual: &Vector6<f64>) -> Matrix6<f64> {
+    (Matrix6::identity() + 0.5 * ad(residual)) * se3::adjoint(&world_from_b.inverse())
+}
+
+/// The adjoint of the Lie algebra, `ad([ρ; ω]) = [[ω×, ρ×], [0, ω×]]`: the matrix of the
+/// bracket, `[ξ, η] = ad(ξ) η`.
+#[must_use]
+pub fn ad(xi: &Vector6<f64>) -> Matrix6<f64> {
+    let rho = hat(&Vector3::new(xi[0], xi[1], xi[2]));
+    let omega = hat(&Vector3::new(xi[3], xi[4], xi[5]));
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&omega);
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&rho);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&omega);
+    m
+}
+
+/// Huber's weight for an edge whose squared Mahalanobis error is `chi2`: 1 up to `threshold`
+/// (in standard deviations), then `threshold / √chi2`, so a wrong edge pulls with a constant
+/// force instead of one that grows with its error.
+#[must_use]
+pub fn huber_weight(chi2: f64, threshold: f64) -> f64 {
+    let norm = chi2.sqrt();
+    if norm <= threshold {
+        1.0
+    } else {
+        threshold / norm
+    }
+}
+
+/// Huber's cost for the same: `chi2` up to the threshold, `2 k √chi2 − k²` beyond.
+#[must_use]
+pub fn huber_cost(chi2: f64, threshold: f64) -> f64 {
+    let norm = chi2.sqrt();
+    if norm <= threshold {
+        chi2
+    } else {
+        2.0 * threshold * norm - threshold * threshold
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pose(v: [f64; 6]) -> Pose {
+        se3::exp(&Vector6::from_column_slice(&v))
+    }
+
+    #[test]
+    fn residual_is_zero_for_a_consistent_edge() {
+        let a = pose([0.3, -0.2, 1.0, 0.1, 0.4, -0.2]);
+        let b = pose([-0.5, 0.7, 0.2, -0.3, 0.2, 0.6]);
+        let z = a.inverse() * b;
+        assert!(edge_residual(&a, &b, &z).norm() < 1e-12);
+    }
+
+    /// The analytic Jacobians against central differences of the residual: exact (to the
+    /// differences' precision) at a consistent edge, off by O(|r|²) at one with error `r`.
+    #[test]
+    fn jacobians_match_numerical_derivatives() {
+        let a = pose([0.3, -0.2, 1.0, 0.1, 0.4, -0.2]);
+        let b = pose([-0.5, 0.7, 0.2, -0.3, 0.2, 0.6]);
+        let off = pose([0.01, -0.02, 0.015, 0.01, -0.005, 0.02]);
+        for (z, tolerance) in [
+            (a.inverse() * b, 1e-6),
+            (off.inverse() * a.inverse() * b, 2e-3),
+        ] {
+            let r = edge_residual(&a, &b, &z);
+            let jb = edge_jacobian(&b, &r);
+            let eps = 1e-6;
+            for k in 0..6 {
+                let mut d = Vector6::zeros();
+                d[k] = eps;
+                let (plus, minus) = (se3::exp(&d), se3::exp(&-d));
+                let db = (edge_residual(&a, &(plus * b), &z) - edge_residual(&a, &(minus * b), &z))
+                    / (2.0 * eps);
+                let da = (edge_residual(&(plus * a), &b, &z) - edge_residual(&(minus * a), &b, &z))
+                    / (2.0 * eps);
+                assert!((db - jb.column(k)).norm() < tolerance, "b, {k}: {db:?}");
+                assert!((da + jb.column(k)).norm() < tolerance, "a, {k}: {da:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn ad_is_the_bracket_of_exp() {
+        // exp(ξ) exp(η) exp(−ξ) exp(−η) ≈ exp([ξ, η]) to second order.
+        let xi = Vector6::new(1e-3, -2e-3, 0.5e-3, 2e-3, 1e-3, -1e-3);
+        let eta = Vector6::new(-1e-3, 0.5e-3, 2e-3, -0.5e-3, 2e-3, 1e-3);
+        let commutator = se3::exp(&xi) * se3::exp(&eta) * se3::exp(&-xi) * se3::exp(&-eta);
+        let bracket = ad(&xi) * eta;
+        assert!((se3::log(&commutator) - bracket).norm() < 1e-8);
+    }
+
+    #[test]
+    fn huber_is_quadratic_then_linear_and_continuous() {
+        assert_eq!(huber_weight(4.0, 3.0), 1.0);
+        assert!((huber_weight(36.0, 3.0) - 0.5).abs() < 1e-15);
+        assert!((huber_cost(9.0, 3.0) - 9.0).abs() < 1e-12);
+        assert!((huber_cost(9.0 + 1e-9, 3.0) - 9.0).abs() < 1e-8);
+        assert!((huber_cost(36.0, 3.0) - 27.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,171 @@
+//! The optimiser on graphs with known poses.
+
+use cnnslam_core::{se3, Pose};
+use cnnslam_posegraph::{
+    edge_chi2, optimise, position_rmse, synthetic_graph, Edge, GraphError, OptimiserConfig,
+    PoseGraph, SyntheticGraph,
+};
+use nalgebra::{Matrix6, Vector6};
+
+fn spec(sigma: f64) -> SyntheticGraph {
+    SyntheticGraph {
+        nodes: 120,
+        edges: 400,
+        neighbours: 2,
+        lap: 40,
+        sigma_translation: sigma,
+        sigma_rotation: sigma,
+        seed: 3,
+    }
+}
+
+/// With exact measurements the drifted start (odometry of the exact sequential edges is exact,
+/// so every free node is pushed off first) goes back to the truth.
+#[test]
+fn exact_edges_give_the_true_poses() {
+    let (truth, mut graph) = synthetic_graph(&spec(1e-3));
+    let clean: Vec<Edge> = graph
+        .edges()
+        .iter()
+        .map(|e| Edge {
+            from_to: truth[e.from].inverse() * truth[e.to],
+            ..e.clone()
+        })
+        .collect();
+    let mut exact = PoseGraph::new();
+    for (i, t) in truth.iter().enumerate() {
+        let push = Vector6::new(0.05, -0.03, 0.04, 0.02, -0.01, 0.03) * (i as f64 / 40.0);
+        exact.add_node(if i == 0 { *t } else { se3::exp(&push) * t });
+    }
+    exact.fix(0);
+    for e in clean {
+        exact.add_edge(e).expect("edge");
+    }
+    graph = exact;
+    let before = position_rmse(graph.poses(), &truth);
+    let report = optimise(&mut graph, &OptimiserConfig::default());
+    let after = position_rmse(graph.poses(), &truth);
+    assert!(before > 0.05, "the start is off: {before}");
+    assert!(after < 1e-6, "{before} -> {after}, {report:?}");
+    assert!(edge_chi2(&graph).iter().all(|&c| c < 1e-6));
+}
+
+/// With noisy edges the optimised poses are as far from the truth as the noise allows: the
+/// cost ends near its expectation (edges × 6 − free nodes × 6 degrees of freedom) and the
+/// error far below the odometry's drift.
+#[test]
+fn noisy_edges_converge_within_the_noise() {
+    let s = spec(0.01);
+    let (truth, mut graph) = synthetic_graph(&s);
+    let odometry = position_rmse(graph.poses(), &truth);
+    let report = optimise(&mut graph, &OptimiserConfig::default());
+    let optimised = position_rmse(graph.poses(), &truth);
+    let dof = (6 * s.edges - 6 * (s.nodes - 1)) as f64;
+    assert!(report.final_cost < report.initial_cost);
+    assert!(
+        (report.final_cost - dof).abs() < 0.2 * dof,
+        "cost {} against {dof} degrees of freedom",
+        report.final_cost
+    );
+    assert!(optimised < 0.25 * odometry, "{odometry} -> {optimised}");
+    assert!(optimised < 0.05, "{optimised}");
+}
+
+/// A wrong edge (a loop closed to the wrong place, 1 m and 17° off, and ten times as
+/// confident as the right ones, as an alignment's Hessian can be) is held back by the robust kernel: the poses stay near the
+/// truth and the wrong edge keeps a large error. Least squares lets it pull the graph away.
+#[test]
+fn one_wrong_edge_is_down_weighted() {
+    let s = spec(0.01);
+    let (truth, mut graph) = synthetic_graph(&s);
+    let mut clean = graph.clone();
+    optimise(&mut clean, &OptimiserConfig::default());
+    let wrong = Edge {
+        from: 10,
+        to: 90,
+        from_to: truth[10].inverse()
+            * truth[90]
+            * se3::exp(&Vector6::new(1.0, 0.0, 0.0, 0.0, 0.3, 0.0)),
+        information: 10.0 * graph.edges()[0].information,
+    };
+    let index = graph.add_edge(wrong).expect("edge");
+    let mut least_squares = graph.clone();
+    optimise(&mut graph, &OptimiserConfig::default());
+    let chi2 = edge_chi2(&graph);
+    assert!(
+        chi2[index] > 1e4,
+        "the wrong edge was fitted: {}",
+        chi2[index]
+    );
+    let without = position_rmse(clean.poses(), &truth);
+    let robust = position_rmse(graph.poses(), &truth);
+    assert!(robust < without + 0.005, "{without} -> {robust}");
+    let plain = OptimiserConfig {
+        huber_threshold: f64::INFINITY,
+        ..OptimiserConfig::default()
+    };
+    optimise(&mut least_squares, &plain);
+    let pulled = position_rmse(least_squares.poses(), &truth);
+    assert!(
+        pulled > without + 0.03,
+        "least squares: {without} -> {pulled}"
+    );
+}
+
+#[test]
+fn fixed_nodes_do_not_move_and_nothing_to_do_is_no_change() {
+    let (_, mut graph) = synthetic_graph(&spec(0.01));
+    let first = graph.poses()[0];
+    optimise(&mut graph, &OptimiserConfig::default());
+    assert_eq!(graph.poses()[0], first);
+
+    let mut lone = PoseGraph::new();
+    let p = se3::exp(&Vector6::new(0.1, 0.2, 0.3, 0.0, 0.1, 0.0));
+    lone.add_node(p);
+    let report = optimise(&mut lone, &OptimiserConfig::default());
+    assert_eq!(report.iterations, 0);
+    assert_eq!(lone.poses()[0], p);
+}
+
+#[test]
+fn bad_edges_are_refused_with_the_reason() {
+    let mut g = PoseGraph::new();
+    g.add_node(Pose::identity());
+    g.add_node(Pose::identity());
+    let edge = |from, to, information| Edge {
+        from,
+        to,
+        from_to: Pose::identity(),
+        information,
+    };
+    assert_eq!(
+        g.add_edge(edge(0, 2, Matrix6::identity())),
+        Err(GraphError::MissingNode {
+            from: 0,
+            to: 2,
+            missing: 2,
+            nodes: 2
+        })
+    );
+    assert_eq!(
+        g.add_edge(edge(1, 1, Matrix6::identity())),
+        Err(GraphError::SelfLoop(1))
+    );
+    let mut singular = Matrix6::identity();
+    singular[(5, 5)] = 0.0;
+    assert_eq!(
+        g.add_edge(edge(0, 1, singular)),
+        Err(GraphError::Information { from: 0, to: 1 })
+    );
+    assert_eq!(g.add_edge(edge(0, 1, Matrix6::identity())), Ok(0));
+}
+
+/// Identical input, identical output (lock-step runs repeat byte for byte).
+#[test]
+fn optimisation_is_deterministic() {
+    let (_, graph) = synthetic_graph(&spec(0.01));
+    let (mut a, mut b) = (graph.clone(), graph);
+    optimise(&mut a, &OptimiserConfig::default());
+    optimise(&mut b, &OptimiserConfig::default());
+    assert_eq!(a.poses(), b.poses());
+}
