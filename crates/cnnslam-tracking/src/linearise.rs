@@ -14,7 +14,7 @@ use crate::tracker::Brightness;
 
 /// 6 pose + 2 brightness parameters.
 pub(crate) type Vec8 = SVector<f64, 8>;
-type Mat8 = SMatrix<f64, 8, 8>;
+pub(crate) type Mat8 = SMatrix<f64, 8, 8>;
 
 /// The linearised system at one estimate.
 pub(crate) struct Linearisation {

@@ -1,10 +1,10 @@
 //! Gauss-Newton / Levenberg-Marquardt photometric alignment on SE(3), coarse to fine.
 
 use cnnslam_core::{se3, Pose};
-use nalgebra::Vector6;
+use nalgebra::{Matrix2, Matrix6, Vector6};
 
 use crate::config::TrackerConfig;
-use crate::linearise::{linearise, Linearisation, Vec8};
+use crate::linearise::{linearise, Linearisation, Mat8, Vec8};
 use crate::pyramid::Pyramid;
 use crate::reference::KeyframeReference;
 
@@ -50,6 +50,11 @@ pub struct TrackResult {
     /// how many of them were at the finest level: the tracker's cost.
     pub evaluations: usize,
     pub finest_evaluations: usize,
+    /// The information (inverse covariance) of `pose` in its tangent space, `pose ← exp(δ) ·
+    /// pose`: the finest level's Gauss-Newton Hessian of the weighted residuals, the brightness
+    /// parameters eliminated when they are estimated ([`pose_information`]). Pose-graph edges
+    /// are weighted with it.
+    pub information: Matrix6<f64>,
     /// Whether the result passed the quality checks ([`TrackerConfig::min_good_share`],
     /// [`TrackerConfig::min_good_ratio`], [`TrackerConfig::min_correlation`]).
     pub ok: bool,
@@ -73,6 +78,29 @@ fn solve(lin: &Linearisation, lambda: f64, affine: bool) -> Option<Vec8> {
         }
     }
     h.cholesky().map(|c| -c.solve(&g))
+}
+
+/// The pose block of the information of an alignment whose Hessian over pose and brightness
+/// is `h`. With brightness estimated it is the Schur complement
+///
+/// ```text
+/// Λ = H_pp − H_pb H_bb⁻¹ H_bp
+/// ```
+///
+/// (the pose's information once the brightness is free to absorb what it can); without, the
+/// pose block `H_pp`.
+#[must_use]
+fn pose_information(h: &Mat8, affine: bool) -> Matrix6<f64> {
+    let pp: Matrix6<f64> = h.fixed_view::<6, 6>(0, 0).into_owned();
+    if !affine {
+        return pp;
+    }
+    let pb = h.fixed_view::<6, 2>(0, 6).into_owned();
+    let bb: Matrix2<f64> = h.fixed_view::<2, 2>(6, 6).into_owned();
+    match bb.try_inverse() {
+        Some(inv) => pp - pb * inv * pb.transpose(),
+        None => pp,
+    }
 }
 
 fn apply(step: &Vec8, pose: &Pose, brightness: Brightness) -> (Pose, Brightness) {
@@ -200,6 +228,9 @@ pub fn track(
         last = Some((aligned.lin, level_index));
     }
     let (pose, brightness) = estimate;
+    let information = last.as_ref().map_or_else(Matrix6::zeros, |(l, _)| {
+        pose_information(&l.hessian, config.affine_brightness)
+    });
     let (good, bad, inliers, error, pixels, inside, points, correlation) =
         last.map_or((0, 0, 0, f64::INFINITY, 1, 0, 1, 0.0), |(l, i)| {
             let level = &frame.levels[i].image;
@@ -242,6 +273,7 @@ pub fn track(
         iterations,
         evaluations,
         finest_evaluations,
+        information,
         ok: good_share > config.min_good_share
             && good_ratio > config.min_good_ratio
             && correlation > config.min_correlation

@@ -258,3 +258,58 @@ fn affine_brightness_absorbs_exposure_changes() {
         assert!(found[1] < 1.5e-3 && found[1] < found[0], "{found:?}");
     }
 }
+
+/// The information the tracker returns predicts the spread of its estimates: a frame tracked
+/// under 40 draws of image noise (σ² at the tracked half resolution equal to the residual
+/// variance the tracker assumes, `2 σ_I²`) scatters as the inverse information says, per axis
+/// within the sampling error of 40 draws and the Huber weights' effect.
+#[test]
+fn information_predicts_the_scatter_of_estimates() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let config = TrackerConfig::default();
+    let s = synth("office0", 11);
+    let k = s.intrinsics();
+    let p = pair(&s, 0, 10, &config);
+    let clean = Plane::from_rgb(&s.render_frame(10).rgb);
+    // Averaging 2 × 2 pixels quarters the variance: add four times as much at full size.
+    let sigma = (4.0 * 2.0 * config.photometric_variance).sqrt();
+    let noise = Normal::new(0.0f32, sigma).expect("normal");
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+    let mut errors = Vec::new();
+    let mut information = nalgebra::Matrix6::zeros();
+    for _ in 0..40 {
+        let mut noisy = clean.clone();
+        noisy
+            .data
+            .iter_mut()
+            .for_each(|v| *v += noise.sample(&mut rng));
+        let frame = Pyramid::new(noisy, &k, config.pyramid_levels);
+        let r = track(
+            &p.reference,
+            &frame,
+            &p.truth,
+            Brightness::default(),
+            &config,
+        );
+        errors.push(se3::log(&(r.pose * p.truth.inverse())));
+        information = r.information;
+    }
+    let covariance = information.try_inverse().expect("invertible information");
+    let n = errors.len() as f64;
+    let mean: Vector6<f64> = errors.iter().sum::<Vector6<f64>>() / n;
+    for axis in 0..6 {
+        let spread = errors
+            .iter()
+            .map(|e| (e[axis] - mean[axis]).powi(2))
+            .sum::<f64>()
+            / (n - 1.0);
+        let ratio = spread / covariance[(axis, axis)];
+        eprintln!(
+            "axis {axis}: scatter {:.3e}, predicted {:.3e}",
+            spread.sqrt(),
+            covariance[(axis, axis)].sqrt()
+        );
+        assert!((0.4..2.5).contains(&ratio), "axis {axis}: ratio {ratio}");
+    }
+}
