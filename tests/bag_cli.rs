@@ -358,7 +358,10 @@ fn mcap_output_is_foxglove_ready() {
     assert!(keyframes >= 2);
     let stats = &m["statistics"];
     assert_eq!(stats["/camera/pose"], FRAMES as u64);
-    assert_eq!(stats["/tf"], FRAMES as u64 + keyframes);
+    // One transform per frame and per new keyframe, and after each of the pose graph's k
+    // updates (one per finished keyframe) one for every keyframe it holds: k (k + 1) / 2.
+    let graph_updates = keyframes * (keyframes + 1) / 2;
+    assert_eq!(stats["/tf"], FRAMES as u64 + keyframes + graph_updates);
     assert_eq!(stats["/map"], keyframes);
     assert_eq!(stats["/keyframe/image"], keyframes);
     assert_eq!(stats["/camera/calibration"], 1);
@@ -374,8 +377,10 @@ fn mcap_output_is_foxglove_ready() {
     let k = &topics["/camera/calibration"]["K"];
     let flags = intrinsics(&seq);
     assert_eq!(k[0].as_f64(), flags[1].parse().ok());
-    // The poses are the trajectory's.
-    let trajectory = std::fs::read_to_string(run.join("trajectory.txt")).expect("trajectory");
+    // The poses are the trajectory's as streamed: the tracker's first estimates (the pose
+    // graph moves the keyframes afterwards, on /tf).
+    let trajectory =
+        std::fs::read_to_string(run.join("trajectory_odometry.txt")).expect("trajectory");
     let rows: Vec<Vec<f64>> = trajectory
         .lines()
         .filter(|l| !l.starts_with('#'))

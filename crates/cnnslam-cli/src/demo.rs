@@ -79,6 +79,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         no_refine: false,
         no_cnn: false,
         no_focal_rescale: false,
+        no_graph: false,
         config: None,
         // Lock-step, so that every frame refines its keyframe and the figures repeat.
         deterministic: true,

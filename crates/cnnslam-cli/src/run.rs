@@ -59,6 +59,9 @@ pub struct RunArgs {
     /// No focal-length rescale of predictions (ablation of eq. 5.5).
     #[arg(long)]
     pub no_focal_rescale: bool,
+    /// No pose graph: keyframe odometry, each keyframe's pose as the tracker made it.
+    #[arg(long)]
+    pub no_graph: bool,
     /// A TOML file overriding any settings of configs/slam.toml.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -118,6 +121,9 @@ struct RunReport<'a> {
     mean_good_ratio: f64,
     keyframes: &'a [cnnslam_system::KeyframeRecord],
     tracking: cnnslam_system::TrackingCounts,
+    /// The pose graph (absent with `--no-graph`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    graph: Option<GraphJson<'a>>,
     ate_se3_rmse_m: Option<f64>,
     ate_sim3_rmse_m: Option<f64>,
     ate_sim3_scale: Option<f64>,
@@ -125,6 +131,41 @@ struct RunReport<'a> {
     ate_rotation_rmse_deg: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     timings: Option<&'a cnnslam_system::Timings>,
+}
+
+/// `run.json`'s `graph`: sizes, edges by kind, the loop closures with both keyframes' stamps.
+#[derive(Serialize)]
+struct GraphJson<'a> {
+    keyframes: usize,
+    edges: usize,
+    parent_edges: usize,
+    tracked_edges: usize,
+    neighbour_edges: usize,
+    loop_edges: usize,
+    rejected_candidates: usize,
+    optimisations: usize,
+    loop_closures: Vec<&'a cnnslam_system::EdgeRecord>,
+}
+
+impl<'a> From<&'a cnnslam_system::GraphSummary> for GraphJson<'a> {
+    fn from(g: &'a cnnslam_system::GraphSummary) -> Self {
+        use cnnslam_system::EdgeKind;
+        Self {
+            keyframes: g.keyframes,
+            edges: g.edges.len(),
+            parent_edges: g.count(EdgeKind::Parent),
+            tracked_edges: g.count(EdgeKind::Tracked),
+            neighbour_edges: g.count(EdgeKind::Neighbour),
+            loop_edges: g.count(EdgeKind::Loop),
+            rejected_candidates: g.rejected_candidates,
+            optimisations: g.optimisations,
+            loop_closures: g
+                .edges
+                .iter()
+                .filter(|e| e.kind == EdgeKind::Loop)
+                .collect(),
+        }
+    }
 }
 
 /// The shipped configuration, overridden by `args.config` and then by the flags.
@@ -141,6 +182,7 @@ pub fn load_config(args: &RunArgs) -> Result<SlamConfig> {
     config.mapping.refine &= !args.no_refine;
     config.mapping.cnn &= !args.no_cnn;
     config.mapping.focal_rescale &= !args.no_focal_rescale;
+    config.graph.enabled &= !args.no_graph;
     Ok(config)
 }
 
@@ -250,7 +292,10 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
                     write_error = crate::keyframe_maps::write(&keyframe_dir, d).err();
                 }
             }
-            Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => {}
+            Event::KeyframeUpdate(_)
+            | Event::Refinement(_)
+            | Event::KeyframeTiming(_)
+            | Event::Graph(_) => {}
         }
     });
     // The sink closes when the last handle is gone (the feed's went with the run).
@@ -274,6 +319,21 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         args.depth.name()
     );
     write_trajectory(&args.out.join("trajectory.txt"), &trajectory, &header)?;
+    if output.graph.is_some() {
+        let odometry: Vec<(f64, Pose)> = output
+            .frames
+            .iter()
+            .map(|f| (f.timestamp, f.odometry))
+            .collect();
+        write_trajectory(
+            &args.out.join("trajectory_odometry.txt"),
+            &odometry,
+            &format!(
+                "{header}
+as first estimated, before the pose graph moved any keyframe"
+            ),
+        )?;
+    }
     let kf_poses: Vec<(f64, Pose)> = output
         .keyframes
         .iter()
@@ -339,6 +399,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         mean_good_ratio,
         keyframes: &output.keyframes,
         tracking: output.tracking,
+        graph: output.graph.as_ref().map(GraphJson::from),
         ate_se3_rmse_m: se3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_rmse_m: sim3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_scale: sim3.as_ref().map(|r| r.transform.scale),

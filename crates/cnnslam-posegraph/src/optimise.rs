@@ -240,7 +240,9 @@ pub fn optimise(graph: &mut PoseGraph, config: &OptimiserConfig) -> Report {
             cost = new_cost;
             report.accepted += 1;
             lambda = (lambda / 3.0).max(1e-12);
-            if decrease < config.min_relative_decrease {
+            // Converged, or exactly consistent (a tree of edges fits them all).
+            let largest = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if decrease < config.min_relative_decrease || largest < 1e-12 {
                 break;
             }
             (values, gradient) = linearise(graph, &structure, threshold);

@@ -4,6 +4,7 @@
 use cnnslam_mapping::correction::CorrectionConfig;
 use cnnslam_mapping::fusion::FusionConfig;
 use cnnslam_mapping::stereo::StereoConfig;
+use cnnslam_posegraph::OptimiserConfig;
 use cnnslam_predict::DegradedConfig;
 use cnnslam_tracking::TrackerConfig;
 use serde::{Deserialize, Serialize};
@@ -82,6 +83,30 @@ pub struct TrackingConfig {
     pub recovery_rotations_deg: Vec<f64>,
 }
 
+/// The pose graph (`[graph]`, ALGORITHM.md §5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraphConfig {
+    /// Off (`--no-graph`): keyframe odometry, every keyframe's pose as the tracker made it.
+    pub enabled: bool,
+    /// A finished keyframe gets edges to at most this many other keyframes besides its parent:
+    /// those whose keyframe score for its pose (predicted from the share of their points in
+    /// view) is below `max_candidate_score`.
+    pub max_candidates: usize,
+    pub max_candidate_score: f64,
+    /// A candidate more than this many keyframes older than the new one closes a loop (its
+    /// estimate is searched around with the recovery's rotated starts).
+    pub loop_min_separation: usize,
+    /// The two alignments of a pair (each keyframe's image against the other's depth) must
+    /// agree within this rotation (degrees) and this translation (a share of the mean depth).
+    pub max_disagreement_deg: f64,
+    pub max_disagreement_ratio: f64,
+    /// The alignment's Hessian times this is an edge's information: neighbouring pixels'
+    /// errors are not independent, so the Hessian alone is overconfident.
+    pub information_scale: f64,
+    pub optimiser: OptimiserConfig,
+}
+
 /// Everything a run is configured by.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -95,6 +120,7 @@ pub struct SlamConfig {
     pub correction: CorrectionConfig,
     pub gt_depth: GroundTruthDepthConfig,
     pub degraded_gt: DegradedConfig,
+    pub graph: GraphConfig,
     /// Frames the reader may decode ahead of tracking.
     pub read_ahead: usize,
 }

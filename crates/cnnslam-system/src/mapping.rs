@@ -16,27 +16,17 @@ use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::stereo::{refine, RefineStats, StereoKeyframe};
 use cnnslam_mapping::{propagate, DepthMap, InverseDepthMap};
 use cnnslam_predict::{most_probable, Prediction};
-use cnnslam_tracking::{KeyframeReference, Plane, Pyramid};
+use cnnslam_tracking::{KeyframeReference, Pyramid};
 use crossbeam_channel::{never, select, Receiver, Sender};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 
 use crate::config::SlamConfig;
 use crate::error::SystemError;
-use crate::keyframe::{Keyframe, KeyframeDepth, KeyframeRecord};
-use crate::predictor::PredictedKeyframe;
-use crate::system::{Event, KeyframeTiming, Refinement};
+use crate::events::{Event, KeyframeDepth, KeyframeRecord, KeyframeTiming, Refinement};
+use crate::messages::{PredictedKeyframe, TrackedFrame};
+use cnnslam_map::{Keyframe, ParentEdge, StoredKeyframe};
 use image::RgbImage;
-
-/// A tracked frame for refining the keyframe it was tracked against.
-pub struct TrackedFrame {
-    pub frame_index: usize,
-    pub timestamp: f64,
-    pub keyframe: usize,
-    /// Grey image at input resolution.
-    pub image: Plane,
-    pub frame_from_keyframe: Pose,
-}
 
 /// The keyframe being refined.
 struct Current {
@@ -74,6 +64,8 @@ struct Mapping<'a> {
     intrinsics: Intrinsics,
     keyframes: &'a Sender<Result<Arc<Keyframe>, SystemError>>,
     events: &'a Sender<Event>,
+    /// Where finished keyframes go (the graph thread), if anywhere.
+    finished: Option<&'a Sender<StoredKeyframe>>,
     current: Option<Current>,
     times: MappingTimes,
     /// Predictions whose scale the map averages (the first keyframe's included).
@@ -82,21 +74,30 @@ struct Mapping<'a> {
     updates_every: usize,
 }
 
+/// The channels of the mapping thread.
+pub struct MappingChannels {
+    pub predictions: Receiver<PredictedKeyframe>,
+    pub frames: Receiver<TrackedFrame>,
+    pub keyframes: Sender<Result<Arc<Keyframe>, SystemError>>,
+    pub events: Sender<Event>,
+    /// To the graph thread (none without the pose graph).
+    pub finished: Option<Sender<StoredKeyframe>>,
+}
+
 /// Runs until both the predictor and the tracker have stopped sending.
 pub fn run(
     config: &SlamConfig,
     intrinsics: Intrinsics,
-    predictions: &Receiver<PredictedKeyframe>,
-    frames: &Receiver<TrackedFrame>,
-    keyframes: &Sender<Result<Arc<Keyframe>, SystemError>>,
-    events: &Sender<Event>,
+    channels: &MappingChannels,
     updates_every: usize,
 ) -> Result<MappingTimes, SystemError> {
+    let (predictions, frames) = (&channels.predictions, &channels.frames);
     let mut m = Mapping {
         config,
         intrinsics,
-        keyframes,
-        events,
+        keyframes: &channels.keyframes,
+        events: &channels.events,
+        finished: channels.finished.as_ref(),
         current: None,
         times: MappingTimes::default(),
         predictions_fused: 1,
@@ -124,6 +125,7 @@ pub fn run(
     }
     if let Some(mut c) = m.current.take() {
         finish(config, &mut c);
+        m.hand_over(&c);
         m.send(Event::KeyframeDepth(Box::new(depth_report(c))))?;
     }
     Ok(m.times)
@@ -156,6 +158,9 @@ impl Mapping<'_> {
         if let Some(done) = self.current.as_mut() {
             finish(self.config, done);
         }
+        if let Some(done) = self.current.as_ref() {
+            self.hand_over(done);
+        }
         let c = &self.config;
         let k = &self.intrinsics;
         let (w, h) = (prediction.width, prediction.height);
@@ -169,8 +174,11 @@ impl Mapping<'_> {
             prediction.depth.clone()
         };
         let mut previous = self.current.as_ref().map(|p| {
-            let new_from_previous =
-                request.world_from_frame.inverse() * p.keyframe.world_from_keyframe;
+            // Where tracking has the previous keyframe now (the pose graph may have moved it).
+            let world_from_previous = request
+                .world_from_newest
+                .unwrap_or(p.keyframe.world_from_keyframe);
+            let new_from_previous = request.world_from_frame.inverse() * world_from_previous;
             propagate(&p.smoothed.to_depth(), k, &new_from_previous)
         });
         let fused =
@@ -233,7 +241,7 @@ impl Mapping<'_> {
             frame_index: keyframe.frame_index,
             timestamp: keyframe.timestamp,
             world_from_keyframe: keyframe.world_from_keyframe,
-            parent: keyframe.parent,
+            parent: keyframe.parent_id(),
             points: self.finest_points(&keyframe.reference, &request.pyramid),
             mean_inverse_depth: keyframe.reference.mean_inverse_depth,
         };
@@ -378,6 +386,29 @@ impl Mapping<'_> {
         Ok(map)
     }
 
+    /// Gives the graph thread a keyframe stereo is done with: its tracking points rebuilt
+    /// from the final depth, and its image pyramid.
+    fn hand_over(&self, c: &Current) {
+        let Some(finished) = self.finished else {
+            return;
+        };
+        let k = &c.keyframe;
+        let meta = KeyframeMeta {
+            id: k.id,
+            frame_index: k.frame_index,
+            timestamp: k.timestamp,
+            world_from_keyframe: k.world_from_keyframe,
+            parent: k.parent,
+            exact_depth: k.exact_depth,
+        };
+        let keyframe = Arc::new(keyframe_from(self.config, meta, &c.pyramid, &c.smoothed));
+        // The graph thread ends only after mapping; a failed send means it failed already.
+        let _ = finished.send(StoredKeyframe {
+            keyframe,
+            pyramid: c.pyramid.clone(),
+        });
+    }
+
     fn send(&self, event: Event) -> Result<(), SystemError> {
         self.events
             .send(event)
@@ -439,7 +470,7 @@ struct KeyframeMeta {
     frame_index: usize,
     timestamp: f64,
     world_from_keyframe: Pose,
-    parent: Option<usize>,
+    parent: Option<ParentEdge>,
     exact_depth: bool,
 }
 

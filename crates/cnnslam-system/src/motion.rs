@@ -37,6 +37,14 @@ impl MotionModel {
         }
     }
 
+    /// Moves both remembered poses by `correction` (`new_world_from_old`), keeping the velocity
+    /// between them.
+    pub fn rebase(&mut self, correction: &Pose) {
+        for (_, pose) in self.last.iter_mut().chain(self.before_last.iter_mut()) {
+            *pose = renormalized(correction * *pose);
+        }
+    }
+
     /// Records the trusted pose of the frame at `time` (frames are given in order).
     pub fn update(&mut self, time: f64, world_from_camera: Pose) {
         self.before_last = self.last;

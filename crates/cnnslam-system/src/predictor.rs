@@ -6,17 +6,10 @@
 use std::time::Instant;
 
 use cnnslam_core::Intrinsics;
-use cnnslam_predict::{DepthPredictor, PredictError, Prediction};
+use cnnslam_predict::DepthPredictor;
 use crossbeam_channel::{Receiver, Sender};
 
-use crate::tracking::KeyframeRequest;
-
-/// A keyframe request with its prediction (or why there is none).
-pub struct PredictedKeyframe {
-    pub request: KeyframeRequest,
-    pub prediction: Result<Prediction, PredictError>,
-    pub seconds: f64,
-}
+use crate::messages::{KeyframeRequest, PredictedKeyframe};
 
 /// Runs until the tracker stops requesting keyframes (or mapping stops listening).
 pub fn run(

@@ -12,83 +12,10 @@ use cnnslam_predict::DepthPredictor;
 
 use crate::config::SlamConfig;
 use crate::error::SystemError;
-use crate::keyframe::{KeyframeDepth, KeyframeDepthRecord, KeyframeRecord};
+use crate::events::{Event, FrameResult, KeyframeDepthRecord, KeyframeRecord};
+use crate::graph::{GraphChannels, GraphSummary};
+use crate::mapping::MappingChannels;
 use crate::tracking::{self, TrackingChannels, TrackingCounts};
-
-/// What was tracked for one frame.
-#[derive(Clone, Debug, Serialize)]
-pub struct FrameResult {
-    pub index: usize,
-    pub timestamp: f64,
-    #[serde(skip)]
-    pub world_from_camera: Pose,
-    /// The keyframe it was tracked against.
-    pub keyframe: usize,
-    /// Good / (good + bad) residuals: the share that are not gross errors (the tracking
-    /// quality), and good residuals as a share of the finest tracked level's pixels.
-    pub good_ratio: f64,
-    pub good_share: f64,
-    /// The share inside the Huber threshold (how closely the frame matches), and the
-    /// normalised cross-correlation of keyframe and frame intensities at the tracked points.
-    pub inlier_ratio: f64,
-    pub correlation: f64,
-    /// Share of the keyframe's points inside this frame.
-    pub usage: f64,
-    pub iterations: usize,
-    /// Mean weighted squared photometric residual at the finest level (0 for keyframes).
-    pub residual: f64,
-    /// Whether tracking passed the quality checks.
-    pub ok: bool,
-    pub keyframe_score: f64,
-    /// Estimated brightness change from the keyframe, `I ≈ a · I_keyframe + b` (1, 0 unless
-    /// affine brightness is estimated).
-    pub brightness_gain: f32,
-    pub brightness_offset: f32,
-    #[serde(skip)]
-    pub track_secs: f64,
-}
-
-/// Reported while the system runs, in order per thread.
-#[derive(Clone, Debug)]
-pub enum Event {
-    Frame(FrameResult),
-    /// A new keyframe.
-    Keyframe(KeyframeRecord),
-    /// A keyframe's final depth, when the next one replaced it or the run ended.
-    KeyframeDepth(Box<KeyframeDepth>),
-    /// The current keyframe's depth as it is now: when it is made and every
-    /// [`RunOptions::keyframe_updates`] refinements (for live views; not kept in [`RunOutput`]).
-    KeyframeUpdate(Box<KeyframeDepth>),
-    /// One frame refined its keyframe by stereo.
-    Refinement(Refinement),
-    /// What making a keyframe cost.
-    KeyframeTiming(KeyframeTiming),
-}
-
-/// Seconds spent on one new keyframe.
-#[derive(Clone, Copy, Debug)]
-pub struct KeyframeTiming {
-    pub id: usize,
-    /// The keyframe's frame and its timestamp.
-    pub frame_index: usize,
-    pub timestamp: f64,
-    /// The depth predictor, on the predictor worker.
-    pub prediction_secs: f64,
-    /// Focal rescale, propagation, fusion and tracking points, on the mapping thread.
-    pub fusion_secs: f64,
-}
-
-/// What one stereo refinement did.
-#[derive(Clone, Copy, Debug)]
-pub struct Refinement {
-    pub frame_index: usize,
-    pub timestamp: f64,
-    pub keyframe: usize,
-    pub secs: f64,
-    /// Pixels searched and observations fused.
-    pub searched: usize,
-    pub fused: usize,
-}
 
 /// How [`run`] schedules its threads and what it reports beyond the results.
 #[derive(Clone, Copy, Debug)]
@@ -128,6 +55,8 @@ pub struct Timings {
     pub frames_per_sec: f64,
     /// Per frame on the tracking thread: pyramid, alignment, keyframe decision.
     pub track_ms_mean: f64,
+    pub track_ms_median: f64,
+    pub track_ms_p99: f64,
     pub track_ms_max: f64,
     /// Per keyframe on the mapping thread (fusion, regularisation, tracking points).
     pub keyframe_ms_mean: f64,
@@ -136,6 +65,9 @@ pub struct Timings {
     /// Per refining frame on the mapping thread (stereo, regularisation, tracking points).
     pub refine_ms_mean: f64,
     pub refinements: usize,
+    /// The pose graph thread per finished keyframe (constraints and optimisation).
+    pub graph_ms_mean: f64,
+    pub graph_optimisations: usize,
     /// Tracked frames the busy mapping thread did not take (always 0 when deterministic).
     pub skipped_refinements: usize,
 }
@@ -147,6 +79,8 @@ pub struct RunOutput {
     pub keyframes: Vec<KeyframeRecord>,
     pub keyframe_depths: Vec<KeyframeDepthRecord>,
     pub tracking: TrackingCounts,
+    /// The pose graph at the end (none with it off).
+    pub graph: Option<GraphSummary>,
     pub timings: Timings,
 }
 
@@ -180,6 +114,9 @@ pub fn run(
     let (prediction_tx, prediction_rx) = bounded(1);
     let (tracked_tx, tracked_rx) = bounded(2);
     let (keyframe_tx, keyframe_rx) = bounded(4);
+    let graph_on = config.graph.enabled;
+    let (finished_tx, finished_rx) = bounded(2);
+    let (poses_tx, poses_rx) = bounded(4);
     let (event_tx, event_rx) = bounded::<Event>(256);
 
     let reader = spawn("reader", move || {
@@ -209,6 +146,7 @@ pub fn run(
             requests: request_tx,
             tracked: tracked_tx,
             keyframes: keyframe_rx,
+            poses: graph_on.then_some(poses_rx),
             events: tracking_events,
         };
         tracking::run(
@@ -224,15 +162,33 @@ pub fn run(
         crate::predictor::run(predictor.as_ref(), &intrinsics, &request_rx, &prediction_tx);
         started.elapsed().as_secs_f64()
     })?;
+    let graph_config = config.clone();
+    let graph_events = event_tx.clone();
+    let grapher = graph_on
+        .then(|| {
+            spawn("graph", move || {
+                let channels = GraphChannels {
+                    finished: finished_rx,
+                    updates: poses_tx,
+                    events: graph_events,
+                };
+                crate::graph::run(&graph_config, channels)
+            })
+        })
+        .transpose()?;
     let mapping_config = config.clone();
     let mapper = spawn("mapping", move || {
+        let channels = MappingChannels {
+            predictions: prediction_rx,
+            frames: tracked_rx,
+            keyframes: keyframe_tx,
+            events: event_tx,
+            finished: graph_on.then_some(finished_tx),
+        };
         crate::mapping::run(
             &mapping_config,
             intrinsics,
-            &prediction_rx,
-            &tracked_rx,
-            &keyframe_tx,
-            &event_tx,
+            &channels,
             options.keyframe_updates,
         )
     })?;
@@ -244,13 +200,19 @@ pub fn run(
             Event::Frame(f) => frames.push(f),
             Event::Keyframe(k) => keyframes.push(k),
             Event::KeyframeDepth(d) => keyframe_depths.push(d.record()),
-            Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => {}
+            Event::KeyframeUpdate(_)
+            | Event::Refinement(_)
+            | Event::KeyframeTiming(_)
+            | Event::Graph(_) => {}
         }
     }
     let tracked = tracker
         .join()
         .map_err(|_| SystemError::Thread("tracking"))?;
     let mapped = mapper.join().map_err(|_| SystemError::Thread("mapping"))?;
+    let graph = grapher
+        .map(|g| g.join().map_err(|_| SystemError::Thread("graph")))
+        .transpose()?;
     predicting
         .join()
         .map_err(|_| SystemError::Thread("predictor"))?;
@@ -258,6 +220,10 @@ pub fn run(
     // The mapping error is the cause when both fail (the tracker only saw its message).
     let times = mapped?;
     let tracking = tracked?;
+    let graph = graph.transpose()?;
+    if let Some(g) = &graph {
+        place_finally(&mut frames, &mut keyframes, &g.poses);
+    }
 
     let total_secs = started.elapsed().as_secs_f64();
     #[allow(clippy::cast_precision_loss)]
@@ -269,7 +235,13 @@ pub fn run(
         total_secs,
         frames_per_sec: frames.len() as f64 / total_secs.max(1e-9),
         track_ms_mean: 1e3 * frames.iter().map(|f| f.track_secs).sum::<f64>() / n,
+        track_ms_median: 1e3 * quantile(&frames, 0.5),
+        track_ms_p99: 1e3 * quantile(&frames, 0.99),
         track_ms_max: 1e3 * frames.iter().map(|f| f.track_secs).fold(0.0, f64::max),
+        graph_ms_mean: graph
+            .as_ref()
+            .map_or(0.0, |g| 1e3 * g.optimise_secs / g.keyframes.max(1) as f64),
+        graph_optimisations: graph.as_ref().map_or(0, |g| g.optimisations),
         keyframe_ms_mean: mean_ms(&times.keyframe),
         predict_ms_mean: mean_ms(&times.prediction),
         refine_ms_mean: mean_ms(&times.refinement),
@@ -281,6 +253,40 @@ pub fn run(
         keyframes,
         keyframe_depths,
         tracking,
+        graph,
         timings,
     })
+}
+
+/// Every keyframe at its final pose, and every frame at its keyframe's final pose composed with
+/// its pose relative to that keyframe (the pose graph moved the keyframes after the frames
+/// were tracked).
+fn place_finally(
+    frames: &mut [FrameResult],
+    keyframes: &mut [KeyframeRecord],
+    poses: &std::collections::BTreeMap<usize, Pose>,
+) {
+    for k in keyframes.iter_mut() {
+        if let Some(&pose) = poses.get(&k.id) {
+            k.world_from_keyframe = pose;
+        }
+    }
+    for f in frames.iter_mut() {
+        if let Some(&pose) = poses.get(&f.keyframe) {
+            f.world_from_camera = cnnslam_core::se3::renormalized(pose * f.keyframe_from_frame);
+        }
+    }
+}
+
+/// The `q`-quantile of the frames' tracking times (nearest rank), seconds.
+fn quantile(frames: &[FrameResult], q: f64) -> f64 {
+    let mut secs: Vec<f64> = frames.iter().map(|f| f.track_secs).collect();
+    secs.sort_by(f64::total_cmp);
+    #[allow(
+        clippy::cast_precision_loss,
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss
+    )]
+    let rank = ((q * secs.len() as f64).ceil() as usize).clamp(1, secs.len().max(1));
+    secs.get(rank - 1).copied().unwrap_or(0.0)
 }

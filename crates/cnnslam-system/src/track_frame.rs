@@ -8,8 +8,8 @@ use cnnslam_tracking::{
 };
 
 use crate::config::SlamConfig;
-use crate::keyframe::Keyframe;
 use crate::motion::MotionModel;
+use cnnslam_map::Keyframe;
 
 /// Where tracking starts from.
 #[derive(Clone, Copy)]
@@ -65,11 +65,13 @@ impl FrameTracker {
     pub fn track_next(
         &self,
         keyframe: &Keyframe,
+        world_from_keyframe: Pose,
         pyramid: &Pyramid,
         timestamp: f64,
         config: &SlamConfig,
     ) -> Tracked {
-        self.track(keyframe, pyramid, Start::MotionModel(timestamp), config)
+        let placed = (keyframe, world_from_keyframe);
+        self.track(placed, pyramid, Start::MotionModel(timestamp), config)
     }
 
     /// Tracks a frame whose pose is thought to be `world_from_frame` against `keyframe` from
@@ -77,19 +79,22 @@ impl FrameTracker {
     pub fn track_wide(
         &self,
         keyframe: &Keyframe,
+        world_from_keyframe: Pose,
         pyramid: &Pyramid,
         world_from_frame: Pose,
         config: &SlamConfig,
     ) -> Tracked {
-        self.track(keyframe, pyramid, Start::Wide(world_from_frame), config)
+        let placed = (keyframe, world_from_keyframe);
+        self.track(placed, pyramid, Start::Wide(world_from_frame), config)
     }
 
-    /// Tracks the frame of `pyramid` against `keyframe`: from the guess of `start`, and when
-    /// that fails or jumps (or always, for [`Start::Wide`]), from the best of the other starts
-    /// (no motion, the keyframe's pose, and both turned about every axis, DSO's set).
+    /// Tracks the frame of `pyramid` against `keyframe` (at its current pose): from the guess
+    /// of `start`, and when that fails or jumps (or always, for [`Start::Wide`]), from the best
+    /// of the other starts (no motion, the keyframe's pose, and both turned about every axis,
+    /// DSO's set).
     fn track(
         &self,
-        keyframe: &Keyframe,
+        (keyframe, world_from_keyframe): (&Keyframe, Pose),
         pyramid: &Pyramid,
         start: Start,
         config: &SlamConfig,
@@ -98,8 +103,8 @@ impl FrameTracker {
             Start::MotionModel(timestamp) => (self.motion.predict(timestamp), false),
             Start::Wide(world_from_frame) => (Some(world_from_frame), true),
         };
-        let predicted = predicted.unwrap_or(keyframe.world_from_keyframe);
-        let guess = predicted.inverse() * keyframe.world_from_keyframe;
+        let predicted = predicted.unwrap_or(world_from_keyframe);
+        let guess = predicted.inverse() * world_from_keyframe;
         // A result that puts the camera implausibly far from the constant-velocity prediction
         // (or, after frames that did not track well, from the last one that did) converged to
         // a wrong minimum, whatever its residuals say. The allowance grows with each frame
@@ -111,7 +116,7 @@ impl FrameTracker {
         #[allow(clippy::cast_precision_loss)]
         let max_jump = config.tracking.max_jump * (1 + self.frames_since_ok) as f64;
         let plausible = |r: &TrackResult| {
-            let world_from_frame = keyframe.world_from_keyframe * r.pose.inverse();
+            let world_from_frame = world_from_keyframe * r.pose.inverse();
             (world_from_frame.translation.vector - anchor.translation.vector).norm() <= max_jump
         };
         let reference = &keyframe.reference;
@@ -119,7 +124,7 @@ impl FrameTracker {
         let mut jumped = !plausible(&result);
         let mut recovered = false;
         if wide || !result.ok || jumped {
-            let starts = self.recovery_starts(&guess, keyframe, config);
+            let starts = self.recovery_starts(&guess, world_from_keyframe, config);
             // Take a plausible retry only if it passes the checks (a lower error alone can
             // mean fewer points in view, not a better pose) and matches better.
             if let Some(retry) = track_from_starts(
@@ -140,7 +145,7 @@ impl FrameTracker {
             }
         }
         if jumped {
-            result.pose = anchor.inverse() * keyframe.world_from_keyframe;
+            result.pose = anchor.inverse() * world_from_keyframe;
             result.ok = false;
             result.good_ratio = 0.0;
             result.inlier_ratio = 0.0;
@@ -155,10 +160,15 @@ impl FrameTracker {
     /// The starts of a recovery, `frame_from_keyframe`, likeliest first: the motion model's
     /// guess, no motion since the last trusted frame, the keyframe's own pose, then the first
     /// two turned by each of `recovery_rotations_deg` about the 26 axes.
-    fn recovery_starts(&self, guess: &Pose, keyframe: &Keyframe, config: &SlamConfig) -> Vec<Pose> {
+    fn recovery_starts(
+        &self,
+        guess: &Pose,
+        world_from_keyframe: Pose,
+        config: &SlamConfig,
+    ) -> Vec<Pose> {
         let mut starts = vec![*guess];
         if let Some(last) = self.motion.last() {
-            starts.push(last.inverse() * keyframe.world_from_keyframe);
+            starts.push(last.inverse() * world_from_keyframe);
         }
         starts.push(Pose::identity());
         let bases: Vec<Pose> = starts.iter().take(2).copied().collect();
@@ -172,10 +182,10 @@ impl FrameTracker {
 
     /// Takes what `tracked` says about the camera into the motion model, the brightness and
     /// the quality checks of the next frame.
-    pub fn accept(&mut self, tracked: &Tracked, keyframe: &Keyframe, timestamp: f64) {
+    pub fn accept(&mut self, tracked: &Tracked, world_from_keyframe: Pose, timestamp: f64) {
         let r = &tracked.result;
         let world_from_frame =
-            cnnslam_core::se3::renormalized(keyframe.world_from_keyframe * r.pose.inverse());
+            cnnslam_core::se3::renormalized(world_from_keyframe * r.pose.inverse());
         if r.ok {
             self.frames_since_ok = 0;
             self.last_good = Some(world_from_frame);
@@ -183,6 +193,17 @@ impl FrameTracker {
             self.brightness = r.brightness;
         } else {
             self.frames_since_ok += 1;
+        }
+    }
+}
+
+impl FrameTracker {
+    /// Moves what it keeps in world coordinates by `correction` (`new_world_from_old`): the
+    /// pose graph moved the current keyframe.
+    pub fn rebase(&mut self, correction: &Pose) {
+        self.motion.rebase(correction);
+        if let Some(good) = self.last_good.as_mut() {
+            *good = cnnslam_core::se3::renormalized(correction * *good);
         }
     }
 }

@@ -6,31 +6,23 @@
 //! Receives frames and new or refined keyframes; sends keyframe requests (to the predictor),
 //! tracked frames (to mapping, for stereo refinement) and events.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Frame, Intrinsics, Pose};
-use cnnslam_tracking::{Brightness, Plane, Pyramid, TrackResult};
+use cnnslam_tracking::{Brightness, Plane, Pyramid};
 use crossbeam_channel::{Receiver, Sender};
 use serde::Serialize;
 
 use crate::config::SlamConfig;
 use crate::error::SystemError;
-use crate::keyframe::{keyframe_score, Keyframe};
-use crate::mapping::TrackedFrame;
+use crate::events::{Event, FrameResult};
+use crate::keyframe::keyframe_score;
+use crate::messages::{KeyframeRequest, PoseUpdate, TrackedFrame};
 use crate::motion::MotionModel;
-use crate::system::{Event, FrameResult};
 use crate::track_frame::{FrameTracker, Tracked};
-
-/// A frame that is to become a keyframe, with what the tracker already computed for it.
-pub struct KeyframeRequest {
-    pub id: usize,
-    pub frame: Frame,
-    pub pyramid: Pyramid,
-    pub world_from_frame: Pose,
-    pub parent: Option<usize>,
-}
+use cnnslam_map::{Keyframe, ParentEdge};
 
 /// The channels of the tracking thread.
 pub struct TrackingChannels {
@@ -38,6 +30,8 @@ pub struct TrackingChannels {
     pub requests: Sender<KeyframeRequest>,
     pub tracked: Sender<TrackedFrame>,
     pub keyframes: Receiver<Result<Arc<Keyframe>, SystemError>>,
+    /// The pose graph's poses (none without the pose graph).
+    pub poses: Option<Receiver<PoseUpdate>>,
     pub events: Sender<Event>,
 }
 
@@ -73,6 +67,8 @@ struct TrustedFrame {
     frame: Frame,
     pyramid: Pyramid,
     world_from_frame: Pose,
+    /// How it was tracked against its keyframe.
+    parent: ParentEdge,
 }
 
 struct Tracking<'a> {
@@ -85,6 +81,11 @@ struct Tracking<'a> {
     current: Option<Arc<Keyframe>>,
     /// Every keyframe so far, by id, in its latest version (for reuse).
     store: BTreeMap<usize, Arc<Keyframe>>,
+    /// Every keyframe's current pose (`world_from_keyframe`): as the tracker made it, then as
+    /// the pose graph moves it; and how each was placed relative to its parent (to move the
+    /// keyframes the graph does not hold yet with their parents).
+    poses: BTreeMap<usize, Pose>,
+    parents: BTreeMap<usize, ParentEdge>,
     /// The id of the keyframe asked for and not yet received.
     pending: Option<usize>,
     next_id: usize,
@@ -113,6 +114,8 @@ pub fn run(
         channels,
         current: None,
         store: BTreeMap::new(),
+        poses: BTreeMap::new(),
+        parents: BTreeMap::new(),
         pending: None,
         next_id: 0,
         counts: TrackingCounts::default(),
@@ -131,6 +134,9 @@ impl Tracking<'_> {
     /// pending new keyframe becomes current. `block` waits for one message; otherwise only
     /// what has arrived is taken.
     fn receive(&mut self, block: bool) -> Result<(), SystemError> {
+        if !self.deterministic {
+            self.take_pose_updates(false)?;
+        }
         let mut wait = block;
         loop {
             let received = if wait {
@@ -151,15 +157,72 @@ impl Tracking<'_> {
             let keyframe = received?;
             self.store.insert(keyframe.id, Arc::clone(&keyframe));
             if Some(keyframe.id) == self.pending {
+                let finished_one = keyframe.id > 0;
                 self.current = Some(keyframe);
                 self.pending = None;
                 self.keyframe_inliers = None;
                 // A new keyframe starts with its own brightness reference.
                 self.tracker.brightness = Brightness::default();
+                // Making it finished the keyframe before: in lock-step, wait for the graph.
+                if self.deterministic && finished_one {
+                    self.take_pose_updates(true)?;
+                }
             } else if self.current.as_ref().is_some_and(|c| c.id == keyframe.id) {
                 self.current = Some(keyframe);
             }
         }
+    }
+
+    /// Takes the pose graph's updates: with `block` waits for one (lock-step), otherwise takes
+    /// what has arrived.
+    fn take_pose_updates(&mut self, block: bool) -> Result<(), SystemError> {
+        let Some(updates) = self.channels.poses.clone() else {
+            return Ok(());
+        };
+        if block {
+            let update = updates.recv().map_err(|_| SystemError::Thread("graph"))?;
+            self.apply(&update);
+        }
+        while let Ok(update) = updates.try_recv() {
+            self.apply(&update);
+        }
+        Ok(())
+    }
+
+    /// Moves the keyframes to the pose graph's poses, those the graph does not hold yet with
+    /// their parents, and everything the tracker keeps in world coordinates (the motion
+    /// model, the last good and the last trusted frame) with the current keyframe.
+    fn apply(&mut self, update: &PoseUpdate) {
+        let current = self.current.as_ref().map(|k| k.id);
+        let before = current.and_then(|id| self.poses.get(&id).copied());
+        self.poses
+            .extend(update.poses.iter().map(|(&id, &pose)| (id, pose)));
+        let held: BTreeSet<usize> = update.poses.keys().copied().collect();
+        for (&id, edge) in &self.parents {
+            if held.contains(&id) {
+                continue;
+            }
+            if let Some(&parent) = self.poses.get(&edge.parent) {
+                let moved = cnnslam_core::se3::renormalized(parent * edge.parent_from_keyframe);
+                self.poses.insert(id, moved);
+            }
+        }
+        let after = current.and_then(|id| self.poses.get(&id).copied());
+        if let (Some(before), Some(after)) = (before, after) {
+            let correction = cnnslam_core::se3::renormalized(after * before.inverse());
+            self.tracker.rebase(&correction);
+            if let Some(t) = self.last_trusted.as_mut() {
+                t.world_from_frame = correction * t.world_from_frame;
+            }
+        }
+    }
+
+    /// `keyframe`'s current pose.
+    fn pose_of(&self, keyframe: &Keyframe) -> Pose {
+        self.poses
+            .get(&keyframe.id)
+            .copied()
+            .unwrap_or(keyframe.world_from_keyframe)
     }
 
     /// Waits until the pending keyframe has arrived.
@@ -175,18 +238,28 @@ impl Tracking<'_> {
         !self.keyframes_need_depth || frame.depth.is_some()
     }
 
+    /// Asks for `frame` to become a keyframe, placed relative to its `parent` (none: the
+    /// first keyframe).
     fn request_keyframe(
         &mut self,
         frame: Frame,
         pyramid: Pyramid,
         world_from_frame: Pose,
+        parent: Option<ParentEdge>,
     ) -> Result<(), SystemError> {
+        let id = self.next_id;
+        let world_from_newest = id.checked_sub(1).and_then(|n| self.poses.get(&n).copied());
+        self.poses.insert(id, world_from_frame);
+        if let Some(edge) = parent {
+            self.parents.insert(id, edge);
+        }
         let request = KeyframeRequest {
-            id: self.next_id,
+            id,
             frame,
             pyramid,
             world_from_frame,
-            parent: self.current.as_ref().map(|k| k.id),
+            parent,
+            world_from_newest,
         };
         self.pending = Some(self.next_id);
         self.next_id += 1;
@@ -235,7 +308,7 @@ impl Tracking<'_> {
             }
             // The first frame is the first keyframe, at the origin of the world frame.
             let (index, timestamp) = (frame.index, frame.timestamp);
-            self.request_keyframe(frame, pyramid, Pose::identity())?;
+            self.request_keyframe(frame, pyramid, Pose::identity(), None)?;
             self.receive_pending()?;
             self.tracker.motion.update(timestamp, Pose::identity());
             let id = self.current.as_ref().map_or(0, |k| k.id);
@@ -246,9 +319,13 @@ impl Tracking<'_> {
                 started.elapsed().as_secs_f64(),
             ));
         };
-        let mut tracked =
-            self.tracker
-                .track_next(&keyframe, &pyramid, frame.timestamp, self.config);
+        let mut tracked = self.tracker.track_next(
+            &keyframe,
+            self.pose_of(&keyframe),
+            &pyramid,
+            frame.timestamp,
+            self.config,
+        );
         if tracked.recovered {
             self.counts.recovered += 1;
         }
@@ -272,8 +349,14 @@ impl Tracking<'_> {
                 (keyframe, tracked) = (old, again);
             }
         }
-        self.tracker.accept(&tracked, &keyframe, frame.timestamp);
+        self.tracker
+            .accept(&tracked, self.pose_of(&keyframe), frame.timestamp);
         let result = &tracked.result;
+        let placed = ParentEdge {
+            parent: keyframe.id,
+            parent_from_keyframe: result.pose.inverse(),
+            information: result.information,
+        };
         if trusted && self.keyframe_inliers.is_none() {
             self.keyframe_inliers = Some(result.inlier_ratio);
         }
@@ -290,7 +373,7 @@ impl Tracking<'_> {
             return Ok(());
         }
         if self.pending.is_none() && decision.needed && has_depth {
-            self.request_keyframe(frame, pyramid, world_from_frame)?;
+            self.request_keyframe(frame, pyramid, world_from_frame, Some(placed))?;
             return Ok(());
         }
         // Only the newest keyframe is being refined by mapping; a reused one keeps its depth.
@@ -303,6 +386,7 @@ impl Tracking<'_> {
                 frame,
                 pyramid,
                 world_from_frame,
+                parent: placed,
             });
         }
         Ok(())
@@ -322,13 +406,22 @@ impl Tracking<'_> {
             return Ok(None);
         };
         self.counts.fallback_keyframes += 1;
-        self.request_keyframe(last.frame, last.pyramid, last.world_from_frame)?;
+        self.request_keyframe(
+            last.frame,
+            last.pyramid,
+            last.world_from_frame,
+            Some(last.parent),
+        )?;
         let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) else {
             return Ok(None);
         };
-        let again = self
-            .tracker
-            .track_next(&fresh, pyramid, timestamp, self.config);
+        let again = self.tracker.track_next(
+            &fresh,
+            self.pose_of(&fresh),
+            pyramid,
+            timestamp,
+            self.config,
+        );
         if again.trusted(self.config) {
             self.counts.recovered_by_fallback += 1;
         }
@@ -358,7 +451,7 @@ impl Tracking<'_> {
         let faded = first_inliers.is_some_and(|first| r.inlier_ratio < k.quality_ratio * first);
         KeyframeDecision {
             world_from_frame: cnnslam_core::se3::renormalized(
-                keyframe.world_from_keyframe * r.pose.inverse(),
+                self.pose_of(keyframe) * r.pose.inverse(),
             ),
             score,
             needed: score > self.threshold(keyframe) || faded || !r.ok,
@@ -398,7 +491,7 @@ impl Tracking<'_> {
             .values()
             .filter(|old| old.id != current.id)
             .map(|old| {
-                let frame_from_keyframe = world_from_frame.inverse() * old.world_from_keyframe;
+                let frame_from_keyframe = world_from_frame.inverse() * self.pose_of(old);
                 let usage = old.reference.visible_share(level, k, &frame_from_keyframe);
                 let score = keyframe_score(
                     &frame_from_keyframe.inverse(),
@@ -412,9 +505,13 @@ impl Tracking<'_> {
         if score > self.config.keyframes.reuse_ratio * self.threshold(best) {
             return None;
         }
-        let tracked = self
-            .tracker
-            .track_wide(best, pyramid, world_from_frame, self.config);
+        let tracked = self.tracker.track_wide(
+            best,
+            self.pose_of(best),
+            pyramid,
+            world_from_frame,
+            self.config,
+        );
         let decision = self.keyframe_decision(best, &tracked, None);
         let matches = tracked.result.correlation
             >= self.config.keyframes.reuse_correlation * tracked_current.result.correlation;
@@ -454,59 +551,5 @@ impl Tracking<'_> {
             self.counts.skipped_refinements += 1;
         }
         Ok(())
-    }
-}
-
-impl FrameResult {
-    /// The result of a frame that became `keyframe` at the origin without being tracked (the
-    /// first frame): identity pose, every quality measure perfect.
-    #[must_use]
-    pub fn keyframe(index: usize, timestamp: f64, keyframe: usize, secs: f64) -> Self {
-        Self {
-            index,
-            timestamp,
-            world_from_camera: Pose::identity(),
-            keyframe,
-            good_ratio: 1.0,
-            good_share: 1.0,
-            inlier_ratio: 1.0,
-            correlation: 1.0,
-            usage: 1.0,
-            iterations: 0,
-            residual: 0.0,
-            ok: true,
-            keyframe_score: 0.0,
-            brightness_gain: 1.0,
-            brightness_offset: 0.0,
-            track_secs: secs,
-        }
-    }
-
-    fn tracked(
-        frame: &Frame,
-        keyframe: usize,
-        world_from_camera: Pose,
-        r: &TrackResult,
-        score: f64,
-        secs: f64,
-    ) -> Self {
-        Self {
-            index: frame.index,
-            timestamp: frame.timestamp,
-            world_from_camera,
-            keyframe,
-            good_ratio: r.good_ratio,
-            good_share: r.good_share,
-            inlier_ratio: r.inlier_ratio,
-            correlation: r.correlation,
-            usage: r.usage,
-            iterations: r.iterations,
-            residual: r.error,
-            ok: r.ok,
-            keyframe_score: score,
-            brightness_gain: r.brightness.a,
-            brightness_offset: r.brightness.b,
-            track_secs: secs,
-        }
     }
 }

@@ -334,3 +334,67 @@ fn a_jump_in_the_sequence_is_recovered() {
         );
     }
 }
+
+/// With the pose graph, every frame ends on its keyframe's final pose composed with its pose
+/// relative to that keyframe, every keyframe on the graph's final pose, and the last keyframe
+/// (finished when the frames ran out) is in the graph; the graph moved the keyframes (the
+/// first estimate, `odometry`, differs) and lock-step runs with it repeat exactly.
+#[test]
+fn frames_end_on_their_keyframes_final_poses() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.05;
+    let predictor = || {
+        Box::new(DegradedGroundTruth {
+            config: SlamConfig::defaults().expect("defaults").degraded_gt,
+        })
+    };
+    let once = || {
+        run(
+            Box::new(rendered(24)),
+            predictor(),
+            &config,
+            RunOptions::new(Mode::Deterministic),
+            |_| {},
+        )
+        .expect("run")
+    };
+    let (a, b) = (once(), once());
+    let graph = a.graph.as_ref().expect("the graph is on by default");
+    assert!(a.keyframes.len() >= 3, "{} keyframes", a.keyframes.len());
+    assert_eq!(graph.keyframes, a.keyframes.len());
+    assert_eq!(graph.poses.len(), a.keyframes.len());
+    for k in &a.keyframes {
+        assert_eq!(Some(&k.world_from_keyframe), graph.poses.get(&k.id));
+    }
+    let mut moved = 0;
+    for f in &a.frames {
+        let expected =
+            cnnslam_core::se3::renormalized(graph.poses[&f.keyframe] * f.keyframe_from_frame);
+        assert_eq!(f.world_from_camera, expected, "frame {}", f.index);
+        if (f.world_from_camera.translation.vector - f.odometry.translation.vector).norm() > 1e-6 {
+            moved += 1;
+        }
+    }
+    assert!(moved > 0, "the graph moved nothing");
+    assert_eq!(a.keyframes, b.keyframes);
+    for (x, y) in a.frames.iter().zip(&b.frames) {
+        assert_eq!(x.world_from_camera, y.world_from_camera);
+        assert_eq!(x.odometry, y.odometry);
+    }
+
+    // Without the graph the poses are the first estimates.
+    let mut off = config.clone();
+    off.graph.enabled = false;
+    let plain = run(
+        Box::new(rendered(24)),
+        predictor(),
+        &off,
+        RunOptions::new(Mode::Deterministic),
+        |_| {},
+    )
+    .expect("run");
+    assert!(plain.graph.is_none());
+    for f in &plain.frames {
+        assert_eq!(f.world_from_camera, f.odometry);
+    }
+}

@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 use base64::Engine as _;
 use cnnslam_core::{Intrinsics, Pose};
-use cnnslam_system::{Event, FrameResult, KeyframeDepth, KeyframeRecord};
+use cnnslam_system::{Event, FrameResult, GraphReport, KeyframeDepth, KeyframeRecord};
 use image::RgbImage;
 use mcap::records::MessageHeader;
 use serde_json::{json, Value};
@@ -49,6 +49,8 @@ pub struct McapLog {
     /// Whether the calibration went out (with the first frame).
     calibration_written: bool,
     points: PointOptions,
+    /// The last frame's timestamp (when a pose-graph update is stamped).
+    last_time: f64,
 }
 
 impl McapLog {
@@ -76,6 +78,7 @@ impl McapLog {
             intrinsics: None,
             calibration_written: false,
             points,
+            last_time: 0.0,
         })
     }
 
@@ -100,6 +103,7 @@ impl McapLog {
     }
 
     fn frame(&mut self, f: &FrameResult) -> Result<(), VizError> {
+        self.last_time = f.timestamp;
         if !self.calibration_written {
             self.calibration_written = true;
             if let Some(k) = self.intrinsics {
@@ -121,6 +125,16 @@ impl McapLog {
     fn keyframe(&mut self, k: &KeyframeRecord) -> Result<(), VizError> {
         let tf = frame_transform(k.timestamp, &keyframe_frame(k.id), &k.world_from_keyframe);
         self.write("/tf", k.timestamp, &tf)
+    }
+
+    /// The pose graph moved the keyframes: a new transform for each keyframe's frame moves
+    /// its points in the viewer.
+    fn graph(&mut self, g: &GraphReport) -> Result<(), VizError> {
+        let t = self.last_time;
+        for &(id, pose) in &g.poses {
+            self.write("/tf", t, &frame_transform(t, &keyframe_frame(id), &pose))?;
+        }
+        Ok(())
     }
 
     fn keyframe_depth(&mut self, d: &KeyframeDepth) -> Result<(), VizError> {
@@ -175,6 +189,7 @@ impl Backend for McapLog {
             Event::Frame(f) => self.frame(f),
             Event::Keyframe(k) => self.keyframe(k),
             Event::KeyframeDepth(d) => self.keyframe_depth(d),
+            Event::Graph(g) => self.graph(g),
             Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => Ok(()),
         }
     }

@@ -21,7 +21,7 @@ use std::time::Duration;
 
 use cnnslam_core::{Intrinsics, Pose, SemanticClass};
 use cnnslam_eval::{ate, AteOptions};
-use cnnslam_system::{Event, FrameResult, KeyframeDepth, KeyframeRecord};
+use cnnslam_system::{EdgeKind, Event, FrameResult, GraphReport, KeyframeDepth, KeyframeRecord};
 use image::RgbImage;
 use re_sdk::sink::LogSink;
 use re_sdk::{RecordingStream, RecordingStreamBuilder};
@@ -95,6 +95,8 @@ pub struct RerunLog {
     path_logged: usize,
     ate_logged: usize,
     keyframe_poses: BTreeMap<usize, Pose>,
+    /// The pose graph's loop edges so far (keyframe ids).
+    loops: Vec<(usize, usize)>,
     /// The keyframe whose image and classes `world/keyframe` shows.
     shown_keyframe: Option<usize>,
     /// Whether a target is an `.rrd` file (then a failed flush is an error, not a warning).
@@ -122,6 +124,7 @@ impl RerunLog {
             path_logged: 0,
             ate_logged: 0,
             keyframe_poses: BTreeMap::new(),
+            loops: Vec::new(),
             shown_keyframe: None,
             saving: targets.iter().any(|t| matches!(t, RerunTarget::Save(_))),
             points,
@@ -267,6 +270,35 @@ impl RerunLog {
     }
 
     /// A keyframe's final depth: its map points, by colour and by class.
+    /// The pose graph moved the keyframes: each keyframe's entity (frustum and points) moves
+    /// with one transform; loop edges are drawn between the keyframes they join.
+    fn graph(&mut self, g: &GraphReport) -> Result<(), VizError> {
+        for &(id, pose) in &g.poses {
+            self.move_keyframe(id, pose)?;
+        }
+        let loops = g.edges.iter().filter(|e| e.kind == EdgeKind::Loop);
+        self.loops.extend(loops.map(|e| (e.from, e.to)));
+        let at = |id| {
+            self.keyframe_poses.get(&id).map(|p| {
+                let t = p.translation.vector;
+                #[allow(clippy::cast_possible_truncation)]
+                [t.x as f32, t.y as f32, t.z as f32]
+            })
+        };
+        let strips: Vec<[[f32; 3]; 2]> = self
+            .loops
+            .iter()
+            .filter_map(|&(a, b)| Some([at(a)?, at(b)?]))
+            .collect();
+        if strips.is_empty() {
+            return Ok(());
+        }
+        self.log(
+            "world/graph/loops",
+            &LineStrips3D::new(strips).with_colors([Color::from_rgb(255, 64, 160)]),
+        )
+    }
+
     fn map_points(&self, d: &KeyframeDepth) -> Result<(), VizError> {
         let Some(intrinsics) = self.intrinsics else {
             return Ok(());
@@ -348,6 +380,7 @@ impl Backend for RerunLog {
                 self.scalar("plots/time/prediction_ms", 1e3 * t.prediction_secs)?;
                 self.scalar("plots/time/keyframe_ms", 1e3 * t.fusion_secs)
             }
+            Event::Graph(g) => self.graph(g),
             Event::Refinement(r) => {
                 self.set_time(r.frame_index, r.timestamp);
                 self.scalar("plots/time/refinement_ms", 1e3 * r.secs)?;

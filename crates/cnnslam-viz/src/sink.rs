@@ -27,7 +27,8 @@ enum Message {
         timestamp: f64,
         rgb: Arc<RgbImage>,
     },
-    Event(Event),
+    // Boxed: a frame result is several times the size of an image handle.
+    Event(Box<Event>),
 }
 
 /// How many messages the sink dropped or handled.
@@ -106,10 +107,13 @@ impl Visualiser {
     /// An event of the run; only live keyframe updates may be dropped.
     pub fn event(&self, event: &Event) {
         if matches!(event, Event::KeyframeUpdate(_)) {
-            self.send_lossy(Message::Event(event.clone()), &self.dropped_updates);
+            self.send_lossy(
+                Message::Event(Box::new(event.clone())),
+                &self.dropped_updates,
+            );
         } else {
             // Unbounded: never waits, never drops. A stopped sink has its error in finish().
-            let _ = self.lossless.send(Message::Event(event.clone()));
+            let _ = self.lossless.send(Message::Event(Box::new(event.clone())));
         }
     }
 

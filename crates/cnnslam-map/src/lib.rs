@@ -1,0 +1,9 @@
+//! The map's keyframes: what the tracker aligns frames against ([`Keyframe`]) and the database
+//! of every finished keyframe with its current pose ([`KeyframeDatabase`]), which the pose
+//! graph moves. No threads, no I/O.
+
+mod database;
+mod keyframe;
+
+pub use database::{KeyframeDatabase, StoredKeyframe};
+pub use keyframe::{Keyframe, ParentEdge};

@@ -1,0 +1,370 @@
+//! The pose-graph thread (ALGORITHM.md §5, dissertation §5.3.2): every finished keyframe goes
+//! into the keyframe database and becomes a node, with edges to its parent and to keyframes of
+//! similar viewpoint, each measured by aligning the two keyframes both ways with their final
+//! depth; a keyframe far back in the graph that the new one sees closes a loop. After each
+//! keyframe the graph is optimised and the poses go back to tracking.
+//!
+//! Owns: the keyframe database and the pose graph. Receives finished keyframes (from mapping);
+//! sends pose updates (to tracking) and events.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use cnnslam_core::Pose;
+use cnnslam_map::{KeyframeDatabase, StoredKeyframe};
+use cnnslam_posegraph::{optimise, Edge, PoseGraph};
+use cnnslam_tracking::{rotated_starts, track_from_starts, Brightness, TrackResult};
+use crossbeam_channel::{Receiver, Sender};
+use nalgebra::Matrix6;
+use serde::Serialize;
+
+use crate::config::{GraphConfig, SlamConfig};
+use crate::error::SystemError;
+use crate::events::{EdgeKind, EdgeRecord, Event, GraphReport};
+use crate::keyframe::keyframe_score;
+use crate::messages::PoseUpdate;
+
+/// The channels of the graph thread.
+pub struct GraphChannels {
+    pub finished: Receiver<StoredKeyframe>,
+    pub updates: Sender<PoseUpdate>,
+    pub events: Sender<Event>,
+}
+
+/// What the graph holds at the end of a run (`run.json`'s `graph`).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct GraphSummary {
+    pub keyframes: usize,
+    pub edges: Vec<EdgeRecord>,
+    /// Candidates aligned both ways and refused.
+    pub rejected_candidates: usize,
+    pub optimisations: usize,
+    pub optimise_secs: f64,
+    /// The final `world_from_keyframe` by id.
+    #[serde(skip)]
+    pub poses: BTreeMap<usize, Pose>,
+}
+
+impl GraphSummary {
+    /// Edges of one kind.
+    #[must_use]
+    pub fn count(&self, kind: EdgeKind) -> usize {
+        self.edges.iter().filter(|e| e.kind == kind).count()
+    }
+}
+
+/// A relative pose measured between two keyframes.
+struct Measured {
+    /// `T_a⁻¹ T_b` for the edge from `a` to `b`.
+    a_from_b: Pose,
+    information: Matrix6<f64>,
+}
+
+struct Graph<'a> {
+    config: &'a SlamConfig,
+    database: KeyframeDatabase,
+    graph: PoseGraph,
+    /// The graph's node of each keyframe id, and the id of each node.
+    node_of: BTreeMap<usize, usize>,
+    ids: Vec<usize>,
+    summary: GraphSummary,
+    channels: GraphChannels,
+}
+
+/// Runs until mapping stops sending finished keyframes; returns the final graph.
+pub fn run(config: &SlamConfig, channels: GraphChannels) -> Result<GraphSummary, SystemError> {
+    let mut g = Graph {
+        config,
+        database: KeyframeDatabase::new(),
+        graph: PoseGraph::new(),
+        node_of: BTreeMap::new(),
+        ids: Vec::new(),
+        summary: GraphSummary::default(),
+        channels,
+    };
+    while let Ok(stored) = g.channels.finished.recv() {
+        g.insert(stored)?;
+    }
+    g.summary.keyframes = g.database.len();
+    g.summary.poses = g.database.poses().clone();
+    Ok(g.summary)
+}
+
+impl Graph<'_> {
+    fn settings(&self) -> &GraphConfig {
+        &self.config.graph
+    }
+
+    fn insert(&mut self, stored: StoredKeyframe) -> Result<(), SystemError> {
+        let started = Instant::now();
+        let keyframe = Arc::clone(&stored.keyframe);
+        let id = keyframe.id;
+        // Placed where its parent is now, as the tracker placed it relative to the parent.
+        let pose = keyframe
+            .parent
+            .and_then(|p| {
+                self.database
+                    .pose(p.parent)
+                    .map(|at| cnnslam_core::se3::renormalized(at * p.parent_from_keyframe))
+            })
+            .unwrap_or(keyframe.world_from_keyframe);
+        let node = self.graph.add_node(pose);
+        if node == 0 {
+            self.graph.fix(node);
+        }
+        self.node_of.insert(id, node);
+        self.ids.push(id);
+        self.database.insert(stored, pose);
+
+        let (edges, rejected) = self.add_edges(id, pose);
+        let mut iterations = 0;
+        if !edges.is_empty() {
+            let report = optimise(&mut self.graph, &self.config.graph.optimiser);
+            iterations = report.iterations;
+            self.summary.optimisations += 1;
+            for (&node_id, &node) in &self.node_of {
+                self.database.set_pose(node_id, self.graph.poses()[node]);
+            }
+        }
+        let secs = started.elapsed().as_secs_f64();
+        self.summary.optimise_secs += secs;
+        self.summary.rejected_candidates += rejected;
+        self.summary.edges.extend(edges.iter().cloned());
+        let poses = self.database.poses().clone();
+        // Tracking may have finished the sequence already (the last keyframes).
+        let _ = self.channels.updates.send(PoseUpdate {
+            keyframe: id,
+            poses: poses.clone(),
+        });
+        self.channels
+            .events
+            .send(Event::Graph(Box::new(GraphReport {
+                keyframe: id,
+                edges,
+                rejected,
+                poses: poses.into_iter().collect(),
+                iterations,
+                secs,
+            })))
+            .map_err(|_| SystemError::Thread("main"))
+    }
+
+    /// The new keyframe's edges: to its parent (aligned again, or as tracked when the two-way
+    /// check fails), then to the candidates of similar viewpoint; and how many candidates
+    /// were refused.
+    fn add_edges(&mut self, id: usize, pose: Pose) -> (Vec<EdgeRecord>, usize) {
+        let Some(keyframe) = self.database.get(id).map(|s| Arc::clone(&s.keyframe)) else {
+            return (Vec::new(), 0);
+        };
+        let (mut edges, mut rejected) = (Vec::new(), 0);
+        if let Some(parent) = keyframe.parent {
+            let guess = parent.parent_from_keyframe;
+            let kind = match self.measure(parent.parent, id, guess, false) {
+                Some(m) => self.add(parent.parent, id, m, EdgeKind::Parent),
+                None => {
+                    rejected += 1;
+                    let tracked = Measured {
+                        a_from_b: guess,
+                        information: parent.information * self.settings().information_scale,
+                    };
+                    self.add(parent.parent, id, tracked, EdgeKind::Tracked)
+                }
+            };
+            edges.extend(kind);
+        }
+        for candidate in self.candidates(id, pose) {
+            let Some(at) = self.database.pose(candidate) else {
+                continue;
+            };
+            let separation = id.saturating_sub(candidate);
+            let kind = if separation > self.settings().loop_min_separation {
+                EdgeKind::Loop
+            } else {
+                EdgeKind::Neighbour
+            };
+            // A loop's estimate carries the drift since: search around it.
+            let guess = at.inverse() * pose;
+            match self.measure(candidate, id, guess, kind == EdgeKind::Loop) {
+                Some(m) => edges.extend(self.add(candidate, id, m, kind)),
+                None => rejected += 1,
+            }
+        }
+        (edges, rejected)
+    }
+
+    /// [`measure`] between keyframes `a` and `b` of the database.
+    fn measure(&self, a: usize, b: usize, a_from_b_guess: Pose, wide: bool) -> Option<Measured> {
+        let (ka, kb) = (self.database.get(a)?, self.database.get(b)?);
+        measure(self.config, ka, kb, a_from_b_guess, wide)
+    }
+
+    fn add(&mut self, from: usize, to: usize, m: Measured, kind: EdgeKind) -> Option<EdgeRecord> {
+        let (a, b) = (*self.node_of.get(&from)?, *self.node_of.get(&to)?);
+        self.graph
+            .add_edge(Edge {
+                from: a,
+                to: b,
+                from_to: m.a_from_b,
+                information: m.information,
+            })
+            .ok()?;
+        let stamp = |id| self.database.get(id).map_or(0.0, |s| s.keyframe.timestamp);
+        Some(EdgeRecord {
+            from,
+            to,
+            kind,
+            from_timestamp: stamp(from),
+            to_timestamp: stamp(to),
+        })
+    }
+
+    /// Keyframes (not the new one's parent) whose keyframe score for a camera at the new
+    /// keyframe's pose, predicted from the share of their points in view, is below
+    /// `max_candidate_score`: the best `max_candidates`, lowest score first.
+    fn candidates(&self, id: usize, pose: Pose) -> Vec<usize> {
+        let settings = self.settings();
+        let parent = self.database.get(id).and_then(|s| s.keyframe.parent_id());
+        let mut scored: Vec<(f64, usize)> = self
+            .database
+            .iter()
+            .filter(|(s, _)| s.keyframe.id != id && Some(s.keyframe.id) != parent)
+            .filter_map(|(s, at)| {
+                let reference = &s.keyframe.reference;
+                let widths: Vec<usize> = s.pyramid.levels.iter().map(|l| l.image.width).collect();
+                let (_, level) = self.config.tracker.tracked_levels(&widths);
+                let k = &s.pyramid.levels.get(level)?.intrinsics;
+                let frame_from_keyframe = pose.inverse() * at;
+                let usage = reference.visible_share(level, k, &frame_from_keyframe);
+                let score = keyframe_score(
+                    &frame_from_keyframe.inverse(),
+                    reference.mean_inverse_depth,
+                    usage,
+                    &self.config.keyframes,
+                );
+                (score < settings.max_candidate_score).then_some((score, s.keyframe.id))
+            })
+            .collect();
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        scored
+            .into_iter()
+            .take(settings.max_candidates)
+            .map(|(_, id)| id)
+            .collect()
+    }
+}
+
+/// The pose of keyframe `b` relative to keyframe `a`, `T_a⁻¹ T_b`, by aligning `b`'s image
+/// against `a`'s depth and `a`'s against `b`'s, from `a_from_b_guess` (and, with `wide`, the
+/// best of the rotated starts around it): `None` unless both alignments pass the tracker's
+/// checks and agree within `max_disagreement_*`. The information is the forward
+/// alignment's, scaled by `information_scale`.
+fn measure(
+    config: &SlamConfig,
+    ka: &StoredKeyframe,
+    kb: &StoredKeyframe,
+    a_from_b_guess: Pose,
+    wide: bool,
+) -> Option<Measured> {
+    let settings = &config.graph;
+    let align = |reference: &StoredKeyframe, image: &StoredKeyframe, guess: Pose| {
+        let mut starts = vec![guess];
+        if wide {
+            for &degrees in &config.tracking.recovery_rotations_deg {
+                starts.extend(rotated_starts(&guess, degrees.to_radians()));
+            }
+        }
+        track_from_starts(
+            &reference.keyframe.reference,
+            &image.pyramid,
+            &starts,
+            Brightness::default(),
+            &config.tracker,
+        )
+        .filter(|r: &TrackResult| r.ok)
+    };
+    // Forward: b's image against a's depth gives b_from_a; backward the other way.
+    let forward = align(ka, kb, a_from_b_guess.inverse())?;
+    let backward = align(kb, ka, forward.pose.inverse())?;
+    let loop_error = forward.pose * backward.pose;
+    let depth = 1.0 / ka.keyframe.reference.mean_inverse_depth.max(1e-6);
+    let agree = loop_error.rotation.angle().to_degrees() <= settings.max_disagreement_deg
+        && loop_error.translation.vector.norm() <= settings.max_disagreement_ratio * depth;
+    agree.then(|| Measured {
+        a_from_b: forward.pose.inverse(),
+        information: forward.information * settings.information_scale,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cnnslam_map::Keyframe;
+    use cnnslam_synth::{preset, Synthesizer};
+    use cnnslam_tracking::{KeyframeReference, Plane, Pyramid};
+
+    /// Frame `i` of the render as a finished keyframe with exact depth.
+    fn stored(s: &Synthesizer, i: usize, config: &SlamConfig) -> StoredKeyframe {
+        let f = s.render_frame(i);
+        let pyramid = Pyramid::new(
+            Plane::from_rgb(&f.rgb),
+            &s.intrinsics(),
+            config.tracker.pyramid_levels,
+        );
+        let rho: Vec<f32> = f
+            .depth
+            .pixels()
+            .map(|d| if d.0[0] > 0.0 { 1.0 / d.0[0] } else { 0.0 })
+            .collect();
+        let variance = rho.iter().map(|r| (0.01 * r).powi(2)).collect::<Vec<_>>();
+        let reference = KeyframeReference::new(&pyramid, &rho, &variance, &config.tracker);
+        let keyframe = Keyframe {
+            id: i,
+            frame_index: i,
+            timestamp: s.timestamp(i),
+            world_from_keyframe: s.poses()[i],
+            parent: None,
+            reference,
+            exact_depth: true,
+        };
+        StoredKeyframe {
+            keyframe: Arc::new(keyframe),
+            pyramid,
+        }
+    }
+
+    /// Two keyframes of the same view, from a guess 5 cm and 3° off: the two-way alignment
+    /// measures their true relative pose. A keyframe of another part of the room, claimed to be
+    /// where the first is (a wrong loop candidate), is refused even with the wide search.
+    #[test]
+    fn two_way_alignment_measures_true_pairs_and_refuses_wrong_ones() {
+        let config = SlamConfig::defaults().expect("defaults");
+        let mut synth = preset("loop").expect("preset");
+        synth.frames = 300;
+        synth.width = Some(320);
+        synth.height = Some(240);
+        let s = Synthesizer::new(synth, None).expect("synth");
+        let (a, b, far) = (
+            stored(&s, 0, &config),
+            stored(&s, 8, &config),
+            stored(&s, 150, &config),
+        );
+        let truth = s.poses()[0].inverse() * s.poses()[8];
+        let off = cnnslam_core::se3::exp(&nalgebra::Vector6::new(0.05, 0.0, 0.0, 0.0, 0.05, 0.0));
+        let m = measure(&config, &a, &b, truth * off, false).expect("a true pair is measured");
+        let error = m.a_from_b.inverse() * truth;
+        assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
+        assert!(error.rotation.angle().to_degrees() < 0.2, "{error:?}");
+        let view_change = (s.poses()[0].inverse() * s.poses()[150]).rotation.angle();
+        assert!(
+            view_change.to_degrees() > 30.0,
+            "the far keyframe must look elsewhere"
+        );
+        for wide in [false, true] {
+            assert!(
+                measure(&config, &a, &far, Pose::identity(), wide).is_none(),
+                "a wrong candidate was accepted (wide {wide})"
+            );
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! What the threads send each other over their channels. Imports nothing else of the crate.
+
+use std::collections::BTreeMap;
+
+use cnnslam_core::{Frame, Pose};
+use cnnslam_map::ParentEdge;
+use cnnslam_predict::{PredictError, Prediction};
+use cnnslam_tracking::{Plane, Pyramid};
+
+/// A frame that is to become a keyframe, with what the tracker already computed for it.
+pub struct KeyframeRequest {
+    pub id: usize,
+    pub frame: Frame,
+    pub pyramid: Pyramid,
+    /// The tracker's estimate, in the keyframe poses as the pose graph last left them.
+    pub world_from_frame: Pose,
+    /// How it was tracked against the keyframe it becomes the child of (none for the first).
+    pub parent: Option<ParentEdge>,
+    /// The tracker's current estimate of the newest keyframe before this one (the one mapping
+    /// propagates depth from), which the pose graph may have moved since mapping made it.
+    pub world_from_newest: Option<Pose>,
+}
+
+/// A tracked frame for refining the keyframe it was tracked against.
+pub struct TrackedFrame {
+    pub frame_index: usize,
+    pub timestamp: f64,
+    pub keyframe: usize,
+    /// Grey image at input resolution.
+    pub image: Plane,
+    pub frame_from_keyframe: Pose,
+}
+
+/// A keyframe request with its prediction (or why there is none).
+pub struct PredictedKeyframe {
+    pub request: KeyframeRequest,
+    pub prediction: Result<Prediction, PredictError>,
+    pub seconds: f64,
+}
+
+/// The pose graph's keyframe poses after one optimisation (`world_from_keyframe` by id), sent
+/// to tracking once per finished keyframe.
+#[derive(Clone, Debug)]
+pub struct PoseUpdate {
+    /// The finished keyframe whose edges were just added.
+    pub keyframe: usize,
+    pub poses: BTreeMap<usize, Pose>,
+}
