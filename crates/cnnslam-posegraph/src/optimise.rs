@@ -34,7 +34,7 @@ impl Default for OptimiserConfig {
             max_iterations: 20,
             huber_threshold: 3.0,
             initial_lambda: 1e-4,
-            min_relative_decrease: 1e-9,
+            min_relative_decrease: 1e-6,
         }
     }
 }

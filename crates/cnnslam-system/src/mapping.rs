@@ -303,17 +303,7 @@ impl Mapping<'_> {
                 fill_holes(&mut c.map, self.config.mapping.fill_min_neighbours);
             }
             c.smoothed = smooth(&c.map);
-            let k = &c.keyframe;
-            let meta = KeyframeMeta {
-                id: k.id,
-                frame_index: k.frame_index,
-                timestamp: k.timestamp,
-                world_from_keyframe: k.world_from_keyframe,
-                parent: k.parent,
-                exact_depth: k.exact_depth,
-            };
-            let refreshed = Arc::new(keyframe_from(self.config, meta, &c.pyramid, &c.smoothed));
-            c.keyframe = refreshed;
+            c.keyframe = rebuilt(self.config, c);
             c.last_frame = (frame.frame_index, frame.timestamp);
             let secs = started.elapsed().as_secs_f64();
             self.times.refinement.push(secs);
@@ -392,16 +382,7 @@ impl Mapping<'_> {
         let Some(finished) = self.finished else {
             return;
         };
-        let k = &c.keyframe;
-        let meta = KeyframeMeta {
-            id: k.id,
-            frame_index: k.frame_index,
-            timestamp: k.timestamp,
-            world_from_keyframe: k.world_from_keyframe,
-            parent: k.parent,
-            exact_depth: k.exact_depth,
-        };
-        let keyframe = Arc::new(keyframe_from(self.config, meta, &c.pyramid, &c.smoothed));
+        let keyframe = rebuilt(self.config, c);
         // The graph thread ends only after mapping; a failed send means it failed already.
         let _ = finished.send(StoredKeyframe {
             keyframe,
@@ -472,6 +453,20 @@ struct KeyframeMeta {
     world_from_keyframe: Pose,
     parent: Option<ParentEdge>,
     exact_depth: bool,
+}
+
+/// The current keyframe again, its tracking points made from its depth as it is now.
+fn rebuilt(config: &SlamConfig, c: &Current) -> Arc<Keyframe> {
+    let k = &c.keyframe;
+    let meta = KeyframeMeta {
+        id: k.id,
+        frame_index: k.frame_index,
+        timestamp: k.timestamp,
+        world_from_keyframe: k.world_from_keyframe,
+        parent: k.parent,
+        exact_depth: k.exact_depth,
+    };
+    Arc::new(keyframe_from(config, meta, &c.pyramid, &c.smoothed))
 }
 
 fn keyframe_from(
