@@ -307,9 +307,11 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         return Err(e);
     }
 
+    // Lost frames have no pose: they are left out, as evo and the TUM tools expect.
     let trajectory: Vec<(f64, Pose)> = output
         .frames
         .iter()
+        .filter(|f| !f.lost)
         .map(|f| (f.timestamp, f.world_from_camera))
         .collect();
     let header = format!(
@@ -323,6 +325,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         let odometry: Vec<(f64, Pose)> = output
             .frames
             .iter()
+            .filter(|f| !f.lost)
             .map(|f| (f.timestamp, f.odometry))
             .collect();
         write_trajectory(
@@ -345,10 +348,10 @@ as first estimated, before the pose graph moved any keyframe"
         &format!("{header}\nkeyframe poses (ids, parents and points in run.json)"),
     )?;
 
-    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset inlier_ratio correlation\n");
+    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset inlier_ratio correlation lost\n");
     for f in &output.frames {
         csv.push_str(&format!(
-            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4} {:.4} {:.3} {:.4} {:.4}\n",
+            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4} {:.4} {:.3} {:.4} {:.4} {}\n",
             f.index,
             f.timestamp,
             f.keyframe,
@@ -361,7 +364,8 @@ as first estimated, before the pose graph moved any keyframe"
             f.brightness_gain,
             f.brightness_offset,
             f.inlier_ratio,
-            f.correlation
+            f.correlation,
+            u8::from(f.lost)
         ));
     }
     std::fs::write(args.out.join("tracking.txt"), csv).context("cannot write tracking.txt")?;

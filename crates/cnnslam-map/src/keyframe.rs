@@ -4,6 +4,8 @@ use cnnslam_core::Pose;
 use cnnslam_tracking::KeyframeReference;
 use nalgebra::Matrix6;
 
+use crate::appearance::Thumbnail;
+
 /// How a keyframe was placed: its pose relative to the keyframe it was tracked against (its
 /// parent) and the information of that alignment (the pose graph's first edge for it).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,6 +34,8 @@ pub struct Keyframe {
     pub reference: KeyframeReference,
     /// Whether its depth is exact (ground truth taken as it is).
     pub exact_depth: bool,
+    /// Its small blurry image, to find it by appearance (relocalisation).
+    pub thumbnail: Option<Thumbnail>,
 }
 
 impl Keyframe {

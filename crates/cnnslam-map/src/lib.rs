@@ -2,8 +2,10 @@
 //! of every finished keyframe with its current pose ([`KeyframeDatabase`]), which the pose
 //! graph moves. No threads, no I/O.
 
+mod appearance;
 mod database;
 mod keyframe;
 
+pub use appearance::Thumbnail;
 pub use database::{KeyframeDatabase, StoredKeyframe};
 pub use keyframe::{Keyframe, ParentEdge};

@@ -328,6 +328,13 @@ impl Synthesizer {
         if r.kinect_depth.enabled {
             frame.depth = kinect_depth(&frame.depth, &r.kinect_depth, noise_seed);
         }
+        let t = self.timestamp(index);
+        if r.blackout_secs > 0.0
+            && t >= r.blackout_start_secs
+            && t < r.blackout_start_secs + r.blackout_secs
+        {
+            frame.rgb.pixels_mut().for_each(|p| p.0 = [0, 0, 0]);
+        }
         frame
     }
 
@@ -382,7 +389,7 @@ impl Synthesizer {
 }
 
 /// The named suite shipped in `configs/synth/`, embedded so the binary works anywhere.
-pub const PRESETS: [(&str, &str); 11] = [
+pub const PRESETS: [(&str, &str); 12] = [
     (
         "office0",
         include_str!("../../../configs/synth/office0.toml"),
@@ -421,6 +428,10 @@ pub const PRESETS: [(&str, &str); 11] = [
     ),
     ("loop", include_str!("../../../configs/synth/loop.toml")),
     ("rpy", include_str!("../../../configs/synth/rpy.toml")),
+    (
+        "relocalise",
+        include_str!("../../../configs/synth/relocalise.toml"),
+    ),
 ];
 
 /// Real TUM ground-truth trajectories (CC BY 4.0) that `replay` presets may name.

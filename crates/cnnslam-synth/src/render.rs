@@ -50,6 +50,10 @@ pub struct RenderConfig {
     pub jpeg_quality: u8,
     /// Depth as a Kinect-like sensor measures it instead of exact.
     pub kinect_depth: KinectDepth,
+    /// The colour images of the frames from this time (seconds) for `blackout_secs` are black,
+    /// as if the lens were covered (0 s: none); depth, labels and poses stay (relocalisation).
+    pub blackout_start_secs: f64,
+    pub blackout_secs: f64,
 }
 
 impl Default for RenderConfig {
@@ -68,6 +72,8 @@ impl Default for RenderConfig {
             lens_blur_px: 0.0,
             jpeg_quality: 0,
             kinect_depth: KinectDepth::default(),
+            blackout_start_secs: 0.0,
+            blackout_secs: 0.0,
         }
     }
 }

@@ -442,3 +442,20 @@ fn the_rpy_preset_turns_like_fr1_rpy() {
     assert!((45.0..65.0).contains(&mean), "{mean:.1}°/s");
     assert!(path < 1.0, "{path:.2} m");
 }
+
+/// The `relocalise` preset covers the lens from 4.0 s for 1 s: frames 120–149 (at 30 frames/s)
+/// are black, the frames either side are not, and depth and poses go on.
+#[test]
+fn a_blackout_blacks_out_exactly_its_frames() {
+    let mut config = cnnslam_synth::preset("relocalise").expect("preset");
+    config.width = Some(64);
+    config.height = Some(48);
+    config.render.supersample = false;
+    let s = cnnslam_synth::Synthesizer::new(config, None).expect("synth");
+    let black = |i: usize| s.render_frame(i).rgb.pixels().all(|p| p.0 == [0, 0, 0]);
+    assert!(!black(119));
+    assert!(black(120));
+    assert!(black(149));
+    assert!(!black(150));
+    assert!(s.render_frame(130).depth.pixels().any(|d| d.0[0] > 0.0));
+}

@@ -81,6 +81,14 @@ pub struct TrackingConfig {
     /// The recovery's starts turn the motion model's guess and the last pose by each of these
     /// angles (degrees) about 26 axes.
     pub recovery_rotations_deg: Vec<f64>,
+    /// After this many frames in a row without a trusted pose the track is lost: every frame is
+    /// then tried against up to `relocalise_candidates` keyframes (the current one, the newest,
+    /// then the most alike by appearance) from the wide set of starts, and tracking resumes on
+    /// the first alignment that passes the checks with its intensities correlating at least
+    /// `relocalise_correlation`.
+    pub relocalise_after: usize,
+    pub relocalise_candidates: usize,
+    pub relocalise_correlation: f64,
 }
 
 /// The pose graph (`[graph]`, ALGORITHM.md §5).

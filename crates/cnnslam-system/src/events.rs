@@ -41,6 +41,9 @@ pub struct FrameResult {
     pub residual: f64,
     /// Whether tracking passed the quality checks.
     pub ok: bool,
+    /// No pose could be trusted: the frame is lost (absent from the trajectory; its pose
+    /// fields hold the tracker's last guess, for diagnosis only).
+    pub lost: bool,
     pub keyframe_score: f64,
     /// Estimated brightness change from the keyframe, `I ≈ a · I_keyframe + b` (1, 0 unless
     /// affine brightness is estimated).
@@ -231,6 +234,7 @@ impl FrameResult {
             iterations: 0,
             residual: 0.0,
             ok: true,
+            lost: false,
             keyframe_score: 0.0,
             brightness_gain: 1.0,
             brightness_offset: 0.0,
@@ -262,6 +266,7 @@ impl FrameResult {
             iterations: r.iterations,
             residual: r.error,
             ok: r.ok,
+            lost: false,
             keyframe_score: score,
             brightness_gain: r.brightness.a,
             brightness_offset: r.brightness.b,

@@ -326,6 +326,7 @@ mod tests {
             parent: None,
             reference,
             exact_depth: true,
+            thumbnail: None,
         };
         StoredKeyframe {
             keyframe: Arc::new(keyframe),

@@ -25,7 +25,7 @@ use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::events::{Event, KeyframeDepth, KeyframeRecord, KeyframeTiming, Refinement};
 use crate::messages::{PredictedKeyframe, TrackedFrame};
-use cnnslam_map::{Keyframe, ParentEdge, StoredKeyframe};
+use cnnslam_map::{Keyframe, ParentEdge, StoredKeyframe, Thumbnail};
 use image::RgbImage;
 
 /// The keyframe being refined.
@@ -485,6 +485,7 @@ fn keyframe_from(
         parent: meta.parent,
         reference,
         exact_depth: meta.exact_depth,
+        thumbnail: Thumbnail::of(pyramid),
     }
 }
 

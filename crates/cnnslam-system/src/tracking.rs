@@ -22,7 +22,7 @@ use crate::keyframe::keyframe_score;
 use crate::messages::{KeyframeRequest, PoseUpdate, TrackedFrame};
 use crate::motion::MotionModel;
 use crate::track_frame::{FrameTracker, Tracked};
-use cnnslam_map::{Keyframe, ParentEdge};
+use cnnslam_map::{Keyframe, ParentEdge, Thumbnail};
 
 /// The channels of the tracking thread.
 pub struct TrackingChannels {
@@ -52,6 +52,10 @@ pub struct TrackingCounts {
     /// they never become keyframes, and those before the first keyframe are not tracked.
     pub frames_without_depth: usize,
     pub untracked_before_first_keyframe: usize,
+    /// Frames without a trusted pose (written as lost), and the times tracking was found
+    /// again against a keyframe after it had been lost.
+    pub lost_frames: usize,
+    pub relocalisations: usize,
 }
 
 /// What a tracked frame means for the keyframes.
@@ -95,6 +99,8 @@ struct Tracking<'a> {
     keyframe_inliers: Option<f64>,
     last_trusted: Option<TrustedFrame>,
     tracker: FrameTracker,
+    /// Frames in a row without a trusted pose.
+    untrusted_run: usize,
 }
 
 /// Runs until the frames run out; returns what it counted, or an error if a frame could not
@@ -122,6 +128,7 @@ pub fn run(
         keyframe_inliers: None,
         last_trusted: None,
         tracker: FrameTracker::new(MotionModel::default(), Brightness::default()),
+        untrusted_run: 0,
     };
     while let Ok(item) = t.channels.frames.recv() {
         t.process(item?)?;
@@ -334,7 +341,32 @@ impl Tracking<'_> {
                 (keyframe, tracked) = again;
             }
         }
+        let lost = self.untrusted_run >= self.config.tracking.relocalise_after;
+        if lost && self.relocalised(&tracked) {
+            // Found again where the motion model expected it (a blackout, not a jump).
+            self.counts.relocalisations += 1;
+        } else if lost {
+            // A lost track is found again only by an alignment that clears the stricter bar:
+            // after a jump, a frame can pass the usual checks at a wrong pose near the old one.
+            match self.relocalise(&pyramid, frame.timestamp) {
+                Some((found, again)) => {
+                    self.counts.relocalisations += 1;
+                    // The velocity from before the jump is meaningless now.
+                    self.tracker.motion = MotionModel::default();
+                    self.current = Some(Arc::clone(&found));
+                    self.keyframe_inliers = None;
+                    (keyframe, tracked) = (found, again);
+                }
+                None => tracked.result.good_ratio = 0.0,
+            }
+        }
         let trusted = tracked.trusted(self.config);
+        if trusted {
+            self.untrusted_run = 0;
+        } else {
+            self.untrusted_run += 1;
+            self.counts.lost_frames += 1;
+        }
         let mut decision = self.keyframe_decision(&keyframe, &tracked, self.keyframe_inliers);
         if trusted && decision.needed && self.pending.is_none() && self.config.keyframes.reuse {
             // Before a new keyframe, an old one that sees this view better (the camera came
@@ -361,14 +393,16 @@ impl Tracking<'_> {
             self.keyframe_inliers = Some(result.inlier_ratio);
         }
         let world_from_frame = decision.world_from_frame;
-        self.emit(FrameResult::tracked(
+        let mut reported = FrameResult::tracked(
             &frame,
             keyframe.id,
             world_from_frame,
             result,
             decision.score,
             started.elapsed().as_secs_f64(),
-        ))?;
+        );
+        reported.lost = !trusted;
+        self.emit(reported)?;
         if !tracked.trusted(self.config) {
             return Ok(());
         }
@@ -426,6 +460,48 @@ impl Tracking<'_> {
             self.counts.recovered_by_fallback += 1;
         }
         Ok(Some((fresh, again)))
+    }
+
+    /// Whether `tracked` is good enough to end a lost track.
+    fn relocalised(&self, tracked: &Tracked) -> bool {
+        tracked.trusted(self.config)
+            && tracked.result.ok
+            && tracked.result.correlation >= self.config.tracking.relocalise_correlation
+    }
+
+    /// A lost track found again: the frame tried against the current keyframe, the newest
+    /// ones and those most alike by appearance (up to `relocalise_candidates`), each from the
+    /// motion model's prediction and from the keyframe's own pose with the wide set of starts;
+    /// the first that passes the checks and correlates at least `relocalise_correlation`.
+    fn relocalise(&self, pyramid: &Pyramid, timestamp: f64) -> Option<(Arc<Keyframe>, Tracked)> {
+        let t = &self.config.tracking;
+        let mut order: Vec<usize> = self.current.iter().map(|k| k.id).collect();
+        order.extend(self.store.keys().rev().take(2));
+        if let Some(thumbnail) = Thumbnail::of(pyramid) {
+            let mut alike: Vec<(f32, usize)> = self
+                .store
+                .values()
+                .filter_map(|k| Some((k.thumbnail.as_ref()?.similarity(&thumbnail), k.id)))
+                .collect();
+            alike.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            order.extend(alike.into_iter().map(|(_, id)| id));
+        }
+        let mut seen = BTreeSet::new();
+        order.retain(|id| seen.insert(*id));
+        let predicted = self.tracker.motion.predict(timestamp);
+        for id in order.into_iter().take(t.relocalise_candidates) {
+            let candidate = self.store.get(&id)?;
+            let at = self.pose_of(candidate);
+            for start in predicted.into_iter().chain([at]) {
+                let again = self
+                    .tracker
+                    .track_wide(candidate, at, pyramid, start, self.config);
+                if self.relocalised(&again) {
+                    return Some((Arc::clone(candidate), again));
+                }
+            }
+        }
+        None
     }
 
     /// The frame's world pose, its keyframe score and whether it needs a new keyframe: when

@@ -398,3 +398,58 @@ fn frames_end_on_their_keyframes_final_poses() {
         assert_eq!(f.world_from_camera, f.odometry);
     }
 }
+
+/// The camera is carried back to where the run began (the `loop` path's frames 0–64, then its
+/// frames 0–24 again): the motion model points the wrong way, the frames after the jump are
+/// lost (flagged, with no trusted pose) until relocalisation finds the first keyframe by
+/// appearance, and from there every frame is tracked and placed within 1 cm and 0.5° of the
+/// truth.
+#[test]
+fn a_lost_track_is_found_again_by_relocalisation() {
+    let mut seq = rendered_from(preset("loop").expect("preset"), 65);
+    let path: Vec<Frame> = seq.frames.by_ref().collect();
+    let frames: Vec<Frame> = path
+        .iter()
+        .cloned()
+        .chain(path.iter().take(25).cloned())
+        .enumerate()
+        .map(|(i, mut f)| {
+            f.index = i;
+            f.timestamp = i as f64 / 30.0;
+            f
+        })
+        .collect();
+    let truth: Vec<_> = frames
+        .iter()
+        .map(|f| f.world_from_camera.expect("pose"))
+        .collect();
+    seq.frames = frames.into_iter();
+    let out = lock_step(seq, &SlamConfig::defaults().expect("defaults"));
+    let t = out.tracking;
+    eprintln!("{t:?}");
+    assert!(t.relocalisations >= 1, "{t:?}");
+    let lost: Vec<usize> = out
+        .frames
+        .iter()
+        .filter(|f| f.lost)
+        .map(|f| f.index)
+        .collect();
+    assert!(
+        !lost.is_empty() && lost.iter().all(|&i| i >= 65),
+        "lost: {lost:?}"
+    );
+    assert_eq!(t.lost_frames, lost.len());
+    let found = lost.last().copied().unwrap_or(0) + 1;
+    assert!(found <= 65 + 10, "found again only at frame {found}");
+    let origin = truth[0] * out.frames[0].world_from_camera.inverse();
+    for f in out.frames.iter().filter(|f| !f.lost) {
+        let error = truth[f.index].inverse() * origin * f.world_from_camera;
+        assert!(
+            error.translation.vector.norm() < 0.01 && error.rotation.angle().to_degrees() < 0.5,
+            "frame {}: {:.1} mm, {:.2}°",
+            f.index,
+            1e3 * error.translation.vector.norm(),
+            error.rotation.angle().to_degrees()
+        );
+    }
+}

@@ -114,6 +114,10 @@ impl McapLog {
                 )?;
             }
         }
+        // A lost frame has no pose to send.
+        if f.lost {
+            return Ok(());
+        }
         let pose_msg = json!({
             "timestamp": time(f.timestamp), "frame_id": "world", "pose": pose(&f.world_from_camera),
         });

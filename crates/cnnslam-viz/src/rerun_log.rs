@@ -91,7 +91,8 @@ pub struct RerunLog {
     intrinsics: Option<Intrinsics>,
     ground_truth: Vec<(f64, Pose)>,
     /// Timestamp and pose of every frame so far, by index.
-    estimated: Vec<(f64, Pose)>,
+    /// (none for a lost frame)
+    estimated: Vec<Option<(f64, Pose)>>,
     path_logged: usize,
     ate_logged: usize,
     keyframe_poses: BTreeMap<usize, Pose>,
@@ -159,11 +160,13 @@ impl RerunLog {
     fn frame(&mut self, f: &FrameResult) -> Result<(), VizError> {
         self.set_time(f.index, f.timestamp);
         if self.estimated.len() <= f.index {
-            self.estimated
-                .resize(f.index + 1, (f.timestamp, f.world_from_camera));
+            self.estimated.resize(f.index + 1, None);
         }
-        self.estimated[f.index] = (f.timestamp, f.world_from_camera);
-        self.log("world/camera", &transform(&f.world_from_camera))?;
+        // A lost frame has no pose to show.
+        if !f.lost {
+            self.estimated[f.index] = Some((f.timestamp, f.world_from_camera));
+            self.log("world/camera", &transform(&f.world_from_camera))?;
+        }
         self.scalar("plots/tracking/residual", f.residual)?;
         self.scalar("plots/tracking/good_ratio", f.good_ratio)?;
         self.scalar("plots/tracking/good_share", f.good_share)?;
@@ -181,7 +184,12 @@ impl RerunLog {
 
     fn log_path(&mut self) -> Result<(), VizError> {
         self.path_logged = self.estimated.len();
-        let strip: Vec<[f32; 3]> = self.estimated.iter().map(|(_, p)| position(p)).collect();
+        let strip: Vec<[f32; 3]> = self
+            .estimated
+            .iter()
+            .flatten()
+            .map(|(_, p)| position(p))
+            .collect();
         self.log(
             "world/trajectory/estimated",
             &LineStrips3D::new([strip]).with_colors([Color::from_rgb(230, 60, 60)]),
@@ -191,7 +199,8 @@ impl RerunLog {
     /// The running ATE (SE(3)) and the ground truth aligned to the estimate so far.
     fn log_ate(&mut self) -> Result<(), VizError> {
         self.ate_logged = self.estimated.len();
-        let Ok(result) = ate(&self.ground_truth, &self.estimated, &AteOptions::default()) else {
+        let estimated: Vec<(f64, Pose)> = self.estimated.iter().flatten().copied().collect();
+        let Ok(result) = ate(&self.ground_truth, &estimated, &AteOptions::default()) else {
             return Ok(());
         };
         self.scalar("plots/ate/running_m", result.stats.rmse)?;
@@ -391,8 +400,14 @@ impl Backend for RerunLog {
     }
 
     fn finish(&mut self) -> Result<(), VizError> {
-        if let Some(&(t, _)) = self.estimated.last() {
-            self.set_time(self.estimated.len() - 1, t);
+        let last = self
+            .estimated
+            .iter()
+            .enumerate()
+            .rev()
+            .find_map(|(i, e)| Some((i, e.as_ref()?.0)));
+        if let Some((index, t)) = last {
+            self.set_time(index, t);
             self.log_path()?;
             if !self.ground_truth.is_empty() {
                 self.log_ate()?;
