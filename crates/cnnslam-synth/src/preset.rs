@@ -163,6 +163,7 @@ impl Synthesizer {
             PathKind::Rotation => trajectory::rotation(&size, frames, fps, t, &mut rng),
             PathKind::Loop => trajectory::closed_loop(&size, frames, t, &mut rng),
             PathKind::Rpy => trajectory::rpy(&size, frames, fps, t, &mut rng),
+            PathKind::Revisit => trajectory::revisit(&size, frames, t, &mut rng),
             PathKind::Replay => {
                 let stamped = replay.ok_or_else(|| {
                     SynthError::Trajectory("replay path without a trajectory".into())
@@ -389,7 +390,7 @@ impl Synthesizer {
 }
 
 /// The named suite shipped in `configs/synth/`, embedded so the binary works anywhere.
-pub const PRESETS: [(&str, &str); 12] = [
+pub const PRESETS: [(&str, &str); 13] = [
     (
         "office0",
         include_str!("../../../configs/synth/office0.toml"),
@@ -431,6 +432,10 @@ pub const PRESETS: [(&str, &str); 12] = [
     (
         "relocalise",
         include_str!("../../../configs/synth/relocalise.toml"),
+    ),
+    (
+        "revisit",
+        include_str!("../../../configs/synth/revisit.toml"),
     ),
 ];
 

@@ -22,6 +22,9 @@ pub enum PathKind {
     Loop,
     /// A hand-held camera turned about all three axes in turn, fast, as in TUM's fr1/rpy.
     Rpy,
+    /// A lap along the walls looking out at them, from facing a corner back to it: the start
+    /// is seen again only at the end (a loop closure after the whole path's drift).
+    Revisit,
 }
 
 /// Settings of a path.
@@ -268,6 +271,37 @@ pub fn closed_loop(
                 centre.y + 0.3 * half.y * (a + look_ahead).sin(),
                 config.height - 0.5,
             );
+            look_at(eye, target, 0.0)
+        })
+        .collect()
+}
+
+/// [`PathKind::Revisit`]: the camera walks once round the room on an ellipse at 0.6 of the
+/// free half-extents, looking out at the walls 30° ahead of its outward direction and 0.3 m
+/// down, starting (and ending, with the same pose) facing one of the room's corners.
+pub fn revisit(
+    room: &Vector3<f64>,
+    frames: usize,
+    config: &TrajectoryConfig,
+    rng: &mut impl Rng,
+) -> Vec<Pose> {
+    let (centre, half) = free_region(room, 1.1);
+    // Facing a corner at the start: the outward direction 30° short of a diagonal.
+    let corner = f64::from(rng.random_range(0u8..4));
+    let phase0 = std::f64::consts::FRAC_PI_4 + corner * std::f64::consts::FRAC_PI_2 - 0.5;
+    let n = frames.max(2) - 1;
+    (0..frames)
+        .map(|i| {
+            #[allow(clippy::cast_precision_loss)]
+            let f = i as f64 / n as f64;
+            let a = phase0 + TAU * f;
+            let z = config.height + 0.05 * (TAU * f * 3.0).sin();
+            let eye = Vector3::new(
+                centre.x + half.x * 0.6 * a.cos(),
+                centre.y + half.y * 0.6 * a.sin(),
+                z,
+            );
+            let target = eye + Vector3::new(1.5 * (a + 0.5).cos(), 1.5 * (a + 0.5).sin(), -0.3);
             look_at(eye, target, 0.0)
         })
         .collect()

@@ -105,6 +105,11 @@ pub struct GraphConfig {
     /// A candidate more than this many keyframes older than the new one closes a loop (its
     /// estimate is searched around with the recovery's rotated starts).
     pub loop_min_separation: usize,
+    /// Besides, up to `appearance_candidates` such old keyframes whose thumbnail correlates
+    /// with the new keyframe's at least `appearance_similarity` are tried as loop candidates
+    /// from the same pose (for drift too large for the search by pose).
+    pub appearance_candidates: usize,
+    pub appearance_similarity: f64,
     /// The two alignments of a pair (each keyframe's image against the other's depth) must
     /// agree within this rotation (degrees) and this translation (a share of the mean depth).
     pub max_disagreement_deg: f64,

@@ -173,7 +173,8 @@ impl Graph<'_> {
             };
             edges.extend(kind);
         }
-        for candidate in self.candidates(id, pose) {
+        let near = self.candidates(id, pose);
+        for candidate in near.iter().copied() {
             let Some(at) = self.database.pose(candidate) else {
                 continue;
             };
@@ -190,7 +191,43 @@ impl Graph<'_> {
                 None => rejected += 1,
             }
         }
+        // Drift may have moved a revisited place out of reach of the search by pose: old
+        // keyframes that look alike are tried as if seen from the same pose.
+        for candidate in self.look_alikes(id, &near) {
+            match self.measure(candidate, id, Pose::identity(), true) {
+                Some(m) => edges.extend(self.add(candidate, id, m, EdgeKind::Loop)),
+                None => rejected += 1,
+            }
+        }
         (edges, rejected)
+    }
+
+    /// Keyframes more than `loop_min_separation` older than `id`, not among `near`, whose
+    /// thumbnails correlate with its own at least `appearance_similarity`: the best
+    /// `appearance_candidates`, most alike first.
+    fn look_alikes(&self, id: usize, near: &[usize]) -> Vec<usize> {
+        let settings = self.settings();
+        let Some(own) = self
+            .database
+            .get(id)
+            .and_then(|s| s.keyframe.thumbnail.clone())
+        else {
+            return Vec::new();
+        };
+        let mut alike: Vec<(f32, usize)> = self
+            .database
+            .iter()
+            .map(|(s, _)| &s.keyframe)
+            .filter(|k| k.id + settings.loop_min_separation < id && !near.contains(&k.id))
+            .filter_map(|k| Some((k.thumbnail.as_ref()?.similarity(&own), k.id)))
+            .filter(|&(similarity, _)| f64::from(similarity) >= settings.appearance_similarity)
+            .collect();
+        alike.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        alike
+            .into_iter()
+            .take(settings.appearance_candidates)
+            .map(|(_, id)| id)
+            .collect()
     }
 
     /// [`measure`] between keyframes `a` and `b` of the database.
