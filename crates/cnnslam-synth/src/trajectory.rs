@@ -252,26 +252,33 @@ pub fn closed_loop(
     let (centre, half) = free_region(room, 1.1);
     let phase0 = rng.random_range(0.0..TAU);
     let look_ahead = rng.random_range(0.4..0.9);
+    lap(frames, phase0, |a, f| {
+        // Height wobble that is periodic over the lap, so that the loop closes exactly.
+        let z = config.height + 0.05 * (TAU * f * 2.0).sin();
+        let eye = Vector3::new(
+            centre.x + half.x * 0.7 * a.cos(),
+            centre.y + half.y * 0.7 * a.sin(),
+            z,
+        );
+        // The target runs ahead of the camera on a small circle about the centre.
+        let target = Vector3::new(
+            centre.x + 0.3 * half.x * (a + look_ahead).cos(),
+            centre.y + 0.3 * half.y * (a + look_ahead).sin(),
+            config.height - 0.5,
+        );
+        look_at(eye, target, 0.0)
+    })
+}
+
+/// One lap of `frames` poses, `pose_at(angle, fraction)` at the angles `phase0 + 2π f` for
+/// fractions `f` from 0 to 1 (the last pose at the first's angle).
+fn lap(frames: usize, phase0: f64, pose_at: impl Fn(f64, f64) -> Pose) -> Vec<Pose> {
     let n = frames.max(2) - 1;
     (0..frames)
         .map(|i| {
             #[allow(clippy::cast_precision_loss)]
             let f = i as f64 / n as f64;
-            let a = phase0 + TAU * f;
-            // Height wobble that is periodic over the lap, so that the loop closes exactly.
-            let z = config.height + 0.05 * (TAU * f * 2.0).sin();
-            let eye = Vector3::new(
-                centre.x + half.x * 0.7 * a.cos(),
-                centre.y + half.y * 0.7 * a.sin(),
-                z,
-            );
-            // The target runs ahead of the camera on a small circle about the centre.
-            let target = Vector3::new(
-                centre.x + 0.3 * half.x * (a + look_ahead).cos(),
-                centre.y + 0.3 * half.y * (a + look_ahead).sin(),
-                config.height - 0.5,
-            );
-            look_at(eye, target, 0.0)
+            pose_at(phase0 + TAU * f, f)
         })
         .collect()
 }
@@ -289,22 +296,16 @@ pub fn revisit(
     // Facing a corner at the start: the outward direction 30° short of a diagonal.
     let corner = f64::from(rng.random_range(0u8..4));
     let phase0 = std::f64::consts::FRAC_PI_4 + corner * std::f64::consts::FRAC_PI_2 - 0.5;
-    let n = frames.max(2) - 1;
-    (0..frames)
-        .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
-            let f = i as f64 / n as f64;
-            let a = phase0 + TAU * f;
-            let z = config.height + 0.05 * (TAU * f * 3.0).sin();
-            let eye = Vector3::new(
-                centre.x + half.x * 0.6 * a.cos(),
-                centre.y + half.y * 0.6 * a.sin(),
-                z,
-            );
-            let target = eye + Vector3::new(1.5 * (a + 0.5).cos(), 1.5 * (a + 0.5).sin(), -0.3);
-            look_at(eye, target, 0.0)
-        })
-        .collect()
+    lap(frames, phase0, |a, f| {
+        let z = config.height + 0.05 * (TAU * f * 3.0).sin();
+        let eye = Vector3::new(
+            centre.x + half.x * 0.6 * a.cos(),
+            centre.y + half.y * 0.6 * a.sin(),
+            z,
+        );
+        let target = eye + Vector3::new(1.5 * (a + 0.5).cos(), 1.5 * (a + 0.5).sin(), -0.3);
+        look_at(eye, target, 0.0)
+    })
 }
 
 /// Interpolates a stamped trajectory at time `t` (linear in translation, slerp in rotation);
