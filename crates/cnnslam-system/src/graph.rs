@@ -371,9 +371,11 @@ mod tests {
         }
     }
 
-    /// Two keyframes of the same view, from a guess 5 cm and 3° off: the two-way alignment
-    /// measures their true relative pose. A keyframe of another part of the room, claimed to be
-    /// where the first is (a wrong loop candidate), is refused even with the wide search.
+    /// Two keyframes of the same view, from a guess 5 cm and 3° off and from the same pose (as a
+    /// candidate found by appearance is tried): the two-way alignment measures their true
+    /// relative pose, and their thumbnails clear the appearance bar. A keyframe of another part
+    /// of the room, claimed to be where the first is (a wrong loop candidate), is refused even
+    /// with the wide search, and its thumbnail does not clear the bar.
     #[test]
     fn two_way_alignment_measures_true_pairs_and_refuses_wrong_ones() {
         let config = SlamConfig::defaults().expect("defaults");
@@ -404,5 +406,24 @@ mod tests {
                 "a wrong candidate was accepted (wide {wide})"
             );
         }
+        // A candidate found by appearance is aligned from the same pose.
+        let alike = measure(&config, &a, &b, Pose::identity(), true).expect("from the same pose");
+        let error = alike.a_from_b.inverse() * truth;
+        assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
+        let thumbnail =
+            |k: &StoredKeyframe| cnnslam_map::Thumbnail::of(&k.pyramid).expect("thumbnail");
+        let (ta, tb, tf) = (thumbnail(&a), thumbnail(&b), thumbnail(&far));
+        // 0.94 and 0.67 (the shipped bar is 0.8).
+        let bar = config.graph.appearance_similarity;
+        assert!(
+            f64::from(ta.similarity(&tb)) > bar,
+            "{}",
+            ta.similarity(&tb)
+        );
+        assert!(
+            f64::from(ta.similarity(&tf)) < bar,
+            "{}",
+            ta.similarity(&tf)
+        );
     }
 }
