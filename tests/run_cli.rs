@@ -39,10 +39,35 @@ fn tracks_a_synthetic_sequence_within_a_centimetre() {
     }
     let tracking = fs::read_to_string(out.join("tracking.txt")).expect("tracking.txt");
     assert_eq!(tracking.lines().filter(|l| !l.starts_with('#')).count(), 90);
+    // The pose graph holds every keyframe with an edge to its parent; the first estimates are
+    // kept beside the final trajectory, frame for frame.
+    let graph = &report["graph"];
+    assert_eq!(graph["keyframes"].as_u64(), Some(keyframes.len() as u64));
+    assert!(
+        graph["edges"].as_u64() >= Some(keyframes.len() as u64 - 1),
+        "{graph}"
+    );
+    assert_eq!(report["tracking"]["lost_frames"].as_u64(), Some(0));
+    let odometry = fs::read_to_string(out.join("trajectory_odometry.txt")).expect("odometry");
+    assert_eq!(odometry.lines().filter(|l| !l.starts_with('#')).count(), 90);
     // Evaluating the run folder gives the same ATE.
     let (ok, stdout, err) = cnnslam(&["eval", "--dataset", s(&data), "--run", s(&out)]);
     assert!(ok, "{err}");
     assert!(stdout.contains(&format!("rmse      {ate:.6}")), "{stdout}");
+    // Without the graph: no graph in run.json, no second trajectory.
+    let plain = tmp.path().join("plain");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&plain),
+        "--quiet",
+        "--no-graph",
+    ]);
+    assert!(ok, "{err}");
+    assert!(json(&plain.join("run.json")).get("graph").is_none());
+    assert!(!plain.join("trajectory_odometry.txt").exists());
 }
 
 /// Lock-step is the default: a run with `--deterministic` and one without any mode flag write
