@@ -308,12 +308,15 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     }
 
     // Lost frames have no pose: they are left out, as evo and the TUM tools expect.
-    let trajectory: Vec<(f64, Pose)> = output
-        .frames
-        .iter()
-        .filter(|f| !f.lost)
-        .map(|f| (f.timestamp, f.world_from_camera))
-        .collect();
+    let poses = |pose: fn(&cnnslam_system::FrameResult) -> Pose| -> Vec<(f64, Pose)> {
+        output
+            .frames
+            .iter()
+            .filter(|f| !f.lost)
+            .map(|f| (f.timestamp, pose(f)))
+            .collect()
+    };
+    let trajectory = poses(|f| f.world_from_camera);
     let header = format!(
         "cnnslam run on {} ({} frames, depth {})\nestimated trajectory (camera-to-world)",
         info.root.display(),
@@ -322,12 +325,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     );
     write_trajectory(&args.out.join("trajectory.txt"), &trajectory, &header)?;
     if output.graph.is_some() {
-        let odometry: Vec<(f64, Pose)> = output
-            .frames
-            .iter()
-            .filter(|f| !f.lost)
-            .map(|f| (f.timestamp, f.odometry))
-            .collect();
+        let odometry = poses(|f| f.odometry);
         write_trajectory(
             &args.out.join("trajectory_odometry.txt"),
             &odometry,

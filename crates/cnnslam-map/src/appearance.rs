@@ -5,6 +5,8 @@
 
 use cnnslam_tracking::{Plane, Pyramid};
 
+use crate::keyframe::Keyframe;
+
 /// The width the thumbnail is taken at (the pyramid level closest to it).
 const WIDTH: usize = 40;
 
@@ -60,6 +62,20 @@ impl Thumbnail {
             .map(|(a, b)| a * b)
             .sum()
     }
+}
+
+/// `keyframes` that have a thumbnail, with how much they look like `thumbnail`, most alike first
+/// (equal ones by id): `(similarity, id)`.
+pub fn most_alike<'a>(
+    thumbnail: &Thumbnail,
+    keyframes: impl IntoIterator<Item = &'a Keyframe>,
+) -> Vec<(f32, usize)> {
+    let mut alike: Vec<(f32, usize)> = keyframes
+        .into_iter()
+        .filter_map(|k| Some((k.thumbnail.as_ref()?.similarity(thumbnail), k.id)))
+        .collect();
+    alike.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    alike
 }
 
 /// The mean of each pixel's 3 × 3 neighbourhood (clamped at the borders).

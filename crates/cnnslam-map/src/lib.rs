@@ -6,6 +6,6 @@ mod appearance;
 mod database;
 mod keyframe;
 
-pub use appearance::Thumbnail;
+pub use appearance::{most_alike, Thumbnail};
 pub use database::{KeyframeDatabase, StoredKeyframe};
 pub use keyframe::{Keyframe, ParentEdge};

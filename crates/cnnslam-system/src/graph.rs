@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::Pose;
-use cnnslam_map::{KeyframeDatabase, StoredKeyframe};
+use cnnslam_map::{most_alike, KeyframeDatabase, StoredKeyframe};
 use cnnslam_posegraph::{optimise, Edge, PoseGraph};
 use cnnslam_tracking::{rotated_starts, track_from_starts, Brightness, TrackResult};
 use crossbeam_channel::{Receiver, Sender};
@@ -22,7 +22,7 @@ use serde::Serialize;
 use crate::config::{GraphConfig, SlamConfig};
 use crate::error::SystemError;
 use crate::events::{EdgeKind, EdgeRecord, Event, GraphReport};
-use crate::keyframe::keyframe_score;
+use crate::keyframe::predicted_score;
 use crate::messages::PoseUpdate;
 
 /// The channels of the graph thread.
@@ -40,7 +40,8 @@ pub struct GraphSummary {
     /// Candidates aligned both ways and refused.
     pub rejected_candidates: usize,
     pub optimisations: usize,
-    pub optimise_secs: f64,
+    /// Seconds spent on the finished keyframes: the two-way alignments and the optimisations.
+    pub busy_secs: f64,
     /// The final `world_from_keyframe` by id.
     #[serde(skip)]
     pub poses: BTreeMap<usize, Pose>,
@@ -65,9 +66,8 @@ struct Graph<'a> {
     config: &'a SlamConfig,
     database: KeyframeDatabase,
     graph: PoseGraph,
-    /// The graph's node of each keyframe id, and the id of each node.
+    /// The graph's node of each keyframe id.
     node_of: BTreeMap<usize, usize>,
-    ids: Vec<usize>,
     summary: GraphSummary,
     channels: GraphChannels,
 }
@@ -79,7 +79,6 @@ pub fn run(config: &SlamConfig, channels: GraphChannels) -> Result<GraphSummary,
         database: KeyframeDatabase::new(),
         graph: PoseGraph::new(),
         node_of: BTreeMap::new(),
-        ids: Vec::new(),
         summary: GraphSummary::default(),
         channels,
     };
@@ -114,7 +113,6 @@ impl Graph<'_> {
             self.graph.fix(node);
         }
         self.node_of.insert(id, node);
-        self.ids.push(id);
         self.database.insert(stored, pose);
 
         let (edges, rejected) = self.add_edges(id, pose);
@@ -128,7 +126,7 @@ impl Graph<'_> {
             }
         }
         let secs = started.elapsed().as_secs_f64();
-        self.summary.optimise_secs += secs;
+        self.summary.busy_secs += secs;
         self.summary.rejected_candidates += rejected;
         self.summary.edges.extend(edges.iter().cloned());
         let poses = self.database.poses().clone();
@@ -210,21 +208,18 @@ impl Graph<'_> {
         let Some(own) = self
             .database
             .get(id)
-            .and_then(|s| s.keyframe.thumbnail.clone())
+            .and_then(|s| s.keyframe.thumbnail.as_ref())
         else {
             return Vec::new();
         };
-        let mut alike: Vec<(f32, usize)> = self
+        let old = self
             .database
             .iter()
-            .map(|(s, _)| &s.keyframe)
-            .filter(|k| k.id + settings.loop_min_separation < id && !near.contains(&k.id))
-            .filter_map(|k| Some((k.thumbnail.as_ref()?.similarity(&own), k.id)))
-            .filter(|&(similarity, _)| f64::from(similarity) >= settings.appearance_similarity)
-            .collect();
-        alike.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        alike
+            .map(|(s, _)| s.keyframe.as_ref())
+            .filter(|k| k.id + settings.loop_min_separation < id && !near.contains(&k.id));
+        most_alike(own, old)
             .into_iter()
+            .filter(|&(similarity, _)| f64::from(similarity) >= settings.appearance_similarity)
             .take(settings.appearance_candidates)
             .map(|(_, id)| id)
             .collect()
@@ -267,18 +262,13 @@ impl Graph<'_> {
             .iter()
             .filter(|(s, _)| s.keyframe.id != id && Some(s.keyframe.id) != parent)
             .filter_map(|(s, at)| {
-                let reference = &s.keyframe.reference;
-                let widths: Vec<usize> = s.pyramid.levels.iter().map(|l| l.image.width).collect();
-                let (_, level) = self.config.tracker.tracked_levels(&widths);
-                let k = &s.pyramid.levels.get(level)?.intrinsics;
                 let frame_from_keyframe = pose.inverse() * at;
-                let usage = reference.visible_share(level, k, &frame_from_keyframe);
-                let score = keyframe_score(
-                    &frame_from_keyframe.inverse(),
-                    reference.mean_inverse_depth,
-                    usage,
-                    &self.config.keyframes,
-                );
+                let score = predicted_score(
+                    &s.keyframe.reference,
+                    &s.pyramid,
+                    &frame_from_keyframe,
+                    self.config,
+                )?;
                 (score < settings.max_candidate_score).then_some((score, s.keyframe.id))
             })
             .collect();

@@ -1,8 +1,9 @@
 //! The criterion that makes keyframes (ALGORITHM.md §3).
 
 use cnnslam_core::Pose;
+use cnnslam_tracking::{KeyframeReference, Pyramid};
 
-use crate::config::KeyframeConfig;
+use crate::config::{KeyframeConfig, SlamConfig};
 
 /// LSD-SLAM's keyframe score (ALGORITHM.md §3):
 ///
@@ -21,6 +22,30 @@ pub fn keyframe_score(
 ) -> f64 {
     let d = keyframe_from_frame.translation.vector.norm() * mean_inverse_depth;
     (config.distance_weight * d).powi(2) + (config.usage_weight * (1.0 - usage)).powi(2)
+}
+
+/// The keyframe score a camera at `frame_from_keyframe` would have against the keyframe of
+/// `reference`, its usage predicted from the share of the keyframe's points in view at the
+/// coarsest tracked level of `pyramid` (an image of the same camera): how keyframe reuse and the
+/// pose graph's candidates rank old keyframes without tracking against each. `None` when the
+/// pyramid lacks that level.
+#[must_use]
+pub fn predicted_score(
+    reference: &KeyframeReference,
+    pyramid: &Pyramid,
+    frame_from_keyframe: &Pose,
+    config: &SlamConfig,
+) -> Option<f64> {
+    let widths: Vec<usize> = pyramid.levels.iter().map(|l| l.image.width).collect();
+    let (_, level) = config.tracker.tracked_levels(&widths);
+    let k = &pyramid.levels.get(level)?.intrinsics;
+    let usage = reference.visible_share(level, k, frame_from_keyframe);
+    Some(keyframe_score(
+        &frame_from_keyframe.inverse(),
+        reference.mean_inverse_depth,
+        usage,
+        &config.keyframes,
+    ))
 }
 
 #[cfg(test)]

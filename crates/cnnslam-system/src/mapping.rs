@@ -232,6 +232,7 @@ impl Mapping<'_> {
                 world_from_keyframe: request.world_from_frame,
                 parent: request.parent,
                 exact_depth: prediction.exact_inverse_depth_sigma.is_some(),
+                thumbnail: Thumbnail::of(&request.pyramid),
             },
             &request.pyramid,
             &smoothed,
@@ -453,6 +454,8 @@ struct KeyframeMeta {
     world_from_keyframe: Pose,
     parent: Option<ParentEdge>,
     exact_depth: bool,
+    /// Made once from the keyframe's image, which refinement does not change.
+    thumbnail: Option<Thumbnail>,
 }
 
 /// The current keyframe again, its tracking points made from its depth as it is now.
@@ -465,6 +468,7 @@ fn rebuilt(config: &SlamConfig, c: &Current) -> Arc<Keyframe> {
         world_from_keyframe: k.world_from_keyframe,
         parent: k.parent,
         exact_depth: k.exact_depth,
+        thumbnail: k.thumbnail.clone(),
     };
     Arc::new(keyframe_from(config, meta, &c.pyramid, &c.smoothed))
 }
@@ -485,7 +489,7 @@ fn keyframe_from(
         parent: meta.parent,
         reference,
         exact_depth: meta.exact_depth,
-        thumbnail: Thumbnail::of(pyramid),
+        thumbnail: meta.thumbnail,
     }
 }
 

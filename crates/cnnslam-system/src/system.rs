@@ -240,7 +240,7 @@ pub fn run(
         track_ms_max: 1e3 * frames.iter().map(|f| f.track_secs).fold(0.0, f64::max),
         graph_ms_mean: graph
             .as_ref()
-            .map_or(0.0, |g| 1e3 * g.optimise_secs / g.keyframes.max(1) as f64),
+            .map_or(0.0, |g| 1e3 * g.busy_secs / g.keyframes.max(1) as f64),
         graph_optimisations: graph.as_ref().map_or(0, |g| g.optimisations),
         keyframe_ms_mean: mean_ms(&times.keyframe),
         predict_ms_mean: mean_ms(&times.prediction),

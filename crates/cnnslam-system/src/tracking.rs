@@ -18,11 +18,11 @@ use serde::Serialize;
 use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::events::{Event, FrameResult};
-use crate::keyframe::keyframe_score;
+use crate::keyframe::{keyframe_score, predicted_score};
 use crate::messages::{KeyframeRequest, PoseUpdate, TrackedFrame};
 use crate::motion::MotionModel;
 use crate::track_frame::{FrameTracker, Tracked};
-use cnnslam_map::{Keyframe, ParentEdge, Thumbnail};
+use cnnslam_map::{most_alike, Keyframe, ParentEdge, Thumbnail};
 
 /// The channels of the tracking thread.
 pub struct TrackingChannels {
@@ -478,12 +478,7 @@ impl Tracking<'_> {
         let mut order: Vec<usize> = self.current.iter().map(|k| k.id).collect();
         order.extend(self.store.keys().rev().take(2));
         if let Some(thumbnail) = Thumbnail::of(pyramid) {
-            let mut alike: Vec<(f32, usize)> = self
-                .store
-                .values()
-                .filter_map(|k| Some((k.thumbnail.as_ref()?.similarity(&thumbnail), k.id)))
-                .collect();
-            alike.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            let alike = most_alike(&thumbnail, self.store.values().map(AsRef::as_ref));
             order.extend(alike.into_iter().map(|(_, id)| id));
         }
         let mut seen = BTreeSet::new();
@@ -559,23 +554,15 @@ impl Tracking<'_> {
         pyramid: &Pyramid,
         world_from_frame: Pose,
     ) -> Option<(Arc<Keyframe>, Tracked)> {
-        let widths: Vec<usize> = pyramid.levels.iter().map(|l| l.image.width).collect();
-        let (_, level) = self.config.tracker.tracked_levels(&widths);
-        let k = &pyramid.levels.get(level)?.intrinsics;
         let (score, best) = self
             .store
             .values()
             .filter(|old| old.id != current.id)
-            .map(|old| {
+            .filter_map(|old| {
                 let frame_from_keyframe = world_from_frame.inverse() * self.pose_of(old);
-                let usage = old.reference.visible_share(level, k, &frame_from_keyframe);
-                let score = keyframe_score(
-                    &frame_from_keyframe.inverse(),
-                    old.reference.mean_inverse_depth,
-                    usage,
-                    &self.config.keyframes,
-                );
-                (score, old)
+                let score =
+                    predicted_score(&old.reference, pyramid, &frame_from_keyframe, self.config)?;
+                Some((score, old))
             })
             .min_by(|a, b| a.0.total_cmp(&b.0))?;
         if score > self.config.keyframes.reuse_ratio * self.threshold(best) {

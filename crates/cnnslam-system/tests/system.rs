@@ -82,6 +82,26 @@ fn lock_step(seq: Rendered, config: &SlamConfig) -> cnnslam_system::RunOutput {
     .expect("run")
 }
 
+/// `seq` made to deliver `frames`, numbered and stamped afresh at 30 frames/s (a sequence
+/// with a cut in it); their true poses.
+fn resequenced(seq: &mut Rendered, frames: Vec<Frame>) -> Vec<cnnslam_core::Pose> {
+    let frames: Vec<Frame> = frames
+        .into_iter()
+        .enumerate()
+        .map(|(i, mut f)| {
+            f.index = i;
+            f.timestamp = i as f64 / 30.0;
+            f
+        })
+        .collect();
+    let truth = frames
+        .iter()
+        .map(|f| f.world_from_camera.expect("pose"))
+        .collect();
+    seq.frames = frames.into_iter();
+    truth
+}
+
 fn depth() -> Box<GroundTruth> {
     Box::new(GroundTruth {
         inverse_depth_sigma: 0.001,
@@ -301,22 +321,12 @@ fn a_fading_match_makes_a_keyframe() {
 #[test]
 fn a_jump_in_the_sequence_is_recovered() {
     let mut seq = rendered_from(preset("rotation").expect("preset"), 30);
-    let frames: Vec<Frame> = seq
+    let kept: Vec<Frame> = seq
         .frames
         .by_ref()
         .filter(|f| !(10..17).contains(&f.index))
-        .enumerate()
-        .map(|(i, mut f)| {
-            f.index = i;
-            f.timestamp = i as f64 / 30.0;
-            f
-        })
         .collect();
-    let truth: Vec<_> = frames
-        .iter()
-        .map(|f| f.world_from_camera.expect("pose"))
-        .collect();
-    seq.frames = frames.into_iter();
+    let truth = resequenced(&mut seq, kept);
     let out = lock_step(seq, &SlamConfig::defaults().expect("defaults"));
     let t = out.tracking;
     eprintln!("{t:?}");
@@ -408,22 +418,9 @@ fn frames_end_on_their_keyframes_final_poses() {
 fn a_lost_track_is_found_again_by_relocalisation() {
     let mut seq = rendered_from(preset("loop").expect("preset"), 65);
     let path: Vec<Frame> = seq.frames.by_ref().collect();
-    let frames: Vec<Frame> = path
-        .iter()
-        .cloned()
-        .chain(path.iter().take(25).cloned())
-        .enumerate()
-        .map(|(i, mut f)| {
-            f.index = i;
-            f.timestamp = i as f64 / 30.0;
-            f
-        })
-        .collect();
-    let truth: Vec<_> = frames
-        .iter()
-        .map(|f| f.world_from_camera.expect("pose"))
-        .collect();
-    seq.frames = frames.into_iter();
+    let again = path.iter().take(25).cloned();
+    let frames: Vec<Frame> = path.iter().cloned().chain(again).collect();
+    let truth = resequenced(&mut seq, frames);
     let out = lock_step(seq, &SlamConfig::defaults().expect("defaults"));
     let t = out.tracking;
     eprintln!("{t:?}");
