@@ -136,6 +136,8 @@ struct RunReport<'a> {
 /// `run.json`'s `graph`: sizes, edges by kind, the loop closures with both keyframes' stamps.
 #[derive(Serialize)]
 struct GraphJson<'a> {
+    /// `"SE(3)"`, or `"Sim(3)"` where depth has no metric scale (`--no-cnn`).
+    group: &'static str,
     keyframes: usize,
     edges: usize,
     parent_edges: usize,
@@ -145,12 +147,24 @@ struct GraphJson<'a> {
     rejected_candidates: usize,
     optimisations: usize,
     loop_closures: Vec<&'a cnnslam_system::EdgeRecord>,
+    /// Sim(3) only: the smallest and largest final scale of a keyframe's depth units.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    scale_range: Option<[f64; 2]>,
 }
 
 impl<'a> From<&'a cnnslam_system::GraphSummary> for GraphJson<'a> {
     fn from(g: &'a cnnslam_system::GraphSummary) -> Self {
         use cnnslam_system::EdgeKind;
+        let scales = g.scales.values().copied();
+        let scale_range = (!g.scales.is_empty()).then(|| {
+            [
+                scales.clone().fold(f64::INFINITY, f64::min),
+                scales.fold(0.0, f64::max),
+            ]
+        });
         Self {
+            group: g.group,
+            scale_range,
             keyframes: g.keyframes,
             edges: g.edges.len(),
             parent_edges: g.count(EdgeKind::Parent),

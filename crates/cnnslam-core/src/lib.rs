@@ -13,6 +13,7 @@ mod cameras;
 mod classes;
 mod frame;
 pub mod se3;
+pub mod sim3;
 mod undistort;
 
 pub use association::{associate, associate_nearest, Match};
@@ -20,4 +21,5 @@ pub use camera::{Calibration, Distortion, Intrinsics};
 pub use cameras::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use classes::{SemanticClass, LABEL_NONE};
 pub use frame::{DepthImage, Frame, LabelImage, Pose};
+pub use sim3::Sim3;
 pub use undistort::UndistortMap;

@@ -1,9 +1,12 @@
 //! Every finished keyframe, by id, with its current pose.
+//!
+//! A pose is a similarity ([`Sim3`]): scale 1 where keyframe depth is metric, the keyframe's
+//! depth units in world units where it is not (the stereo-only baseline's Sim(3) graph).
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use cnnslam_core::Pose;
+use cnnslam_core::{Pose, Sim3};
 use cnnslam_tracking::Pyramid;
 
 use crate::keyframe::Keyframe;
@@ -20,7 +23,7 @@ pub struct StoredKeyframe {
 #[derive(Debug, Default)]
 pub struct KeyframeDatabase {
     keyframes: BTreeMap<usize, Arc<StoredKeyframe>>,
-    poses: BTreeMap<usize, Pose>,
+    poses: BTreeMap<usize, Sim3>,
 }
 
 impl KeyframeDatabase {
@@ -30,7 +33,7 @@ impl KeyframeDatabase {
     }
 
     /// Adds (or replaces) a keyframe at `pose`.
-    pub fn insert(&mut self, stored: StoredKeyframe, pose: Pose) {
+    pub fn insert(&mut self, stored: StoredKeyframe, pose: Sim3) {
         let id = stored.keyframe.id;
         self.keyframes.insert(id, Arc::new(stored));
         self.poses.insert(id, pose);
@@ -42,12 +45,12 @@ impl KeyframeDatabase {
     }
 
     #[must_use]
-    pub fn pose(&self, id: usize) -> Option<Pose> {
+    pub fn pose(&self, id: usize) -> Option<Sim3> {
         self.poses.get(&id).copied()
     }
 
     /// Moves keyframe `id` (a pose-graph result); unknown ids are ignored.
-    pub fn set_pose(&mut self, id: usize, pose: Pose) {
+    pub fn set_pose(&mut self, id: usize, pose: Sim3) {
         if let Some(p) = self.poses.get_mut(&id) {
             *p = pose;
         }
@@ -64,7 +67,7 @@ impl KeyframeDatabase {
     }
 
     /// All keyframes in id order with their poses.
-    pub fn iter(&self) -> impl Iterator<Item = (&Arc<StoredKeyframe>, Pose)> {
+    pub fn iter(&self) -> impl Iterator<Item = (&Arc<StoredKeyframe>, Sim3)> {
         self.keyframes
             .iter()
             .filter_map(|(id, k)| self.poses.get(id).map(|p| (k, *p)))
@@ -72,7 +75,13 @@ impl KeyframeDatabase {
 
     /// The current poses by id.
     #[must_use]
-    pub fn poses(&self) -> &BTreeMap<usize, Pose> {
+    pub fn poses(&self) -> &BTreeMap<usize, Sim3> {
         &self.poses
+    }
+
+    /// The current poses' rigid parts by id: the cameras' poses (a camera has no scale).
+    #[must_use]
+    pub fn rigid_poses(&self) -> BTreeMap<usize, Pose> {
+        self.poses.iter().map(|(&id, p)| (id, p.rigid)).collect()
     }
 }

@@ -5,7 +5,9 @@
 mod appearance;
 mod database;
 mod keyframe;
+mod scale;
 
 pub use appearance::{most_alike, Thumbnail};
 pub use database::{KeyframeDatabase, StoredKeyframe};
 pub use keyframe::{Keyframe, ParentEdge};
+pub use scale::{relative_scale, ScaleMeasurement};

@@ -1,20 +1,27 @@
 //! The graph: keyframe poses as nodes, measured relative poses as edges.
 
-use cnnslam_core::Pose;
-use nalgebra::Matrix6;
+use cnnslam_core::{Pose, Sim3};
+use nalgebra::SMatrix;
 use thiserror::Error;
 
-/// A measured relative pose between two nodes.
+use crate::group::Group;
+
+/// A measured relative pose between two nodes, in the group `G` of `D` degrees of freedom.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Edge {
+pub struct GraphEdge<G, const D: usize> {
     pub from: usize,
     pub to: usize,
     /// `T_from⁻¹ · T_to`: the pose of `to` in `from`'s frame.
-    pub from_to: Pose,
-    /// The measurement's information (inverse covariance) in the tangent space `[ρ; ω]` at
-    /// the measurement: the Hessian of the alignment that made it.
-    pub information: Matrix6<f64>,
+    pub from_to: G,
+    /// The measurement's information (inverse covariance) in the tangent space (`[ρ; ω]`, and
+    /// `σ` in Sim(3)) at the measurement: the Hessian of the alignment that made it.
+    pub information: SMatrix<f64, D, D>,
 }
+
+/// An SE(3) edge.
+pub type Edge = GraphEdge<Pose, 6>;
+/// A Sim(3) edge.
+pub type SimEdge = GraphEdge<Sim3, 7>;
 
 /// What [`PoseGraph::add_edge`] refuses.
 #[derive(Debug, Error, PartialEq)]
@@ -34,21 +41,36 @@ pub enum GraphError {
 
 /// Keyframe poses (`world_from_keyframe`) and the edges between them; nodes are numbered in
 /// the order they were added.
-#[derive(Clone, Debug, Default)]
-pub struct PoseGraph {
-    pub(crate) poses: Vec<Pose>,
+#[derive(Clone, Debug)]
+pub struct Graph<G, const D: usize> {
+    pub(crate) poses: Vec<G>,
     pub(crate) fixed: Vec<bool>,
-    pub(crate) edges: Vec<Edge>,
+    pub(crate) edges: Vec<GraphEdge<G, D>>,
 }
 
-impl PoseGraph {
+/// A graph of SE(3) keyframe poses.
+pub type PoseGraph = Graph<Pose, 6>;
+/// A graph of Sim(3) keyframe poses.
+pub type SimGraph = Graph<Sim3, 7>;
+
+impl<G: Group<D>, const D: usize> Default for Graph<G, D> {
+    fn default() -> Self {
+        Self {
+            poses: Vec::new(),
+            fixed: Vec::new(),
+            edges: Vec::new(),
+        }
+    }
+}
+
+impl<G: Group<D>, const D: usize> Graph<G, D> {
     #[must_use]
     pub fn new() -> Self {
         Self::default()
     }
 
     /// Adds a node at `pose`; returns its number.
-    pub fn add_node(&mut self, pose: Pose) -> usize {
+    pub fn add_node(&mut self, pose: G) -> usize {
         self.poses.push(pose);
         self.fixed.push(false);
         self.poses.len() - 1
@@ -67,7 +89,7 @@ impl PoseGraph {
     /// # Errors
     /// A missing node, an edge from a node to itself, or an information matrix that is not
     /// symmetric positive definite (it would make the system singular or push poses away).
-    pub fn add_edge(&mut self, edge: Edge) -> Result<usize, GraphError> {
+    pub fn add_edge(&mut self, edge: GraphEdge<G, D>) -> Result<usize, GraphError> {
         let nodes = self.poses.len();
         for missing in [edge.from, edge.to] {
             if missing >= nodes {
@@ -95,12 +117,12 @@ impl PoseGraph {
     }
 
     #[must_use]
-    pub fn poses(&self) -> &[Pose] {
+    pub fn poses(&self) -> &[G] {
         &self.poses
     }
 
     #[must_use]
-    pub fn edges(&self) -> &[Edge] {
+    pub fn edges(&self) -> &[GraphEdge<G, D>] {
         &self.edges
     }
 
@@ -110,7 +132,7 @@ impl PoseGraph {
     }
 
     /// Moves node `node` (before optimising: an estimate from elsewhere).
-    pub fn set_pose(&mut self, node: usize, pose: Pose) {
+    pub fn set_pose(&mut self, node: usize, pose: G) {
         if let Some(p) = self.poses.get_mut(node) {
             *p = pose;
         }

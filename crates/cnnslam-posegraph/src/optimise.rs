@@ -1,18 +1,18 @@
-//! Levenberg–Marquardt over the free nodes' poses (ALGORITHM.md §5), robust edges, the normal
+//! Levenberg–Marquardt over the free nodes' poses (ALGORITHM.md §5; SE(3) or Sim(3)), robust edges, the normal
 //! equations solved by a sparse Cholesky factorisation (faer: fill-reducing ordering, the
 //! symbolic factorisation made once per call and reused for every iteration).
 
 use std::collections::BTreeMap;
 
-use cnnslam_core::se3;
 use faer::prelude::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
 use faer::{Mat, Side};
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-use crate::graph::PoseGraph;
+use crate::graph::Graph;
+use crate::group::Group;
 use crate::residual::{edge_jacobian, edge_residual, huber_cost, huber_weight};
 
 /// How [`optimise`] runs (`configs/slam.toml`, section `[graph.optimiser]`).
@@ -52,7 +52,7 @@ pub struct Report {
 
 /// The squared Mahalanobis error `rᵀ Ω r` of every edge at the graph's current poses.
 #[must_use]
-pub fn edge_chi2(graph: &PoseGraph) -> Vec<f64> {
+pub fn edge_chi2<G: Group<D>, const D: usize>(graph: &Graph<G, D>) -> Vec<f64> {
     graph
         .edges
         .iter()
@@ -63,16 +63,16 @@ pub fn edge_chi2(graph: &PoseGraph) -> Vec<f64> {
         .collect()
 }
 
-fn robust_cost(graph: &PoseGraph, threshold: f64) -> f64 {
+fn robust_cost<G: Group<D>, const D: usize>(graph: &Graph<G, D>, threshold: f64) -> f64 {
     edge_chi2(graph)
         .into_iter()
         .map(|c| huber_cost(c, threshold))
         .sum()
 }
 
-/// The sparsity of the normal equations over the free nodes: 6 × 6 blocks, the lower
+/// The sparsity of the normal equations over the free nodes: `D × D` blocks, the lower
 /// triangle only (faer reads one side).
-struct Structure {
+struct Structure<const D: usize> {
     /// The free node of each variable block, and each node's block.
     block_of: Vec<Option<usize>>,
     blocks: usize,
@@ -84,17 +84,17 @@ struct Structure {
     values: usize,
 }
 
-/// The lower-triangle entries of block `(row, col)` in a fixed order.
-fn block_entries(row: usize, col: usize) -> impl Iterator<Item = (usize, usize)> {
-    (0..6).flat_map(move |i| {
-        (0..6)
+/// The lower-triangle entries of block `(row, col)` of `D × D` blocks in a fixed order.
+fn block_entries<const D: usize>(row: usize, col: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..D).flat_map(move |i| {
+        (0..D)
             .filter(move |&j| row != col || i >= j)
-            .map(move |j| (6 * row + i, 6 * col + j))
+            .map(move |j| (D * row + i, D * col + j))
     })
 }
 
-impl Structure {
-    fn new(graph: &PoseGraph) -> Option<Self> {
+impl<const D: usize> Structure<D> {
+    fn new<G: Group<D>>(graph: &Graph<G, D>) -> Option<Self> {
         let mut block_of = vec![None; graph.poses.len()];
         let mut blocks = 0;
         for (node, fixed) in graph.fixed.iter().enumerate() {
@@ -117,9 +117,9 @@ impl Structure {
         let (mut offsets, mut pairs) = (BTreeMap::new(), Vec::new());
         for &(row, col) in &keys {
             offsets.insert((row, col), pairs.len());
-            pairs.extend(block_entries(row, col).map(|(r, c)| Pair::new(r, c)));
+            pairs.extend(block_entries::<D>(row, col).map(|(r, c)| Pair::new(r, c)));
         }
-        let n = 6 * blocks;
+        let n = D * blocks;
         let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).ok()?;
         let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Lower).ok()?;
         Some(Self {
@@ -135,7 +135,7 @@ impl Structure {
 
     /// Adds `m` into block `(row, col)` of the value vector (`m` is that block as a dense
     /// matrix; for `row < col` its transpose is stored).
-    fn add(&self, values: &mut [f64], row: usize, col: usize, m: &Matrix6<f64>) {
+    fn add(&self, values: &mut [f64], row: usize, col: usize, m: &SMatrix<f64, D, D>) {
         let (r, c, m) = if row >= col {
             (row, col, *m)
         } else {
@@ -144,17 +144,21 @@ impl Structure {
         let Some(&offset) = self.offsets.get(&(r, c)) else {
             return;
         };
-        for (k, (i, j)) in block_entries(r, c).enumerate() {
-            values[offset + k] += m[(i - 6 * r, j - 6 * c)];
+        for (k, (i, j)) in block_entries::<D>(r, c).enumerate() {
+            values[offset + k] += m[(i - D * r, j - D * c)];
         }
     }
 }
 
 /// The normal equations `H δ = −g` of the robust (IRLS) cost at the current poses: the value
 /// vector of `H`'s lower triangle and `g`.
-fn linearise(graph: &PoseGraph, s: &Structure, threshold: f64) -> (Vec<f64>, Vec<f64>) {
+fn linearise<G: Group<D>, const D: usize>(
+    graph: &Graph<G, D>,
+    s: &Structure<D>,
+    threshold: f64,
+) -> (Vec<f64>, Vec<f64>) {
     let mut values = vec![0.0; s.values];
-    let mut gradient = vec![0.0; 6 * s.blocks];
+    let mut gradient = vec![0.0; D * s.blocks];
     for e in &graph.edges {
         let (ta, tb) = (&graph.poses[e.from], &graph.poses[e.to]);
         let r = edge_residual(ta, tb, &e.from_to);
@@ -168,8 +172,8 @@ fn linearise(graph: &PoseGraph, s: &Structure, threshold: f64) -> (Vec<f64>, Vec
         for (block, sign) in [(a, -1.0), (b, 1.0)] {
             if let Some(k) = block {
                 s.add(&mut values, k, k, &m);
-                for i in 0..6 {
-                    gradient[6 * k + i] += sign * v[i];
+                for i in 0..D {
+                    gradient[D * k + i] += sign * v[i];
                 }
             }
         }
@@ -181,11 +185,16 @@ fn linearise(graph: &PoseGraph, s: &Structure, threshold: f64) -> (Vec<f64>, Vec
 }
 
 /// Solves `(H + λ diag H) δ = −g`; `None` when the damped system is not positive definite.
-fn solve_damped(s: &Structure, values: &[f64], gradient: &[f64], lambda: f64) -> Option<Vec<f64>> {
+fn solve_damped<const D: usize>(
+    s: &Structure<D>,
+    values: &[f64],
+    gradient: &[f64],
+    lambda: f64,
+) -> Option<Vec<f64>> {
     let mut damped = values.to_vec();
     for b in 0..s.blocks {
         let offset = s.offsets[&(b, b)];
-        for (k, (i, j)) in block_entries(b, b).enumerate() {
+        for (k, (i, j)) in block_entries::<D>(b, b).enumerate() {
             if i == j {
                 // The floor keeps a node that no edge constrains from making H singular.
                 damped[offset + k] += lambda * damped[offset + k] + 1e-12;
@@ -201,11 +210,11 @@ fn solve_damped(s: &Structure, values: &[f64], gradient: &[f64], lambda: f64) ->
 }
 
 /// Moves every free node by its block of `step`: `T ← exp(δ) · T`.
-fn apply(graph: &mut PoseGraph, s: &Structure, step: &[f64]) {
+fn apply<G: Group<D>, const D: usize>(graph: &mut Graph<G, D>, s: &Structure<D>, step: &[f64]) {
     for (node, block) in s.block_of.iter().enumerate() {
         if let Some(k) = block {
-            let delta = Vector6::from_column_slice(&step[6 * k..6 * k + 6]);
-            graph.poses[node] = se3::renormalized(se3::exp(&delta) * graph.poses[node]);
+            let delta = SVector::<f64, D>::from_column_slice(&step[D * k..D * k + D]);
+            graph.poses[node] = G::exp(&delta).compose(&graph.poses[node]).renormalized();
         }
     }
 }
@@ -213,7 +222,10 @@ fn apply(graph: &mut PoseGraph, s: &Structure, step: &[f64]) {
 /// Minimises the robust sum of the edges' Mahalanobis errors over the free nodes' poses by
 /// Levenberg–Marquardt: a step that lowers the cost is kept and the damping shrinks; one that
 /// does not is undone and the damping grows.
-pub fn optimise(graph: &mut PoseGraph, config: &OptimiserConfig) -> Report {
+pub fn optimise<G: Group<D>, const D: usize>(
+    graph: &mut Graph<G, D>,
+    config: &OptimiserConfig,
+) -> Report {
     let threshold = config.huber_threshold;
     let mut cost = robust_cost(graph, threshold);
     let mut report = Report {

@@ -1,12 +1,14 @@
 //! The error of one relative-pose edge and its derivatives (ALGORITHM.md §5).
 //!
-//! Poses are `world_from_keyframe`, perturbed on the left as everywhere in the workspace:
+//! Poses (SE(3) or Sim(3), see [`Group`]) are `world_from_keyframe`, perturbed on the left as
+//! everywhere in the workspace:
 //! `T ← exp(δ) · T`. An edge from `a` to `b` measures `Z ≈ T_a⁻¹ T_b` (the pose of `b` in `a`'s
 //! frame, what direct alignment of the two keyframes estimates).
 
-use cnnslam_core::se3::{self, hat};
-use cnnslam_core::Pose;
-use nalgebra::{Matrix6, Vector3, Vector6};
+use cnnslam_core::se3::hat;
+use nalgebra::{Matrix6, SMatrix, SVector, Vector3, Vector6};
+
+use crate::group::Group;
 
 /// The edge error in the tangent space at the measurement:
 ///
@@ -16,8 +18,16 @@ use nalgebra::{Matrix6, Vector3, Vector6};
 ///
 /// zero when the two poses agree with the measurement.
 #[must_use]
-pub fn edge_residual(world_from_a: &Pose, world_from_b: &Pose, a_from_b: &Pose) -> Vector6<f64> {
-    se3::log(&(a_from_b.inverse() * world_from_a.inverse() * world_from_b))
+pub fn edge_residual<G: Group<D>, const D: usize>(
+    world_from_a: &G,
+    world_from_b: &G,
+    a_from_b: &G,
+) -> SVector<f64, D> {
+    a_from_b
+        .inverse()
+        .compose(&world_from_a.inverse())
+        .compose(world_from_b)
+        .log()
 }
 
 /// The Jacobian of [`edge_residual`] with respect to `δ_b` (left perturbation of `T_b`); the
@@ -31,9 +41,13 @@ pub fn edge_residual(world_from_a: &Pose, world_from_b: &Pose, a_from_b: &Pose) 
 /// ```
 ///
 /// The first-order `J_r⁻¹` is exact at `r = 0`, where a converged graph's consistent edges are.
+/// The same in SE(3) and Sim(3).
 #[must_use]
-pub fn edge_jacobian(world_from_b: &Pose, residual: &Vector6<f64>) -> Matrix6<f64> {
-    (Matrix6::identity() + 0.5 * ad(residual)) * se3::adjoint(&world_from_b.inverse())
+pub fn edge_jacobian<G: Group<D>, const D: usize>(
+    world_from_b: &G,
+    residual: &SVector<f64, D>,
+) -> SMatrix<f64, D, D> {
+    (SMatrix::<f64, D, D>::identity() + G::ad(residual) * 0.5) * world_from_b.inverse().adjoint()
 }
 
 /// The adjoint of the Lie algebra, `ad([ρ; ω]) = [[ω×, ρ×], [0, ω×]]`: the matrix of the
@@ -76,6 +90,8 @@ pub fn huber_cost(chi2: f64, threshold: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cnnslam_core::sim3::{self, Sim3, Vector7};
+    use cnnslam_core::{se3, Pose};
 
     fn pose(v: [f64; 6]) -> Pose {
         se3::exp(&Vector6::from_column_slice(&v))
@@ -107,6 +123,34 @@ mod tests {
                 let mut d = Vector6::zeros();
                 d[k] = eps;
                 let (plus, minus) = (se3::exp(&d), se3::exp(&-d));
+                let db = (edge_residual(&a, &(plus * b), &z) - edge_residual(&a, &(minus * b), &z))
+                    / (2.0 * eps);
+                let da = (edge_residual(&(plus * a), &b, &z) - edge_residual(&(minus * a), &b, &z))
+                    / (2.0 * eps);
+                assert!((db - jb.column(k)).norm() < tolerance, "b, {k}: {db:?}");
+                assert!((da + jb.column(k)).norm() < tolerance, "a, {k}: {da:?}");
+            }
+        }
+    }
+
+    /// The same in Sim(3): an edge whose scales disagree as well.
+    #[test]
+    fn sim3_jacobians_match_numerical_derivatives() {
+        let s = |v: [f64; 7]| sim3::exp(&Vector7::from_column_slice(&v));
+        let a = s([0.3, -0.2, 1.0, 0.1, 0.4, -0.2, 0.2]);
+        let b = s([-0.5, 0.7, 0.2, -0.3, 0.2, 0.6, -0.1]);
+        let off = s([0.01, -0.02, 0.015, 0.01, -0.005, 0.02, 0.01]);
+        for (z, tolerance) in [
+            (a.inverse() * b, 1e-6),
+            (off.inverse() * a.inverse() * b, 3e-3),
+        ] {
+            let r: Vector7 = edge_residual(&a, &b, &z);
+            let jb = edge_jacobian(&b, &r);
+            let eps = 1e-6;
+            for k in 0..7 {
+                let mut d = Vector7::zeros();
+                d[k] = eps;
+                let (plus, minus): (Sim3, Sim3) = (sim3::exp(&d), sim3::exp(&-d));
                 let db = (edge_residual(&a, &(plus * b), &z) - edge_residual(&a, &(minus * b), &z))
                     / (2.0 * eps);
                 let da = (edge_residual(&(plus * a), &b, &z) - edge_residual(&(minus * a), &b, &z))

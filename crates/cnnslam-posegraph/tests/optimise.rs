@@ -169,3 +169,90 @@ fn optimisation_is_deterministic() {
     optimise(&mut b, &OptimiserConfig::default());
     assert_eq!(a.poses(), b.poses());
 }
+
+/// Sim(3): keyframes whose depth units drift (scale `e^{0.3 sin}` along the path, as a
+/// stereo-only map's do), noisy relative similarities (1 cm, 0.01 rad, 1 % scale) on the
+/// synthetic graph's pairs. The odometry start (the sequential edges chained) drifts in
+/// position and scale; the optimiser brings both back within the noise.
+#[test]
+fn sim3_edges_recover_scale_drift() {
+    use cnnslam_core::sim3::{self, Sim3, Vector7};
+    use cnnslam_posegraph::{SimEdge, SimGraph};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    let s = spec(0.01);
+    let (rigid, se3_graph) = synthetic_graph(&s);
+    let truth: Vec<Sim3> = rigid
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let phase = std::f64::consts::TAU * i as f64 / s.nodes as f64;
+            Sim3::new(*p, (0.3 * phase.sin()).exp())
+        })
+        .collect();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(11);
+    let sigma = 0.01;
+    let mut information = sim3::Matrix7::identity() / (sigma * sigma);
+    information[(6, 6)] = 1.0 / (sigma * sigma);
+    let edges: Vec<SimEdge> = se3_graph
+        .edges()
+        .iter()
+        .map(|e| {
+            let noise = Vector7::from_fn(|_, _| {
+                sigma * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng)
+            });
+            SimEdge {
+                from: e.from,
+                to: e.to,
+                from_to: truth[e.from].inverse() * truth[e.to] * sim3::exp(&noise),
+                information,
+            }
+        })
+        .collect();
+    let mut graph = SimGraph::new();
+    let mut at = truth[0];
+    for i in 0..s.nodes {
+        if i > 0 {
+            let step = edges
+                .iter()
+                .find(|e| e.from == i - 1 && e.to == i)
+                .expect("chain");
+            at = (at * step.from_to).renormalized();
+        }
+        graph.add_node(at);
+    }
+    graph.fix(0);
+    for e in edges {
+        graph.add_edge(e).expect("edge");
+    }
+    let errors = |g: &SimGraph| {
+        let n = g.poses().len() as f64;
+        let (mut position, mut scale) = (0.0, 0.0f64);
+        for (p, t) in g.poses().iter().zip(&truth) {
+            position += (p.rigid.translation.vector - t.rigid.translation.vector).norm_squared();
+            scale = scale.max((p.scale / t.scale).ln().abs());
+        }
+        ((position / n).sqrt(), scale)
+    };
+    let (odometry, odometry_scale) = errors(&graph);
+    let report = optimise(&mut graph, &OptimiserConfig::default());
+    let (optimised, optimised_scale) = errors(&graph);
+    assert!(report.final_cost < report.initial_cost);
+    let dof = (7 * s.edges - 7 * (s.nodes - 1)) as f64;
+    assert!(
+        (report.final_cost - dof).abs() < 0.2 * dof,
+        "cost {} against {dof} degrees of freedom",
+        report.final_cost
+    );
+    assert!(
+        odometry_scale > 0.05,
+        "the start drifts in scale: {odometry_scale}"
+    );
+    assert!(optimised < 0.25 * odometry, "{odometry} -> {optimised}");
+    // The largest scale error: about the noise of the few edges between loop edges.
+    assert!(
+        optimised_scale < 0.03 && optimised_scale < 0.25 * odometry_scale,
+        "{odometry_scale} -> {optimised_scale}"
+    );
+}

@@ -117,7 +117,25 @@ pub struct GraphConfig {
     /// The alignment's Hessian times this is an edge's information: neighbouring pixels'
     /// errors are not independent, so the Hessian alone is overconfident.
     pub information_scale: f64,
+    /// Where depth has no metric scale (`--no-cnn`) the nodes are Sim(3), as in LSD-SLAM.
+    pub similarity: SimilarityConfig,
     pub optimiser: OptimiserConfig,
+}
+
+/// The Sim(3) graph of the stereo-only baseline (`[graph.similarity]`): an edge's scale is the
+/// ratio of the two keyframes' depths where one's points land on the other's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimilarityConfig {
+    /// The pyramid level whose tracking points are compared.
+    pub level: usize,
+    /// Points that must land on the other keyframe's points and agree.
+    pub min_points: usize,
+    /// The two directions' scales must agree within this (`|ln(s_ab · s_ba)|`).
+    pub max_disagreement: f64,
+    /// The scale's standard deviation (of `ln s`) for a parent edge whose scale could not be
+    /// measured: the child's depth was propagated from the parent's, so about 1.
+    pub unmeasured_sigma: f64,
 }
 
 /// Everything a run is configured by.

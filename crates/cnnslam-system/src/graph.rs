@@ -4,6 +4,12 @@
 //! depth; a keyframe far back in the graph that the new one sees closes a loop. After each
 //! keyframe the graph is optimised and the poses go back to tracking.
 //!
+//! Nodes are SE(3) where keyframe depth is metric (the network's, the depth camera's) and
+//! Sim(3) where it is not (`--no-cnn`, stereo from a random start: its scale drifts, and an
+//! edge also measures the ratio of the two keyframes' depth units, as in LSD-SLAM). Tracking
+//! and mapping work in each keyframe's own units around its rigid pose; the scales enter the
+//! world poses of the written trajectory.
+//!
 //! Owns: the keyframe database and the pose graph. Receives finished keyframes (from mapping);
 //! sends pose updates (to tracking) and events.
 
@@ -11,9 +17,12 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
 
-use cnnslam_core::Pose;
-use cnnslam_map::{most_alike, KeyframeDatabase, StoredKeyframe};
-use cnnslam_posegraph::{optimise, Edge, PoseGraph};
+use cnnslam_core::sim3::Matrix7;
+use cnnslam_core::{Pose, Sim3};
+use cnnslam_map::{most_alike, relative_scale, KeyframeDatabase, ScaleMeasurement, StoredKeyframe};
+use cnnslam_posegraph::{
+    optimise, Edge, GraphError, OptimiserConfig, PoseGraph, Report, SimEdge, SimGraph,
+};
 use cnnslam_tracking::{rotated_starts, track_from_starts, Brightness, TrackResult};
 use crossbeam_channel::{Receiver, Sender};
 use nalgebra::Matrix6;
@@ -42,9 +51,14 @@ pub struct GraphSummary {
     pub optimisations: usize,
     /// Seconds spent on the finished keyframes: the two-way alignments and the optimisations.
     pub busy_secs: f64,
-    /// The final `world_from_keyframe` by id.
+    /// `"SE(3)"` or `"Sim(3)"`.
+    pub group: &'static str,
+    /// The final `world_from_keyframe` by id (scale 1 in SE(3)).
     #[serde(skip)]
-    pub poses: BTreeMap<usize, Pose>,
+    pub poses: BTreeMap<usize, Sim3>,
+    /// The final scale of each keyframe's depth units (Sim(3) only), by id.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub scales: BTreeMap<usize, f64>,
 }
 
 impl GraphSummary {
@@ -57,15 +71,81 @@ impl GraphSummary {
 
 /// A relative pose measured between two keyframes.
 struct Measured {
-    /// `T_a⁻¹ T_b` for the edge from `a` to `b`.
-    a_from_b: Pose,
-    information: Matrix6<f64>,
+    /// `S_a⁻¹ S_b` for the edge from `a` to `b` (scale 1 in SE(3)).
+    a_from_b: Sim3,
+    /// In the tangent space `[ρ; ω; σ]`; SE(3) takes the first six rows and columns.
+    information: Matrix7,
+}
+
+/// The pose graph in the group the run's depth calls for.
+enum Nodes {
+    Rigid(PoseGraph),
+    Similar(SimGraph),
+}
+
+impl Nodes {
+    fn new(similarity: bool) -> Self {
+        if similarity {
+            Self::Similar(SimGraph::new())
+        } else {
+            Self::Rigid(PoseGraph::new())
+        }
+    }
+
+    fn is_similarity(&self) -> bool {
+        matches!(self, Self::Similar(_))
+    }
+
+    fn add_node(&mut self, pose: Sim3) -> usize {
+        match self {
+            Self::Rigid(g) => g.add_node(pose.rigid),
+            Self::Similar(g) => g.add_node(pose),
+        }
+    }
+
+    fn fix(&mut self, node: usize) {
+        match self {
+            Self::Rigid(g) => g.fix(node),
+            Self::Similar(g) => g.fix(node),
+        }
+    }
+
+    fn add_edge(&mut self, from: usize, to: usize, m: Measured) -> Result<usize, GraphError> {
+        match self {
+            Self::Rigid(g) => g.add_edge(Edge {
+                from,
+                to,
+                from_to: m.a_from_b.rigid,
+                information: m.information.fixed_view::<6, 6>(0, 0).into_owned(),
+            }),
+            Self::Similar(g) => g.add_edge(SimEdge {
+                from,
+                to,
+                from_to: m.a_from_b,
+                information: m.information,
+            }),
+        }
+    }
+
+    fn optimise(&mut self, config: &OptimiserConfig) -> Report {
+        match self {
+            Self::Rigid(g) => optimise(g, config),
+            Self::Similar(g) => optimise(g, config),
+        }
+    }
+
+    fn pose(&self, node: usize) -> Option<Sim3> {
+        match self {
+            Self::Rigid(g) => g.poses().get(node).copied().map(Sim3::from_pose),
+            Self::Similar(g) => g.poses().get(node).copied(),
+        }
+    }
 }
 
 struct Graph<'a> {
     config: &'a SlamConfig,
     database: KeyframeDatabase,
-    graph: PoseGraph,
+    graph: Nodes,
     /// The graph's node of each keyframe id.
     node_of: BTreeMap<usize, usize>,
     summary: GraphSummary,
@@ -77,7 +157,7 @@ pub fn run(config: &SlamConfig, channels: GraphChannels) -> Result<GraphSummary,
     let mut g = Graph {
         config,
         database: KeyframeDatabase::new(),
-        graph: PoseGraph::new(),
+        graph: Nodes::new(!config.mapping.cnn),
         node_of: BTreeMap::new(),
         summary: GraphSummary::default(),
         channels,
@@ -87,6 +167,17 @@ pub fn run(config: &SlamConfig, channels: GraphChannels) -> Result<GraphSummary,
     }
     g.summary.keyframes = g.database.len();
     g.summary.poses = g.database.poses().clone();
+    if g.graph.is_similarity() {
+        g.summary.group = "Sim(3)";
+        g.summary.scales = g
+            .summary
+            .poses
+            .iter()
+            .map(|(&id, p)| (id, p.scale))
+            .collect();
+    } else {
+        g.summary.group = "SE(3)";
+    }
     Ok(g.summary)
 }
 
@@ -99,15 +190,16 @@ impl Graph<'_> {
         let started = Instant::now();
         let keyframe = Arc::clone(&stored.keyframe);
         let id = keyframe.id;
-        // Placed where its parent is now, as the tracker placed it relative to the parent.
+        // Placed where its parent is now, as the tracker placed it relative to the parent (in
+        // the parent's units: the child's depth was propagated from the parent's).
         let pose = keyframe
             .parent
             .and_then(|p| {
                 self.database
                     .pose(p.parent)
-                    .map(|at| cnnslam_core::se3::renormalized(at * p.parent_from_keyframe))
+                    .map(|at| (at * Sim3::from_pose(p.parent_from_keyframe)).renormalized())
             })
-            .unwrap_or(keyframe.world_from_keyframe);
+            .unwrap_or(Sim3::from_pose(keyframe.world_from_keyframe));
         let node = self.graph.add_node(pose);
         if node == 0 {
             self.graph.fix(node);
@@ -118,18 +210,20 @@ impl Graph<'_> {
         let (edges, rejected) = self.add_edges(id, pose);
         let mut iterations = 0;
         if !edges.is_empty() {
-            let report = optimise(&mut self.graph, &self.config.graph.optimiser);
+            let report = self.graph.optimise(&self.config.graph.optimiser);
             iterations = report.iterations;
             self.summary.optimisations += 1;
             for (&node_id, &node) in &self.node_of {
-                self.database.set_pose(node_id, self.graph.poses()[node]);
+                if let Some(pose) = self.graph.pose(node) {
+                    self.database.set_pose(node_id, pose);
+                }
             }
         }
         let secs = started.elapsed().as_secs_f64();
         self.summary.busy_secs += secs;
         self.summary.rejected_candidates += rejected;
         self.summary.edges.extend(edges.iter().cloned());
-        let poses = self.database.poses().clone();
+        let poses = self.database.rigid_poses();
         // Tracking may have finished the sequence already (the last keyframes).
         let _ = self.channels.updates.send(PoseUpdate {
             keyframe: id,
@@ -151,7 +245,7 @@ impl Graph<'_> {
     /// The new keyframe's edges: to its parent (aligned again, or as tracked when the two-way
     /// check fails), then to the candidates of similar viewpoint; and how many candidates
     /// were refused.
-    fn add_edges(&mut self, id: usize, pose: Pose) -> (Vec<EdgeRecord>, usize) {
+    fn add_edges(&mut self, id: usize, pose: Sim3) -> (Vec<EdgeRecord>, usize) {
         let Some(keyframe) = self.database.get(id).map(|s| Arc::clone(&s.keyframe)) else {
             return (Vec::new(), 0);
         };
@@ -162,10 +256,7 @@ impl Graph<'_> {
                 Some(m) => self.add(parent.parent, id, m, EdgeKind::Parent),
                 None => {
                     rejected += 1;
-                    let tracked = Measured {
-                        a_from_b: guess,
-                        information: parent.information * self.settings().information_scale,
-                    };
+                    let tracked = self.as_tracked(parent.parent, id, guess, &parent.information);
                     self.add(parent.parent, id, tracked, EdgeKind::Tracked)
                 }
             };
@@ -183,7 +274,7 @@ impl Graph<'_> {
                 EdgeKind::Neighbour
             };
             // A loop's estimate carries the drift since: search around it.
-            let guess = at.inverse() * pose;
+            let guess = (at.inverse() * pose).rigid;
             match self.measure(candidate, id, guess, kind == EdgeKind::Loop) {
                 Some(m) => edges.extend(self.add(candidate, id, m, kind)),
                 None => rejected += 1,
@@ -228,19 +319,46 @@ impl Graph<'_> {
     /// [`measure`] between keyframes `a` and `b` of the database.
     fn measure(&self, a: usize, b: usize, a_from_b_guess: Pose, wide: bool) -> Option<Measured> {
         let (ka, kb) = (self.database.get(a)?, self.database.get(b)?);
-        measure(self.config, ka, kb, a_from_b_guess, wide)
+        let similarity = self.graph.is_similarity();
+        measure(self.config, ka, kb, a_from_b_guess, wide, similarity)
+    }
+
+    /// The edge from a parent to its child as the tracker placed it (when aligning the pair
+    /// again failed): the tracker's information, and in Sim(3) the scale measured at that pose
+    /// (or 1, the propagated depth's, with `unmeasured_sigma`).
+    fn as_tracked(
+        &self,
+        parent: usize,
+        child: usize,
+        parent_from_child: Pose,
+        information: &Matrix6<f64>,
+    ) -> Measured {
+        let settings = self.settings();
+        let scale = self
+            .graph
+            .is_similarity()
+            .then(|| {
+                let (ka, kb) = (self.database.get(parent)?, self.database.get(child)?);
+                depth_scale(self.config, ka, kb, &parent_from_child.inverse())
+            })
+            .flatten();
+        let sigma = settings.similarity.unmeasured_sigma;
+        let (s, log_information) = scale.map_or((1.0, sigma.powi(-2)), |m| {
+            (m.scale, settings.information_scale / m.log_variance)
+        });
+        Measured {
+            a_from_b: Sim3::new(parent_from_child, s),
+            information: similarity_information(
+                information * settings.information_scale,
+                s,
+                log_information,
+            ),
+        }
     }
 
     fn add(&mut self, from: usize, to: usize, m: Measured, kind: EdgeKind) -> Option<EdgeRecord> {
         let (a, b) = (*self.node_of.get(&from)?, *self.node_of.get(&to)?);
-        self.graph
-            .add_edge(Edge {
-                from: a,
-                to: b,
-                from_to: m.a_from_b,
-                information: m.information,
-            })
-            .ok()?;
+        self.graph.add_edge(a, b, m).ok()?;
         let stamp = |id| self.database.get(id).map_or(0.0, |s| s.keyframe.timestamp);
         Some(EdgeRecord {
             from,
@@ -254,7 +372,7 @@ impl Graph<'_> {
     /// Keyframes (not the new one's parent) whose keyframe score for a camera at the new
     /// keyframe's pose, predicted from the share of their points in view, is below
     /// `max_candidate_score`: the best `max_candidates`, lowest score first.
-    fn candidates(&self, id: usize, pose: Pose) -> Vec<usize> {
+    fn candidates(&self, id: usize, pose: Sim3) -> Vec<usize> {
         let settings = self.settings();
         let parent = self.database.get(id).and_then(|s| s.keyframe.parent_id());
         let mut scored: Vec<(f64, usize)> = self
@@ -262,7 +380,8 @@ impl Graph<'_> {
             .iter()
             .filter(|(s, _)| s.keyframe.id != id && Some(s.keyframe.id) != parent)
             .filter_map(|(s, at)| {
-                let frame_from_keyframe = pose.inverse() * at;
+                // In the old keyframe's units, as its points are.
+                let frame_from_keyframe = (at.inverse() * pose).rigid.inverse();
                 let score = predicted_score(
                     &s.keyframe.reference,
                     &s.pyramid,
@@ -286,12 +405,17 @@ impl Graph<'_> {
 /// best of the rotated starts around it): `None` unless both alignments pass the tracker's
 /// checks and agree within `max_disagreement_*`. The information is the forward
 /// alignment's, scaled by `information_scale`.
+///
+/// With `similarity` (Sim(3) nodes) the edge also carries the scale of `b`'s depth units in
+/// `a`'s, measured at both alignments ([`relative_scale`]); the backward alignment, made in
+/// `b`'s units, is compared in `a`'s, and the two scales must agree as well.
 fn measure(
     config: &SlamConfig,
     ka: &StoredKeyframe,
     kb: &StoredKeyframe,
     a_from_b_guess: Pose,
     wide: bool,
+    similarity: bool,
 ) -> Option<Measured> {
     let settings = &config.graph;
     let align = |reference: &StoredKeyframe, image: &StoredKeyframe, guess: Pose| {
@@ -310,17 +434,76 @@ fn measure(
         )
         .filter(|r: &TrackResult| r.ok)
     };
-    // Forward: b's image against a's depth gives b_from_a; backward the other way.
+    // Forward: b's image against a's depth gives b_from_a (in a's units); backward the other
+    // way (in b's).
     let forward = align(ka, kb, a_from_b_guess.inverse())?;
-    let backward = align(kb, ka, forward.pose.inverse())?;
-    let loop_error = forward.pose * backward.pose;
+    let (scale, log_information) = if similarity {
+        let m = depth_scale(config, ka, kb, &forward.pose)?;
+        (m.scale, settings.information_scale / m.log_variance)
+    } else {
+        (1.0, 0.0)
+    };
+    let in_b_units = |pose: Pose, factor: f64| {
+        let mut p = pose;
+        p.translation.vector *= factor;
+        p
+    };
+    let backward = align(kb, ka, in_b_units(forward.pose.inverse(), 1.0 / scale))?;
+    if similarity {
+        let back = depth_scale(config, kb, ka, &backward.pose)?;
+        if (scale * back.scale).ln().abs() > settings.similarity.max_disagreement {
+            return None;
+        }
+    }
+    let loop_error = forward.pose * in_b_units(backward.pose, scale);
     let depth = 1.0 / ka.keyframe.reference.mean_inverse_depth.max(1e-6);
     let agree = loop_error.rotation.angle().to_degrees() <= settings.max_disagreement_deg
         && loop_error.translation.vector.norm() <= settings.max_disagreement_ratio * depth;
     agree.then(|| Measured {
-        a_from_b: forward.pose.inverse(),
-        information: forward.information * settings.information_scale,
+        a_from_b: Sim3::new(forward.pose.inverse(), scale),
+        information: similarity_information(
+            forward.information * settings.information_scale,
+            scale,
+            log_information,
+        ),
     })
+}
+
+/// [`relative_scale`] of `b`'s depth to `a`'s with `b_from_a` (in `a`'s units), at the
+/// configured level.
+fn depth_scale(
+    config: &SlamConfig,
+    ka: &StoredKeyframe,
+    kb: &StoredKeyframe,
+    b_from_a: &Pose,
+) -> Option<ScaleMeasurement> {
+    let s = &config.graph.similarity;
+    let level = s.level.min(kb.pyramid.levels.len().saturating_sub(1));
+    relative_scale(
+        &ka.keyframe.reference,
+        &kb.keyframe.reference,
+        kb.pyramid.levels.get(level)?,
+        level,
+        b_from_a,
+        s.min_points,
+    )
+}
+
+/// A Sim(3) edge's information from the rigid alignment's (in the tangent space of the
+/// rigid `a_from_b` perturbed on the right, translation in `a`'s units) and the scale's: a
+/// right perturbation `ρ` of the similarity of scale `s` moves its translation by `s R ρ`,
+/// the rigid one's by `R ρ`, so the translation rows and columns take a factor `s`.
+fn similarity_information(rigid: Matrix6<f64>, scale: f64, log_information: f64) -> Matrix7 {
+    let mut j = Matrix6::identity();
+    for k in 0..3 {
+        j[(k, k)] = scale;
+    }
+    let mut information = Matrix7::zeros();
+    information
+        .fixed_view_mut::<6, 6>(0, 0)
+        .copy_from(&(j * rigid * j));
+    information[(6, 6)] = log_information;
+    information
 }
 
 #[cfg(test)]
@@ -332,6 +515,17 @@ mod tests {
 
     /// Frame `i` of the render as a finished keyframe with exact depth.
     fn stored(s: &Synthesizer, i: usize, config: &SlamConfig) -> StoredKeyframe {
+        stored_in_units(s, i, config, 1.0)
+    }
+
+    /// The same with its depth in units `units` times the metre (as a stereo-only map's
+    /// keyframe whose scale has drifted).
+    fn stored_in_units(
+        s: &Synthesizer,
+        i: usize,
+        config: &SlamConfig,
+        units: f32,
+    ) -> StoredKeyframe {
         let f = s.render_frame(i);
         let pyramid = Pyramid::new(
             Plane::from_rgb(&f.rgb),
@@ -341,7 +535,7 @@ mod tests {
         let rho: Vec<f32> = f
             .depth
             .pixels()
-            .map(|d| if d.0[0] > 0.0 { 1.0 / d.0[0] } else { 0.0 })
+            .map(|d| if d.0[0] > 0.0 { units / d.0[0] } else { 0.0 })
             .collect();
         let variance = rho.iter().map(|r| (0.01 * r).powi(2)).collect::<Vec<_>>();
         let reference = KeyframeReference::new(&pyramid, &rho, &variance, &config.tracker);
@@ -358,6 +552,38 @@ mod tests {
         StoredKeyframe {
             keyframe: Arc::new(keyframe),
             pyramid,
+        }
+    }
+
+    /// Sim(3): the second keyframe's depth in units 1.2 times the first's. The edge measures
+    /// the scale (1.2 within 1 %) and the relative pose in the first's units; the two-way
+    /// check compares the backward alignment (in the second's units) in the first's. A wrong
+    /// candidate is refused as in SE(3).
+    #[test]
+    fn similarity_edges_measure_the_scale_between_keyframes() {
+        let mut config = SlamConfig::defaults().expect("defaults");
+        config.mapping.cnn = false;
+        let mut synth = preset("loop").expect("preset");
+        synth.frames = 300;
+        synth.width = Some(320);
+        synth.height = Some(240);
+        let s = Synthesizer::new(synth, None).expect("synth");
+        let a = stored(&s, 0, &config);
+        let b = stored_in_units(&s, 8, &config, 1.2);
+        let far = stored_in_units(&s, 150, &config, 1.2);
+        let truth = s.poses()[0].inverse() * s.poses()[8];
+        let m = measure(&config, &a, &b, truth, false, true).expect("a true pair");
+        assert!(
+            (m.a_from_b.scale / 1.2 - 1.0).abs() < 0.01,
+            "{m:?}",
+            m = m.a_from_b
+        );
+        let error = m.a_from_b.rigid.inverse() * truth;
+        assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
+        assert!(error.rotation.angle().to_degrees() < 0.2, "{error:?}");
+        assert!(m.information[(6, 6)] > 0.0);
+        for wide in [false, true] {
+            assert!(measure(&config, &a, &far, Pose::identity(), wide, true).is_none());
         }
     }
 
@@ -381,8 +607,8 @@ mod tests {
         );
         let truth = s.poses()[0].inverse() * s.poses()[8];
         let off = cnnslam_core::se3::exp(&nalgebra::Vector6::new(0.05, 0.0, 0.0, 0.0, 0.05, 0.0));
-        let m = measure(&config, &a, &b, truth * off, false).expect("a true pair is measured");
-        let error = m.a_from_b.inverse() * truth;
+        let m = measure(&config, &a, &b, truth * off, false, false).expect("a true pair");
+        let error = m.a_from_b.rigid.inverse() * truth;
         assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
         assert!(error.rotation.angle().to_degrees() < 0.2, "{error:?}");
         let view_change = (s.poses()[0].inverse() * s.poses()[150]).rotation.angle();
@@ -392,13 +618,14 @@ mod tests {
         );
         for wide in [false, true] {
             assert!(
-                measure(&config, &a, &far, Pose::identity(), wide).is_none(),
+                measure(&config, &a, &far, Pose::identity(), wide, false).is_none(),
                 "a wrong candidate was accepted (wide {wide})"
             );
         }
         // A candidate found by appearance is aligned from the same pose.
-        let alike = measure(&config, &a, &b, Pose::identity(), true).expect("from the same pose");
-        let error = alike.a_from_b.inverse() * truth;
+        let alike =
+            measure(&config, &a, &b, Pose::identity(), true, false).expect("from the same pose");
+        let error = alike.a_from_b.rigid.inverse() * truth;
         assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
         let thumbnail =
             |k: &StoredKeyframe| cnnslam_map::Thumbnail::of(&k.pyramid).expect("thumbnail");

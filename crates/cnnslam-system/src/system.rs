@@ -3,7 +3,7 @@
 use std::thread;
 use std::time::Instant;
 
-use cnnslam_core::{Frame, Pose};
+use cnnslam_core::Frame;
 use cnnslam_dataset::Sequence;
 use crossbeam_channel::bounded;
 use serde::Serialize;
@@ -264,16 +264,17 @@ pub fn run(
 fn place_finally(
     frames: &mut [FrameResult],
     keyframes: &mut [KeyframeRecord],
-    poses: &std::collections::BTreeMap<usize, Pose>,
+    poses: &std::collections::BTreeMap<usize, cnnslam_core::Sim3>,
 ) {
     for k in keyframes.iter_mut() {
-        if let Some(&pose) = poses.get(&k.id) {
-            k.world_from_keyframe = pose;
+        if let Some(pose) = poses.get(&k.id) {
+            k.world_from_keyframe = pose.rigid;
         }
     }
     for f in frames.iter_mut() {
-        if let Some(&pose) = poses.get(&f.keyframe) {
-            f.world_from_camera = cnnslam_core::se3::renormalized(pose * f.keyframe_from_frame);
+        if let Some(pose) = poses.get(&f.keyframe) {
+            // In Sim(3) the frame's offset is in its keyframe's depth units.
+            f.world_from_camera = pose.place(&f.keyframe_from_frame);
         }
     }
 }

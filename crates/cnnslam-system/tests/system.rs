@@ -374,12 +374,14 @@ fn frames_end_on_their_keyframes_final_poses() {
     assert_eq!(graph.keyframes, a.keyframes.len());
     assert_eq!(graph.poses.len(), a.keyframes.len());
     for k in &a.keyframes {
-        assert_eq!(Some(&k.world_from_keyframe), graph.poses.get(&k.id));
+        assert_eq!(
+            Some(&k.world_from_keyframe),
+            graph.poses.get(&k.id).map(|p| &p.rigid)
+        );
     }
     let mut moved = 0;
     for f in &a.frames {
-        let expected =
-            cnnslam_core::se3::renormalized(graph.poses[&f.keyframe] * f.keyframe_from_frame);
+        let expected = graph.poses[&f.keyframe].place(&f.keyframe_from_frame);
         assert_eq!(f.world_from_camera, expected, "frame {}", f.index);
         if (f.world_from_camera.translation.vector - f.odometry.translation.vector).norm() > 1e-6 {
             moved += 1;
@@ -407,6 +409,56 @@ fn frames_end_on_their_keyframes_final_poses() {
     for f in &plain.frames {
         assert_eq!(f.world_from_camera, f.odometry);
     }
+}
+
+/// The stereo-only baseline (`--no-cnn`) gets a Sim(3) graph: every keyframe has a scale
+/// (the first's fixed at 1), edges measure it, every frame ends on its keyframe's final
+/// similarity applied to its offset in that keyframe's units, and lock-step runs repeat.
+#[test]
+fn the_stereo_only_baseline_has_a_similarity_graph() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.mapping.cnn = false;
+    config.keyframes.threshold = 0.05;
+    let once = || {
+        run(
+            Box::new(rendered(40)),
+            Box::new(DegradedGroundTruth {
+                config: SlamConfig::defaults().expect("defaults").degraded_gt,
+            }),
+            &config,
+            RunOptions::new(Mode::Deterministic),
+            |_| {},
+        )
+        .expect("run")
+    };
+    let (a, b) = (once(), once());
+    let graph = a.graph.as_ref().expect("graph");
+    assert_eq!(graph.group, "Sim(3)");
+    assert!(a.keyframes.len() >= 3, "{} keyframes", a.keyframes.len());
+    assert_eq!(graph.scales.len(), a.keyframes.len());
+    assert_eq!(graph.scales[&0], 1.0);
+    assert!(
+        graph.scales.values().all(|s| (0.5..2.0).contains(s)),
+        "{:?}",
+        graph.scales
+    );
+    assert!(
+        graph.scales.values().any(|&s| s != 1.0),
+        "no keyframe's scale moved: {:?}",
+        graph.scales
+    );
+    for f in &a.frames {
+        let expected = graph.poses[&f.keyframe].place(&f.keyframe_from_frame);
+        assert_eq!(f.world_from_camera, expected, "frame {}", f.index);
+    }
+    for (x, y) in a.frames.iter().zip(&b.frames) {
+        assert_eq!(x.world_from_camera, y.world_from_camera);
+    }
+    // The metric modes keep SE(3).
+    let metric = lock_step(rendered(12), &SlamConfig::defaults().expect("defaults"));
+    let graph = metric.graph.expect("graph");
+    assert_eq!(graph.group, "SE(3)");
+    assert!(graph.scales.is_empty());
 }
 
 /// The camera is carried back to where the run began (the `loop` path's frames 0–64, then its
