@@ -380,8 +380,11 @@ impl Graph<'_> {
             .iter()
             .filter(|(s, _)| s.keyframe.id != id && Some(s.keyframe.id) != parent)
             .filter_map(|(s, at)| {
-                // In the old keyframe's units, as its points are.
-                let frame_from_keyframe = (at.inverse() * pose).rigid.inverse();
+                // In the old keyframe's units, as its points are (the similarity's translation
+                // is in the new one's).
+                let new_from_old = pose.inverse() * at;
+                let mut frame_from_keyframe = new_from_old.rigid;
+                frame_from_keyframe.translation.vector /= new_from_old.scale;
                 let score = predicted_score(
                     &s.keyframe.reference,
                     &s.pyramid,

@@ -18,6 +18,10 @@ enum Start {
     MotionModel(f64),
     /// A `world_from_frame` known better, searched around widely.
     Wide(Pose),
+    /// A guess for a lost camera, searched around widely and taken wherever it lands (the
+    /// camera may have been carried anywhere while lost): the caller's stricter checks are the
+    /// only guard.
+    Anywhere(Pose),
 }
 
 /// What the tracker keeps from frame to frame.
@@ -88,6 +92,21 @@ impl FrameTracker {
         self.track(placed, pyramid, Start::Wide(world_from_frame), config)
     }
 
+    /// Tracks a lost camera's frame against `keyframe` from the best of all the starts around
+    /// `world_from_frame`, without the plausibility check against the motion before it was
+    /// lost (relocalisation).
+    pub fn track_anywhere(
+        &self,
+        keyframe: &Keyframe,
+        world_from_keyframe: Pose,
+        pyramid: &Pyramid,
+        world_from_frame: Pose,
+        config: &SlamConfig,
+    ) -> Tracked {
+        let placed = (keyframe, world_from_keyframe);
+        self.track(placed, pyramid, Start::Anywhere(world_from_frame), config)
+    }
+
     /// Tracks the frame of `pyramid` against `keyframe` (at its current pose): from the guess
     /// of `start`, and when that fails or jumps (or always, for [`Start::Wide`]), from the best
     /// of the other starts (no motion, the keyframe's pose, and both turned about every axis,
@@ -101,8 +120,11 @@ impl FrameTracker {
     ) -> Tracked {
         let (predicted, wide) = match start {
             Start::MotionModel(timestamp) => (self.motion.predict(timestamp), false),
-            Start::Wide(world_from_frame) => (Some(world_from_frame), true),
+            Start::Wide(world_from_frame) | Start::Anywhere(world_from_frame) => {
+                (Some(world_from_frame), true)
+            }
         };
+        let anywhere = matches!(start, Start::Anywhere(_));
         let predicted = predicted.unwrap_or(world_from_keyframe);
         let guess = predicted.inverse() * world_from_keyframe;
         // A result that puts the camera implausibly far from the constant-velocity prediction
@@ -116,6 +138,9 @@ impl FrameTracker {
         #[allow(clippy::cast_precision_loss)]
         let max_jump = config.tracking.max_jump * (1 + self.frames_since_ok) as f64;
         let plausible = |r: &TrackResult| {
+            if anywhere {
+                return true;
+            }
             let world_from_frame = world_from_keyframe * r.pose.inverse();
             (world_from_frame.translation.vector - anchor.translation.vector).norm() <= max_jump
         };

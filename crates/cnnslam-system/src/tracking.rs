@@ -94,9 +94,11 @@ struct Tracking<'a> {
     pending: Option<usize>,
     next_id: usize,
     counts: TrackingCounts,
-    /// The inlier ratio of the first frame trusted against the current keyframe: the keyframe
-    /// criterion compares later frames with it.
-    keyframe_inliers: Option<f64>,
+    /// The inlier ratio of the first frame trusted against each keyframe: the keyframe
+    /// criterion compares later frames with it. Kept when a keyframe is taken up again (reuse,
+    /// relocalisation): measured from the first frame after that instead, a keyframe taken up
+    /// at a poor match never faded, and on fr1/rpy the alignment then slid 0.5 m in 8 frames.
+    first_inliers: BTreeMap<usize, f64>,
     last_trusted: Option<TrustedFrame>,
     tracker: FrameTracker,
     /// Frames in a row without a trusted pose.
@@ -125,7 +127,7 @@ pub fn run(
         pending: None,
         next_id: 0,
         counts: TrackingCounts::default(),
-        keyframe_inliers: None,
+        first_inliers: BTreeMap::new(),
         last_trusted: None,
         tracker: FrameTracker::new(MotionModel::default(), Brightness::default()),
         untrusted_run: 0,
@@ -167,7 +169,6 @@ impl Tracking<'_> {
                 let finished_one = keyframe.id > 0;
                 self.current = Some(keyframe);
                 self.pending = None;
-                self.keyframe_inliers = None;
                 // A new keyframe starts with its own brightness reference.
                 self.tracker.brightness = Brightness::default();
                 // Making it finished the keyframe before: in lock-step, wait for the graph.
@@ -354,10 +355,14 @@ impl Tracking<'_> {
                     // The velocity from before the jump is meaningless now.
                     self.tracker.motion = MotionModel::default();
                     self.current = Some(Arc::clone(&found));
-                    self.keyframe_inliers = None;
                     (keyframe, tracked) = (found, again);
                 }
-                None => tracked.result.good_ratio = 0.0,
+                None => {
+                    // Not trusted, and not fed to the motion model either: a pose near the
+                    // old one that passed the usual checks may be wrong (see above).
+                    tracked.result.good_ratio = 0.0;
+                    tracked.result.ok = false;
+                }
             }
         }
         let trusted = tracked.trusted(self.config);
@@ -367,7 +372,7 @@ impl Tracking<'_> {
             self.untrusted_run += 1;
             self.counts.lost_frames += 1;
         }
-        let mut decision = self.keyframe_decision(&keyframe, &tracked, self.keyframe_inliers);
+        let mut decision = self.keyframe_decision(&keyframe, &tracked);
         if trusted && decision.needed && self.pending.is_none() && self.config.keyframes.reuse {
             // Before a new keyframe, an old one that sees this view better (the camera came
             // back): tracking against it adds no new link to the chain of keyframes.
@@ -376,8 +381,7 @@ impl Tracking<'_> {
             {
                 self.counts.reused_keyframes += 1;
                 self.current = Some(Arc::clone(&old));
-                self.keyframe_inliers = None;
-                decision = self.keyframe_decision(&old, &again, None);
+                decision = self.keyframe_decision(&old, &again);
                 (keyframe, tracked) = (old, again);
             }
         }
@@ -389,8 +393,10 @@ impl Tracking<'_> {
             parent_from_keyframe: result.pose.inverse(),
             information: result.information,
         };
-        if trusted && self.keyframe_inliers.is_none() {
-            self.keyframe_inliers = Some(result.inlier_ratio);
+        if trusted {
+            self.first_inliers
+                .entry(keyframe.id)
+                .or_insert(result.inlier_ratio);
         }
         let world_from_frame = decision.world_from_frame;
         let mut reported = FrameResult::tracked(
@@ -471,8 +477,9 @@ impl Tracking<'_> {
 
     /// A lost track found again: the frame tried against the current keyframe, the newest
     /// ones and those most alike by appearance (up to `relocalise_candidates`), each from the
-    /// motion model's prediction and from the keyframe's own pose with the wide set of starts;
-    /// the first that passes the checks and correlates at least `relocalise_correlation`.
+    /// motion model's prediction and from the keyframe's own pose with the wide set of starts,
+    /// wherever the result lands (no bound on the jump from before the loss); the first that
+    /// passes the checks and correlates at least `relocalise_correlation`.
     fn relocalise(&self, pyramid: &Pyramid, timestamp: f64) -> Option<(Arc<Keyframe>, Tracked)> {
         let t = &self.config.tracking;
         let mut order: Vec<usize> = self.current.iter().map(|k| k.id).collect();
@@ -490,7 +497,7 @@ impl Tracking<'_> {
             for start in predicted.into_iter().chain([at]) {
                 let again = self
                     .tracker
-                    .track_wide(candidate, at, pyramid, start, self.config);
+                    .track_anywhere(candidate, at, pyramid, start, self.config);
                 if self.relocalised(&again) {
                     return Some((Arc::clone(candidate), again));
                 }
@@ -501,16 +508,10 @@ impl Tracking<'_> {
 
     /// The frame's world pose, its keyframe score and whether it needs a new keyframe: when
     /// the score says the frame is far enough, when the frame matches the keyframe much worse
-    /// than the first frame after it did (motion blur, exposure, parallax the score does not
-    /// see), or when too few good pixels remain (the keyframe is losing the view): waiting
-    /// longer would end in a lost track.
-    /// `first_inliers` is the inlier ratio of the first frame trusted against the keyframe.
-    fn keyframe_decision(
-        &self,
-        keyframe: &Keyframe,
-        tracked: &Tracked,
-        first_inliers: Option<f64>,
-    ) -> KeyframeDecision {
+    /// than the first frame trusted against it did (motion blur, exposure, parallax the score
+    /// does not see), or when too few good pixels remain (the keyframe is losing the view):
+    /// waiting longer would end in a lost track.
+    fn keyframe_decision(&self, keyframe: &Keyframe, tracked: &Tracked) -> KeyframeDecision {
         let r = &tracked.result;
         let k = &self.config.keyframes;
         let score = keyframe_score(
@@ -519,7 +520,10 @@ impl Tracking<'_> {
             r.usage,
             k,
         );
-        let faded = first_inliers.is_some_and(|first| r.inlier_ratio < k.quality_ratio * first);
+        let faded = self
+            .first_inliers
+            .get(&keyframe.id)
+            .is_some_and(|&first| r.inlier_ratio < k.quality_ratio * first);
         KeyframeDecision {
             world_from_frame: cnnslam_core::se3::renormalized(
                 self.pose_of(keyframe) * r.pose.inverse(),
@@ -575,7 +579,7 @@ impl Tracking<'_> {
             world_from_frame,
             self.config,
         );
-        let decision = self.keyframe_decision(best, &tracked, None);
+        let decision = self.keyframe_decision(best, &tracked);
         let matches = tracked.result.correlation
             >= self.config.keyframes.reuse_correlation * tracked_current.result.correlation;
         (tracked.trusted(self.config) && !decision.needed && matches)

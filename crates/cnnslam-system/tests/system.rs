@@ -464,8 +464,8 @@ fn the_stereo_only_baseline_has_a_similarity_graph() {
 /// The camera is carried back to where the run began (the `loop` path's frames 0–64, then its
 /// frames 0–24 again): the motion model points the wrong way, the frames after the jump are
 /// lost (flagged, with no trusted pose) until relocalisation finds the first keyframe by
-/// appearance, and from there every frame is tracked and placed within 1 cm and 0.5° of the
-/// truth.
+/// appearance at the first frame it is tried (no bound on how far the camera jumped), and from
+/// there every frame is tracked and placed within 1 cm and 0.5° of the truth.
 #[test]
 fn a_lost_track_is_found_again_by_relocalisation() {
     let mut seq = rendered_from(preset("loop").expect("preset"), 65);
@@ -489,7 +489,14 @@ fn a_lost_track_is_found_again_by_relocalisation() {
     );
     assert_eq!(t.lost_frames, lost.len());
     let found = lost.last().copied().unwrap_or(0) + 1;
-    assert!(found <= 65 + 10, "found again only at frame {found}");
+    // Relocalisation is tried once `relocalise_after` frames in a row are lost, and then it
+    // finds the camera at once (measured: frames 65–67 lost, found at 68), wherever the jump
+    // took it.
+    let after = SlamConfig::defaults()
+        .expect("defaults")
+        .tracking
+        .relocalise_after;
+    assert!(found <= 65 + after + 1, "found again only at frame {found}");
     let origin = truth[0] * out.frames[0].world_from_camera.inverse();
     for f in out.frames.iter().filter(|f| !f.lost) {
         let error = truth[f.index].inverse() * origin * f.world_from_camera;
