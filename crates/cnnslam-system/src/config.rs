@@ -111,7 +111,8 @@ pub struct GraphConfig {
     pub appearance_candidates: usize,
     pub appearance_similarity: f64,
     /// The two alignments of a pair (each keyframe's image against the other's depth) must
-    /// agree within this rotation (degrees) and this translation (a share of the mean depth).
+    /// agree within this rotation (degrees) and this translation (a share of the mean depth);
+    /// what they disagree by is added to the edge's covariance.
     pub max_disagreement_deg: f64,
     pub max_disagreement_ratio: f64,
     /// The alignment's Hessian times this is an edge's information: neighbouring pixels'

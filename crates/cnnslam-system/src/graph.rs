@@ -407,7 +407,8 @@ impl Graph<'_> {
 /// against `a`'s depth and `a`'s against `b`'s, from `a_from_b_guess` (and, with `wide`, the
 /// best of the rotated starts around it): `None` unless both alignments pass the tracker's
 /// checks and agree within `max_disagreement_*`. The information is the forward
-/// alignment's, scaled by `information_scale`.
+/// alignment's, scaled by `information_scale`, with the two directions' disagreement added to
+/// its covariance ([`with_disagreement`]).
 ///
 /// With `similarity` (Sim(3) nodes) the edge also carries the scale of `b`'s depth units in
 /// `a`'s, measured at both alignments ([`relative_scale`]); the backward alignment, made in
@@ -462,14 +463,30 @@ fn measure(
     let depth = 1.0 / ka.keyframe.reference.mean_inverse_depth.max(1e-6);
     let agree = loop_error.rotation.angle().to_degrees() <= settings.max_disagreement_deg
         && loop_error.translation.vector.norm() <= settings.max_disagreement_ratio * depth;
+    let rigid_information = with_disagreement(
+        &(forward.information * settings.information_scale),
+        &loop_error,
+    );
     agree.then(|| Measured {
         a_from_b: Sim3::new(forward.pose.inverse(), scale),
-        information: similarity_information(
-            forward.information * settings.information_scale,
-            scale,
-            log_information,
-        ),
+        information: similarity_information(rigid_information, scale, log_information),
     })
+}
+
+/// The information of a two-way measurement whose directions disagree by `loop_error`
+/// (`b_from_a · a_from_b`, the backward estimate as a right perturbation `exp(δ)` of the
+/// forward one): the disagreement's components squared are added to the Hessian's covariance,
+/// `Ω = (Ω_H⁻¹ + diag(δ²))⁻¹`, so an edge the two alignments do not pin down pulls less.
+fn with_disagreement(information: &Matrix6<f64>, loop_error: &Pose) -> Matrix6<f64> {
+    let delta = cnnslam_core::se3::log(loop_error);
+    let Some(covariance) = information.try_inverse() else {
+        return *information;
+    };
+    let inflated = covariance + Matrix6::from_diagonal(&delta.component_mul(&delta));
+    let symmetric = (inflated + inflated.transpose()) * 0.5;
+    symmetric
+        .try_inverse()
+        .map_or(*information, |m| (m + m.transpose()) * 0.5)
 }
 
 /// [`relative_scale`] of `b`'s depth to `a`'s with `b_from_a` (in `a`'s units), at the
@@ -588,6 +605,27 @@ mod tests {
         for wide in [false, true] {
             assert!(measure(&config, &a, &far, Pose::identity(), wide, true).is_none());
         }
+    }
+
+    /// No disagreement leaves the information as it is; a disagreement of 1 cm along x (where
+    /// the Hessian alone says 1 mm) makes that direction about as uncertain as 1 cm and leaves
+    /// the others nearly unchanged.
+    #[test]
+    fn disagreement_widens_an_edges_covariance_where_the_directions_differ() {
+        let information =
+            Matrix6::from_diagonal(&nalgebra::Vector6::new(1e6, 1e6, 1e6, 1e8, 1e8, 1e8));
+        assert_eq!(
+            with_disagreement(&information, &Pose::identity()),
+            information
+        );
+        let off = Pose::translation(0.01, 0.0, 0.0);
+        let widened = with_disagreement(&information, &off);
+        assert!(
+            (1.0 / widened[(0, 0)] - (1e-6 + 1e-4)).abs() < 1e-9,
+            "{widened}"
+        );
+        assert!((widened[(1, 1)] / 1e6 - 1.0).abs() < 1e-9);
+        assert!((widened[(3, 3)] / 1e8 - 1.0).abs() < 1e-9);
     }
 
     /// Two keyframes of the same view, from a guess 5 cm and 3° off and from the same pose (as a
