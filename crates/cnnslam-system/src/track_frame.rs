@@ -13,7 +13,7 @@ use cnnslam_map::Keyframe;
 
 /// Where tracking starts from.
 #[derive(Clone, Copy)]
-enum Start {
+pub enum Start {
     /// The constant-velocity prediction at this timestamp.
     MotionModel(f64),
     /// A `world_from_frame` known better, searched around widely.
@@ -78,33 +78,19 @@ impl FrameTracker {
         self.track(placed, pyramid, Start::MotionModel(timestamp), config)
     }
 
-    /// Tracks a frame whose pose is thought to be `world_from_frame` against `keyframe` from
-    /// the best of all the starts around it (the estimate may have drifted from the keyframe's).
-    pub fn track_wide(
+    /// Tracks a frame against `keyframe` (at `world_from_keyframe`) from `start`:
+    /// [`Start::Wide`] for a frame whose pose is known better than the motion model's guess
+    /// (the estimate may have drifted from the keyframe's), [`Start::Anywhere`] for a lost
+    /// camera (relocalisation).
+    pub fn track_from(
         &self,
         keyframe: &Keyframe,
         world_from_keyframe: Pose,
         pyramid: &Pyramid,
-        world_from_frame: Pose,
+        start: Start,
         config: &SlamConfig,
     ) -> Tracked {
-        let placed = (keyframe, world_from_keyframe);
-        self.track(placed, pyramid, Start::Wide(world_from_frame), config)
-    }
-
-    /// Tracks a lost camera's frame against `keyframe` from the best of all the starts around
-    /// `world_from_frame`, without the plausibility check against the motion before it was
-    /// lost (relocalisation).
-    pub fn track_anywhere(
-        &self,
-        keyframe: &Keyframe,
-        world_from_keyframe: Pose,
-        pyramid: &Pyramid,
-        world_from_frame: Pose,
-        config: &SlamConfig,
-    ) -> Tracked {
-        let placed = (keyframe, world_from_keyframe);
-        self.track(placed, pyramid, Start::Anywhere(world_from_frame), config)
+        self.track((keyframe, world_from_keyframe), pyramid, start, config)
     }
 
     /// Tracks the frame of `pyramid` against `keyframe` (at its current pose): from the guess

@@ -21,7 +21,7 @@ use crate::events::{Event, FrameResult};
 use crate::keyframe::{keyframe_score, predicted_score};
 use crate::messages::{KeyframeRequest, PoseUpdate, TrackedFrame};
 use crate::motion::MotionModel;
-use crate::track_frame::{FrameTracker, Tracked};
+use crate::track_frame::{FrameTracker, Start, Tracked};
 use cnnslam_map::{most_alike, Keyframe, ParentEdge, Thumbnail};
 
 /// The channels of the tracking thread.
@@ -495,9 +495,13 @@ impl Tracking<'_> {
             let candidate = self.store.get(&id)?;
             let at = self.pose_of(candidate);
             for start in predicted.into_iter().chain([at]) {
-                let again = self
-                    .tracker
-                    .track_anywhere(candidate, at, pyramid, start, self.config);
+                let again = self.tracker.track_from(
+                    candidate,
+                    at,
+                    pyramid,
+                    Start::Anywhere(start),
+                    self.config,
+                );
                 if self.relocalised(&again) {
                     return Some((Arc::clone(candidate), again));
                 }
@@ -572,11 +576,11 @@ impl Tracking<'_> {
         if score > self.config.keyframes.reuse_ratio * self.threshold(best) {
             return None;
         }
-        let tracked = self.tracker.track_wide(
+        let tracked = self.tracker.track_from(
             best,
             self.pose_of(best),
             pyramid,
-            world_from_frame,
+            Start::Wide(world_from_frame),
             self.config,
         );
         let decision = self.keyframe_decision(best, &tracked);
