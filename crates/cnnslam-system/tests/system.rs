@@ -270,13 +270,18 @@ fn frames_without_depth_never_become_keyframes() {
 
 /// Grey noise growing from frame to frame, deterministic: the frames match their keyframe
 /// worse and worse though the camera barely moves.
-fn with_growing_noise(mut seq: Rendered) -> Rendered {
+fn with_growing_noise(seq: Rendered) -> Rendered {
+    with_noise_growing_by(seq, 3.0)
+}
+
+/// Grey noise of standard deviation `per_frame` × the frame's index.
+fn with_noise_growing_by(mut seq: Rendered, per_frame: f32) -> Rendered {
     let mut state = 12_345u32;
     let frames: Vec<Frame> = seq
         .frames
         .by_ref()
         .map(|mut f| {
-            let sigma = 3.0 * f.index as f32;
+            let sigma = per_frame * f.index as f32;
             for p in f.rgb.pixels_mut() {
                 state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
                 let uniform = (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5;
@@ -507,5 +512,57 @@ fn a_lost_track_is_found_again_by_relocalisation() {
             1e3 * error.translation.vector.norm(),
             error.rotation.angle().to_degrees()
         );
+    }
+}
+
+/// The camera goes out and comes back (`office1`'s frames 0–79, then 79–0 backwards; keyframes
+/// every few frames) with noise growing along the way, so old keyframes made from cleaner frames
+/// are taken up again by noisier ones. Every frame trusted against a keyframe whose inlier ratio fell
+/// below `quality_ratio` × that keyframe's own first trusted frame's (its fading reference, also
+/// after it is taken up again) hands over: it becomes a keyframe, or the next frame is tracked
+/// against another keyframe. (With the reference reset to the frame that took a keyframe up
+/// again, as before session 11, frame 104 stayed on keyframe 4 at 0.377 against its first 0.558.)
+#[test]
+fn a_keyframe_is_judged_against_its_own_first_match() {
+    let mut seq = rendered(80);
+    let path: Vec<Frame> = seq.frames.by_ref().collect();
+    let back = path.iter().rev().cloned();
+    let frames: Vec<Frame> = path.iter().cloned().chain(back).collect();
+    resequenced(&mut seq, frames);
+    let seq = with_noise_growing_by(seq, 0.15);
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.3;
+    let out = run(
+        Box::new(seq),
+        Box::new(DegradedGroundTruth {
+            config: config.degraded_gt.clone(),
+        }),
+        &config,
+        RunOptions::new(Mode::Deterministic),
+        |_| {},
+    )
+    .expect("run");
+    assert!(out.tracking.reused_keyframes >= 1, "{:?}", out.tracking);
+    let made: std::collections::BTreeSet<usize> =
+        out.keyframes.iter().map(|k| k.frame_index).collect();
+    let mut first = std::collections::BTreeMap::new();
+    let q = config.keyframes.quality_ratio;
+    for (i, f) in out.frames.iter().enumerate() {
+        if f.lost {
+            continue;
+        }
+        let reference = *first.entry(f.keyframe).or_insert(f.inlier_ratio);
+        if f.ok && f.inlier_ratio < q * reference {
+            let hands_over = made.contains(&f.index)
+                || out
+                    .frames
+                    .get(i + 1)
+                    .is_none_or(|n| n.keyframe != f.keyframe);
+            assert!(
+                hands_over,
+                "frame {} stays on keyframe {} at inlier ratio {:.3} (its first {:.3})",
+                f.index, f.keyframe, f.inlier_ratio, reference
+            );
+        }
     }
 }
