@@ -124,7 +124,14 @@ fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
         )
         .expect("clean shutdown");
         assert_eq!(out.frames.len(), 12);
-        assert!(out.keyframes.len() >= 3);
+        // The first keyframe and at least the one asked for at frame 1, still being made while
+        // the frames run out; how many more mapping makes in between depends on the machine's
+        // load (CI once saw 2 where an idle machine makes 3 or more).
+        assert!(
+            out.keyframes.len() >= 2,
+            "{} keyframes",
+            out.keyframes.len()
+        );
         for (i, k) in out.keyframes.iter().enumerate() {
             assert_eq!(k.id, i);
             assert_eq!(k.parent, i.checked_sub(1));
