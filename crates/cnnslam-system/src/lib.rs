@@ -17,6 +17,7 @@ mod keyframe;
 mod mapping;
 pub mod messages;
 mod motion;
+mod pair;
 mod predictor;
 mod system;
 mod track_frame;

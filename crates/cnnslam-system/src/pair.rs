@@ -1,0 +1,304 @@
+//! One edge of the pose graph: the relative pose of two keyframes measured by aligning them
+//! both ways (each one's image against the other's depth), checked, and weighted by the
+//! alignment's Hessian and the two directions' disagreement; in Sim(3) also the ratio of their
+//! depth units. Used by the graph thread (and only there).
+
+use cnnslam_core::sim3::Matrix7;
+use cnnslam_core::{Pose, Sim3};
+use cnnslam_map::{relative_scale, ScaleMeasurement, StoredKeyframe};
+use cnnslam_tracking::{rotated_starts, track_from_starts, Brightness, TrackResult};
+use nalgebra::Matrix6;
+
+use crate::config::SlamConfig;
+
+/// A relative pose measured between two keyframes.
+pub struct Measured {
+    /// `S_a⁻¹ S_b` for the edge from `a` to `b` (scale 1 in SE(3)).
+    pub a_from_b: Sim3,
+    /// In the tangent space `[ρ; ω; σ]`; SE(3) takes the first six rows and columns.
+    pub information: Matrix7,
+}
+
+/// The pose of keyframe `b` relative to keyframe `a`, `T_a⁻¹ T_b`, by aligning `b`'s image
+/// against `a`'s depth and `a`'s against `b`'s, from `a_from_b_guess` (and, with `wide`, the
+/// best of the rotated starts around it): `None` unless both alignments pass the tracker's
+/// checks and agree within `max_disagreement_*`. The information is the forward
+/// alignment's, scaled by `information_scale`, with the two directions' disagreement added to
+/// its covariance ([`with_disagreement`]).
+///
+/// With `similarity` (Sim(3) nodes) the edge also carries the scale of `b`'s depth units in
+/// `a`'s, measured at both alignments ([`relative_scale`]); the backward alignment, made in
+/// `b`'s units, is compared in `a`'s, and the two scales must agree as well.
+pub fn measure(
+    config: &SlamConfig,
+    ka: &StoredKeyframe,
+    kb: &StoredKeyframe,
+    a_from_b_guess: Pose,
+    wide: bool,
+    similarity: bool,
+) -> Option<Measured> {
+    let settings = &config.graph;
+    let align = |reference: &StoredKeyframe, image: &StoredKeyframe, guess: Pose| {
+        let mut starts = vec![guess];
+        if wide {
+            for &degrees in &config.tracking.recovery_rotations_deg {
+                starts.extend(rotated_starts(&guess, degrees.to_radians()));
+            }
+        }
+        track_from_starts(
+            &reference.keyframe.reference,
+            &image.pyramid,
+            &starts,
+            Brightness::default(),
+            &config.tracker,
+        )
+        .filter(|r: &TrackResult| r.ok)
+    };
+    // Forward: b's image against a's depth gives b_from_a (in a's units); backward the other
+    // way (in b's).
+    let forward = align(ka, kb, a_from_b_guess.inverse())?;
+    let (scale, log_information) = if similarity {
+        let m = depth_scale(config, ka, kb, &forward.pose)?;
+        (m.scale, settings.information_scale / m.log_variance)
+    } else {
+        (1.0, 0.0)
+    };
+    let in_b_units = |pose: Pose, factor: f64| {
+        let mut p = pose;
+        p.translation.vector *= factor;
+        p
+    };
+    let backward = align(kb, ka, in_b_units(forward.pose.inverse(), 1.0 / scale))?;
+    if similarity {
+        let back = depth_scale(config, kb, ka, &backward.pose)?;
+        if (scale * back.scale).ln().abs() > settings.similarity.max_disagreement {
+            return None;
+        }
+    }
+    let loop_error = forward.pose * in_b_units(backward.pose, scale);
+    let depth = 1.0 / ka.keyframe.reference.mean_inverse_depth.max(1e-6);
+    let agree = loop_error.rotation.angle().to_degrees() <= settings.max_disagreement_deg
+        && loop_error.translation.vector.norm() <= settings.max_disagreement_ratio * depth;
+    let rigid_information = with_disagreement(
+        &(forward.information * settings.information_scale),
+        &loop_error,
+    );
+    agree.then(|| Measured {
+        a_from_b: Sim3::new(forward.pose.inverse(), scale),
+        information: similarity_information(rigid_information, scale, log_information),
+    })
+}
+
+/// The information of a two-way measurement whose directions disagree by `loop_error`
+/// (`b_from_a · a_from_b`, the backward estimate as a right perturbation `exp(δ)` of the
+/// forward one): the disagreement's components squared are added to the Hessian's covariance,
+/// `Ω = (Ω_H⁻¹ + diag(δ²))⁻¹`, so an edge the two alignments do not pin down pulls less.
+fn with_disagreement(information: &Matrix6<f64>, loop_error: &Pose) -> Matrix6<f64> {
+    let delta = cnnslam_core::se3::log(loop_error);
+    let Some(covariance) = information.try_inverse() else {
+        return *information;
+    };
+    let inflated = covariance + Matrix6::from_diagonal(&delta.component_mul(&delta));
+    let symmetric = (inflated + inflated.transpose()) * 0.5;
+    symmetric
+        .try_inverse()
+        .map_or(*information, |m| (m + m.transpose()) * 0.5)
+}
+
+/// [`relative_scale`] of `b`'s depth to `a`'s with `b_from_a` (in `a`'s units), at the
+/// configured level.
+pub fn depth_scale(
+    config: &SlamConfig,
+    ka: &StoredKeyframe,
+    kb: &StoredKeyframe,
+    b_from_a: &Pose,
+) -> Option<ScaleMeasurement> {
+    let s = &config.graph.similarity;
+    let level = s.level.min(kb.pyramid.levels.len().saturating_sub(1));
+    relative_scale(
+        &ka.keyframe.reference,
+        &kb.keyframe.reference,
+        kb.pyramid.levels.get(level)?,
+        level,
+        b_from_a,
+        s.min_points,
+    )
+}
+
+/// A Sim(3) edge's information from the rigid alignment's (in the tangent space of the
+/// rigid `a_from_b` perturbed on the right, translation in `a`'s units) and the scale's: a
+/// right perturbation `ρ` of the similarity of scale `s` moves its translation by `s R ρ`,
+/// the rigid one's by `R ρ`, so the translation rows and columns take a factor `s`.
+pub fn similarity_information(rigid: Matrix6<f64>, scale: f64, log_information: f64) -> Matrix7 {
+    let mut j = Matrix6::identity();
+    for k in 0..3 {
+        j[(k, k)] = scale;
+    }
+    let mut information = Matrix7::zeros();
+    information
+        .fixed_view_mut::<6, 6>(0, 0)
+        .copy_from(&(j * rigid * j));
+    information[(6, 6)] = log_information;
+    information
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cnnslam_map::Keyframe;
+    use cnnslam_synth::{preset, Synthesizer};
+    use cnnslam_tracking::{KeyframeReference, Plane, Pyramid};
+    use std::sync::Arc;
+
+    /// Frame `i` of the render as a finished keyframe with exact depth.
+    fn stored(s: &Synthesizer, i: usize, config: &SlamConfig) -> StoredKeyframe {
+        stored_in_units(s, i, config, 1.0)
+    }
+
+    /// The same with its depth in units `units` times the metre (as a stereo-only map's
+    /// keyframe whose scale has drifted).
+    fn stored_in_units(
+        s: &Synthesizer,
+        i: usize,
+        config: &SlamConfig,
+        units: f32,
+    ) -> StoredKeyframe {
+        let f = s.render_frame(i);
+        let pyramid = Pyramid::new(
+            Plane::from_rgb(&f.rgb),
+            &s.intrinsics(),
+            config.tracker.pyramid_levels,
+        );
+        let rho: Vec<f32> = f
+            .depth
+            .pixels()
+            .map(|d| if d.0[0] > 0.0 { units / d.0[0] } else { 0.0 })
+            .collect();
+        let variance = rho.iter().map(|r| (0.01 * r).powi(2)).collect::<Vec<_>>();
+        let reference = KeyframeReference::new(&pyramid, &rho, &variance, &config.tracker);
+        let keyframe = Keyframe {
+            id: i,
+            frame_index: i,
+            timestamp: s.timestamp(i),
+            world_from_keyframe: s.poses()[i],
+            parent: None,
+            reference,
+            exact_depth: true,
+            thumbnail: None,
+        };
+        StoredKeyframe {
+            keyframe: Arc::new(keyframe),
+            pyramid,
+        }
+    }
+
+    /// Sim(3): the second keyframe's depth in units 1.2 times the first's. The edge measures
+    /// the scale (1.2 within 1 %) and the relative pose in the first's units; the two-way
+    /// check compares the backward alignment (in the second's units) in the first's. A wrong
+    /// candidate is refused as in SE(3).
+    #[test]
+    fn similarity_edges_measure_the_scale_between_keyframes() {
+        let mut config = SlamConfig::defaults().expect("defaults");
+        config.mapping.cnn = false;
+        let mut synth = preset("loop").expect("preset");
+        synth.frames = 300;
+        synth.width = Some(320);
+        synth.height = Some(240);
+        let s = Synthesizer::new(synth, None).expect("synth");
+        let a = stored(&s, 0, &config);
+        let b = stored_in_units(&s, 8, &config, 1.2);
+        let far = stored_in_units(&s, 150, &config, 1.2);
+        let truth = s.poses()[0].inverse() * s.poses()[8];
+        let m = measure(&config, &a, &b, truth, false, true).expect("a true pair");
+        assert!(
+            (m.a_from_b.scale / 1.2 - 1.0).abs() < 0.01,
+            "{m:?}",
+            m = m.a_from_b
+        );
+        let error = m.a_from_b.rigid.inverse() * truth;
+        assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
+        assert!(error.rotation.angle().to_degrees() < 0.2, "{error:?}");
+        assert!(m.information[(6, 6)] > 0.0);
+        for wide in [false, true] {
+            assert!(measure(&config, &a, &far, Pose::identity(), wide, true).is_none());
+        }
+    }
+
+    /// No disagreement leaves the information as it is; a disagreement of 1 cm along x (where
+    /// the Hessian alone says 1 mm) makes that direction about as uncertain as 1 cm and leaves
+    /// the others nearly unchanged.
+    #[test]
+    fn disagreement_widens_an_edges_covariance_where_the_directions_differ() {
+        let information =
+            Matrix6::from_diagonal(&nalgebra::Vector6::new(1e6, 1e6, 1e6, 1e8, 1e8, 1e8));
+        assert_eq!(
+            with_disagreement(&information, &Pose::identity()),
+            information
+        );
+        let off = Pose::translation(0.01, 0.0, 0.0);
+        let widened = with_disagreement(&information, &off);
+        assert!(
+            (1.0 / widened[(0, 0)] - (1e-6 + 1e-4)).abs() < 1e-9,
+            "{widened}"
+        );
+        assert!((widened[(1, 1)] / 1e6 - 1.0).abs() < 1e-9);
+        assert!((widened[(3, 3)] / 1e8 - 1.0).abs() < 1e-9);
+    }
+
+    /// Two keyframes of the same view, from a guess 5 cm and 3° off and from the same pose (as a
+    /// candidate found by appearance is tried): the two-way alignment measures their true
+    /// relative pose, and their thumbnails clear the appearance bar. A keyframe of another part
+    /// of the room, claimed to be where the first is (a wrong loop candidate), is refused even
+    /// with the wide search, and its thumbnail does not clear the bar.
+    #[test]
+    fn two_way_alignment_measures_true_pairs_and_refuses_wrong_ones() {
+        let config = SlamConfig::defaults().expect("defaults");
+        let mut synth = preset("loop").expect("preset");
+        synth.frames = 300;
+        synth.width = Some(320);
+        synth.height = Some(240);
+        let s = Synthesizer::new(synth, None).expect("synth");
+        let (a, b, far) = (
+            stored(&s, 0, &config),
+            stored(&s, 8, &config),
+            stored(&s, 150, &config),
+        );
+        let truth = s.poses()[0].inverse() * s.poses()[8];
+        let off = cnnslam_core::se3::exp(&nalgebra::Vector6::new(0.05, 0.0, 0.0, 0.0, 0.05, 0.0));
+        let m = measure(&config, &a, &b, truth * off, false, false).expect("a true pair");
+        let error = m.a_from_b.rigid.inverse() * truth;
+        assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
+        assert!(error.rotation.angle().to_degrees() < 0.2, "{error:?}");
+        let view_change = (s.poses()[0].inverse() * s.poses()[150]).rotation.angle();
+        assert!(
+            view_change.to_degrees() > 30.0,
+            "the far keyframe must look elsewhere"
+        );
+        for wide in [false, true] {
+            assert!(
+                measure(&config, &a, &far, Pose::identity(), wide, false).is_none(),
+                "a wrong candidate was accepted (wide {wide})"
+            );
+        }
+        // A candidate found by appearance is aligned from the same pose.
+        let alike =
+            measure(&config, &a, &b, Pose::identity(), true, false).expect("from the same pose");
+        let error = alike.a_from_b.rigid.inverse() * truth;
+        assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
+        let thumbnail =
+            |k: &StoredKeyframe| cnnslam_map::Thumbnail::of(&k.pyramid).expect("thumbnail");
+        let (ta, tb, tf) = (thumbnail(&a), thumbnail(&b), thumbnail(&far));
+        // 0.94 and 0.67 (the shipped bar is 0.8).
+        let bar = config.graph.appearance_similarity;
+        assert!(
+            f64::from(ta.similarity(&tb)) > bar,
+            "{}",
+            ta.similarity(&tb)
+        );
+        assert!(
+            f64::from(ta.similarity(&tf)) < bar,
+            "{}",
+            ta.similarity(&tf)
+        );
+    }
+}
