@@ -155,8 +155,9 @@ struct GraphJson<'a> {
 impl<'a> From<&'a cnnslam_system::GraphSummary> for GraphJson<'a> {
     fn from(g: &'a cnnslam_system::GraphSummary) -> Self {
         use cnnslam_system::EdgeKind;
-        let scales = g.scales.values().copied();
-        let scale_range = (!g.scales.is_empty()).then(|| {
+        let all = g.scales();
+        let scales = all.values().copied();
+        let scale_range = (!all.is_empty()).then(|| {
             [
                 scales.clone().fold(f64::INFINITY, f64::min),
                 scales.fold(0.0, f64::max),

@@ -55,12 +55,18 @@ pub struct GraphSummary {
     /// The final `world_from_keyframe` by id (scale 1 in SE(3)).
     #[serde(skip)]
     pub poses: BTreeMap<usize, Sim3>,
-    /// The final scale of each keyframe's depth units (Sim(3) only), by id.
-    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
-    pub scales: BTreeMap<usize, f64>,
 }
 
 impl GraphSummary {
+    /// The final scale of each keyframe's depth units by id, in Sim(3); empty in SE(3).
+    #[must_use]
+    pub fn scales(&self) -> BTreeMap<usize, f64> {
+        if self.group != "Sim(3)" {
+            return BTreeMap::new();
+        }
+        self.poses.iter().map(|(&id, p)| (id, p.scale)).collect()
+    }
+
     /// Edges of one kind.
     #[must_use]
     pub fn count(&self, kind: EdgeKind) -> usize {
@@ -158,17 +164,11 @@ pub fn run(config: &SlamConfig, channels: GraphChannels) -> Result<GraphSummary,
     }
     g.summary.keyframes = g.database.len();
     g.summary.poses = g.database.poses().clone();
-    if g.graph.is_similarity() {
-        g.summary.group = "Sim(3)";
-        g.summary.scales = g
-            .summary
-            .poses
-            .iter()
-            .map(|(&id, p)| (id, p.scale))
-            .collect();
+    g.summary.group = if g.graph.is_similarity() {
+        "Sim(3)"
     } else {
-        g.summary.group = "SE(3)";
-    }
+        "SE(3)"
+    };
     Ok(g.summary)
 }
 

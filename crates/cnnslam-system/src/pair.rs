@@ -79,13 +79,16 @@ pub fn measure(
     let depth = 1.0 / ka.keyframe.reference.mean_inverse_depth.max(1e-6);
     let agree = loop_error.rotation.angle().to_degrees() <= settings.max_disagreement_deg
         && loop_error.translation.vector.norm() <= settings.max_disagreement_ratio * depth;
-    let rigid_information = with_disagreement(
-        &(forward.information * settings.information_scale),
-        &loop_error,
-    );
-    agree.then(|| Measured {
-        a_from_b: Sim3::new(forward.pose.inverse(), scale),
-        information: similarity_information(rigid_information, scale, log_information),
+    agree.then(|| {
+        let rigid = forward.information * settings.information_scale;
+        Measured {
+            a_from_b: Sim3::new(forward.pose.inverse(), scale),
+            information: similarity_information(
+                with_disagreement(&rigid, &loop_error),
+                scale,
+                log_information,
+            ),
+        }
     })
 }
 

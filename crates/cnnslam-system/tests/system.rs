@@ -446,18 +446,19 @@ fn the_stereo_only_baseline_has_a_similarity_graph() {
     let (a, b) = (once(), once());
     let graph = a.graph.as_ref().expect("graph");
     assert_eq!(graph.group, "Sim(3)");
+    let scales = graph.scales();
     assert!(a.keyframes.len() >= 3, "{} keyframes", a.keyframes.len());
-    assert_eq!(graph.scales.len(), a.keyframes.len());
-    assert_eq!(graph.scales[&0], 1.0);
+    assert_eq!(scales.len(), a.keyframes.len());
+    assert_eq!(scales[&0], 1.0);
     assert!(
-        graph.scales.values().all(|s| (0.5..2.0).contains(s)),
+        scales.values().all(|s| (0.5..2.0).contains(s)),
         "{:?}",
-        graph.scales
+        scales
     );
     assert!(
-        graph.scales.values().any(|&s| s != 1.0),
+        scales.values().any(|&s| s != 1.0),
         "no keyframe's scale moved: {:?}",
-        graph.scales
+        scales
     );
     for f in &a.frames {
         let expected = graph.poses[&f.keyframe].place(&f.keyframe_from_frame);
@@ -470,7 +471,7 @@ fn the_stereo_only_baseline_has_a_similarity_graph() {
     let metric = lock_step(rendered(12), &SlamConfig::defaults().expect("defaults"));
     let graph = metric.graph.expect("graph");
     assert_eq!(graph.group, "SE(3)");
-    assert!(graph.scales.is_empty());
+    assert!(graph.scales().is_empty());
 }
 
 /// The camera is carried back to where the run began (the `loop` path's frames 0–64, then its
