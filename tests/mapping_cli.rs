@@ -4,7 +4,9 @@
 
 mod common;
 
-use common::{assert_same_run_files, cnnslam, files, json, s, synth_small as synth};
+use common::{
+    assert_same_run_files, cnnslam, eval_json as scores, files, json, s, synth_small as synth,
+};
 
 use std::fs;
 use std::path::Path;
@@ -23,22 +25,6 @@ fn run(data: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let (ok, _, err) = cnnslam(&args);
     assert!(ok, "{err}");
     json(&out.join("run.json"))
-}
-
-/// `cnnslam eval --json` of a run folder.
-fn scores(data: &Path, out: &Path) -> serde_json::Value {
-    let report = out.with_extension("eval.json");
-    let (ok, _, err) = cnnslam(&[
-        "eval",
-        "--dataset",
-        s(data),
-        "--run",
-        s(out),
-        "--json",
-        s(&report),
-    ]);
-    assert!(ok, "{err}");
-    json(&report)
 }
 
 /// The 16-bit values of a depth PNG.

@@ -51,13 +51,30 @@ pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("json")
 }
 
-/// Two run folders hold byte-identical trajectory, keyframe, tracking and run files.
+/// `cnnslam eval --dataset DATA --run RUN --json RUN.eval.json`, read back.
+pub fn eval_json(data: &Path, run: &Path) -> serde_json::Value {
+    let report = run.with_extension("eval.json");
+    let (ok, _, err) = cnnslam(&[
+        "eval",
+        "--dataset",
+        s(data),
+        "--run",
+        s(run),
+        "--json",
+        s(&report),
+    ]);
+    assert!(ok, "{err}");
+    json(&report)
+}
+
+/// Two run folders hold byte-identical trajectory, keyframe, tracking, run and map files.
 pub fn assert_same_run_files(a: &Path, b: &Path) {
     for file in [
         "trajectory.txt",
         "keyframes.txt",
         "tracking.txt",
         "run.json",
+        "map.ply",
     ] {
         let read = |dir: &Path| {
             std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
@@ -71,7 +88,15 @@ pub fn files(dir: &Path, suffix: &str) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.expect("entry").path())
-        .filter(|p| p.to_string_lossy().ends_with(suffix))
+        // `<t>_labels_pred.png` ends like `<t>_pred.png` but is another map: the part before
+        // the suffix is a timestamp or a name, without an underscore.
+        .filter(|p| {
+            let name = p
+                .file_name()
+                .map_or(String::new(), |n| n.to_string_lossy().into_owned());
+            name.strip_suffix(suffix)
+                .is_some_and(|stem| suffix.starts_with('.') || !stem.contains('_'))
+        })
         .collect();
     v.sort();
     v

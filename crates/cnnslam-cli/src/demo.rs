@@ -88,6 +88,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         affine_brightness: false,
         max_frames: None,
         quiet: false,
+        map_voxel: crate::map::DEFAULT_VOXEL,
         viz: crate::visualise::VizArgs {
             rerun: std::iter::once(RerunTarget::Save(out.join("run.rrd")))
                 .chain(live.then(|| RerunTarget::Connect(DEFAULT_CONNECT_URL.to_owned())))

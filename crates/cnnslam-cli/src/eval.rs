@@ -12,8 +12,12 @@ use cnnslam_dataset::{
 };
 use cnnslam_eval::{
     ate, rotation_ate, rpe, Alignment, Association, AteOptions, AteResult, ConfusionMatrix,
-    DepthAccumulator, RpeDelta,
+    DepthAccumulator, MapAccumulator, RpeDelta,
 };
+use cnnslam_map::KeyframeSurface;
+
+/// The point map is scored on every this many-th keyframe pixel (as `map.ply` is made).
+const MAP_STRIDE: usize = 2;
 
 use crate::eval_report::{ate_report, table, write_new, Report, SegmentationReport};
 use crate::truth::Truth;
@@ -174,7 +178,8 @@ fn keyframe_files(run: &Path, suffix: &str) -> Result<Vec<(f64, PathBuf)>> {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        if let Some(stamp) = name.strip_suffix(suffix) {
+        // `<t>_labels_pred.png` ends like `<t>_pred.png` but is another map.
+        if let Some(stamp) = name.strip_suffix(suffix).filter(|s| !s.contains('_')) {
             let t: f64 = stamp
                 .parse()
                 .with_context(|| format!("{}: expected `<timestamp>{suffix}`", path.display()))?;
@@ -211,6 +216,7 @@ enum KeyframeMap {
     Depth,
     Prediction,
     Labels,
+    PredictedLabels,
 }
 
 fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
@@ -235,6 +241,11 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
         ("_depth.png", KeyframeMap::Depth, info.has_depth),
         ("_pred.png", KeyframeMap::Prediction, info.has_depth),
         ("_labels.png", KeyframeMap::Labels, info.has_labels),
+        (
+            "_labels_pred.png",
+            KeyframeMap::PredictedLabels,
+            info.has_labels,
+        ),
     ] {
         let files = keyframe_files(run, suffix)?;
         if !scored {
@@ -250,7 +261,7 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
             match associate(&[t], &stamps, args.max_dt, 0.0).first() {
                 Some(m) => maps.entry(m.second).or_default().push((kind, path)),
                 // Labels are not warned about: the frame's depth map already was.
-                None if kind == KeyframeMap::Labels => {}
+                None if matches!(kind, KeyframeMap::Labels | KeyframeMap::PredictedLabels) => {}
                 None => report.warnings.push(format!(
                     "{}: no dataset frame within {} s",
                     path.display(),
@@ -260,24 +271,53 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
         }
     }
     let has = |kind| maps.values().flatten().any(|(k, _)| *k == kind);
-    let (with_depth, with_prediction, with_labels) = (
+    let (with_depth, with_prediction, with_labels, with_predicted_labels) = (
         has(KeyframeMap::Depth),
         has(KeyframeMap::Prediction),
         has(KeyframeMap::Labels),
+        has(KeyframeMap::PredictedLabels),
     );
+    // The point map, keyframe by keyframe, where the run has one and the truth has depth.
+    let mut surfaces: BTreeMap<usize, Vec<KeyframeSurface>> = BTreeMap::new();
+    if info.has_depth && run.join("keyframes/index.json").is_file() {
+        let (map, _) = crate::map::load_point_map(run, MAP_STRIDE)?;
+        for surface in map.keyframes.into_values() {
+            match associate(&[surface.timestamp], &stamps, args.max_dt, 0.0).first() {
+                Some(m) => surfaces.entry(m.second).or_default().push(surface),
+                None => report.warnings.push(format!(
+                    "keyframe {} ({:.6}): no dataset frame within {} s; its map points are not scored",
+                    surface.id, surface.timestamp, args.max_dt
+                )),
+            }
+        }
+    }
     let (mut depth, mut prediction) = (DepthAccumulator::default(), DepthAccumulator::default());
-    let mut confusion = ConfusionMatrix::default();
+    let (mut confusion, mut predicted_confusion) =
+        (ConfusionMatrix::default(), ConfusionMatrix::default());
+    let mut map_points = MapAccumulator::default();
     let load = Load {
-        depth: with_depth || with_prediction,
-        labels: with_labels,
+        depth: with_depth || with_prediction || !surfaces.is_empty(),
+        labels: with_labels || with_predicted_labels,
     };
-    let wanted: BTreeSet<usize> = maps.keys().copied().collect();
+    let wanted: BTreeSet<usize> = maps.keys().chain(surfaces.keys()).copied().collect();
     truth.visit(&wanted, load, |frame| {
+        for surface in surfaces.get(&frame.index).into_iter().flatten() {
+            match crate::eval_map::samples(surface, frame, MAP_STRIDE) {
+                Ok(samples) => map_points.add(&samples),
+                Err(why) => report.warnings.push(format!(
+                    "keyframe {}: {why}; its map points are not scored",
+                    surface.id
+                )),
+            }
+        }
         for (kind, path) in maps.get(&frame.index).into_iter().flatten() {
             let name = path.display().to_string();
             match (kind, &frame.depth, &frame.labels) {
                 (KeyframeMap::Labels, _, Some(truth)) => {
                     confusion.add(&load_labels(path)?, truth, &name)?;
+                }
+                (KeyframeMap::PredictedLabels, _, Some(truth)) => {
+                    predicted_confusion.add(&load_labels(path)?, truth, &name)?;
                 }
                 (KeyframeMap::Depth | KeyframeMap::Prediction, Some(truth), _) => {
                     // Run folders use the TUM convention whatever the dataset's scale.
@@ -303,6 +343,13 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
             confusion,
         });
     }
+    if with_predicted_labels {
+        report.prediction_segmentation = Some(SegmentationReport {
+            metrics: predicted_confusion.metrics(),
+            confusion: predicted_confusion,
+        });
+    }
+    report.map = map_points.metrics();
     Ok(())
 }
 

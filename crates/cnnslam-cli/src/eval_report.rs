@@ -7,8 +7,8 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use cnnslam_core::SemanticClass;
 use cnnslam_eval::{
-    Alignment, Association, AteOptions, AteResult, ConfusionMatrix, DepthMetrics, RpeResult,
-    SegmentationMetrics, Stats,
+    Alignment, Association, AteOptions, AteResult, ConfusionMatrix, DepthMetrics, MapMetrics,
+    RpeResult, SegmentationMetrics, Stats,
 };
 use serde::Serialize;
 
@@ -23,7 +23,12 @@ pub struct Report {
     pub depth: Option<DepthMetrics>,
     /// The raw predictions beside them.
     pub prediction_depth: Option<DepthMetrics>,
+    /// The keyframes' fused labels (with a run) or the predictions' labels.
     pub segmentation: Option<SegmentationReport>,
+    /// A run's keyframes' own predicted labels, beside the fused ones.
+    pub prediction_segmentation: Option<SegmentationReport>,
+    /// A run's point map against the true depth and labels.
+    pub map: Option<MapMetrics>,
     pub warnings: Vec<String>,
 }
 
@@ -158,9 +163,23 @@ pub fn table(report: &Report, markdown: bool) -> String {
             s.push('\n');
         }
     }
-    if let Some(seg) = &report.segmentation {
+    let fused_name = if report.prediction_segmentation.is_some() {
+        "Segmentation (fused keyframe labels)"
+    } else {
+        "Segmentation"
+    };
+    for (name, seg) in [
+        (fused_name, &report.segmentation),
+        (
+            "Segmentation (raw predictions of the same keyframes)",
+            &report.prediction_segmentation,
+        ),
+    ] {
+        let Some(seg) = seg else {
+            continue;
+        };
         let m = &seg.metrics;
-        let _ = writeln!(s, "{h}Segmentation: {} pixels", m.pixels);
+        let _ = writeln!(s, "{h}{name}: {} pixels", m.pixels);
         if markdown {
             s.push_str("\n| metric | value |\n|---|---|\n");
         }
@@ -172,6 +191,11 @@ pub fn table(report: &Report, markdown: bool) -> String {
         ] {
             let _ = writeln!(s, "{row}{k:<10}{sep}{:.2} %{end}", 100.0 * v);
         }
+        for (c, iou) in SemanticClass::ALL.iter().zip(&m.class_iou) {
+            if let Some(iou) = iou {
+                let _ = writeln!(s, "{row}IoU {:<16}{sep}{:.2} %{end}", c.name(), 100.0 * iou);
+            }
+        }
         let _ = writeln!(
             s,
             "\n{row}confusion (rows true, columns predicted: floor wall large small none){end}"
@@ -179,6 +203,32 @@ pub fn table(report: &Report, markdown: bool) -> String {
         for (c, counts) in SemanticClass::ALL.iter().zip(&seg.confusion.counts) {
             let cells: Vec<String> = counts.iter().map(u64::to_string).collect();
             let _ = writeln!(s, "{row}{:<16}{sep}{}{end}", c.name(), cells.join(sep));
+        }
+        s.push('\n');
+    }
+    if let Some(m) = &report.map {
+        let _ = writeln!(
+            s,
+            "{h}Point map: {} points of {} keyframes with a true depth",
+            m.points, m.keyframes
+        );
+        if markdown {
+            s.push_str("\n| metric | value |\n|---|---|\n");
+        }
+        let _ = writeln!(s, "{row}median error{sep}{:.4} m{end}", m.median_error_m);
+        let _ = writeln!(s, "{row}90th pct error{sep}{:.4} m{end}", m.p90_error_m);
+        let _ = writeln!(s, "{row}within 5 cm{sep}{:.2} %{end}", m.within_5cm_percent);
+        let _ = writeln!(
+            s,
+            "{row}completeness{sep}{:.2} %{end}",
+            m.completeness_percent
+        );
+        if let Some(a) = m.label_accuracy_percent {
+            let _ = writeln!(
+                s,
+                "{row}label accuracy{sep}{a:.2} % of {} points{end}",
+                m.labelled_points
+            );
         }
         s.push('\n');
     }

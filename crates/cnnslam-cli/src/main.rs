@@ -17,9 +17,11 @@ pub(crate) use say;
 mod bag;
 mod demo;
 mod eval;
+mod eval_map;
 mod eval_report;
 mod info;
 mod keyframe_maps;
+mod map;
 mod plots;
 mod predict;
 mod predictors;
@@ -57,6 +59,8 @@ enum Command {
     Predict(predict::PredictArgs),
     /// Score a trajectory (ATE, RPE), depth maps and labels against ground truth.
     Eval(eval::EvalArgs),
+    /// Write the semantic point map of a finished run again (PLY) with other settings.
+    Map(map::MapArgs),
     /// The main job on an embedded default: generate a synthetic sequence and read it back.
     Demo(demo::DemoArgs),
 }
@@ -68,6 +72,7 @@ fn main() -> ExitCode {
         Command::Info(args) => info::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Map(args) => map::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Predict(args) => predict::run(&args),
     };

@@ -86,6 +86,10 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Voxel filter edge (m) of `map.ply`, the semantic point map (0: every point;
+    /// `cnnslam map` writes it again with other settings).
+    #[arg(long, default_value_t = crate::map::DEFAULT_VOXEL)]
+    pub map_voxel: f64,
     #[command(flatten)]
     pub viz: crate::visualise::VizArgs,
 }
@@ -124,6 +128,8 @@ struct RunReport<'a> {
     /// The pose graph (absent with `--no-graph`).
     #[serde(skip_serializing_if = "Option::is_none")]
     graph: Option<GraphJson<'a>>,
+    /// `map.ply`: its points and how they were made.
+    map: crate::map::MapSummary,
     ate_se3_rmse_m: Option<f64>,
     ate_sim3_rmse_m: Option<f64>,
     ate_sim3_scale: Option<f64>,
@@ -360,6 +366,12 @@ as first estimated, before the pose graph moved any keyframe"
         &kf_poses,
         &format!("{header}\nkeyframe poses (ids, parents and points in run.json)"),
     )?;
+    write_keyframe_index(&keyframe_dir, &info, &output)?;
+    let map_settings = crate::map::MapSettings {
+        voxel: args.map_voxel,
+        ..crate::map::MapSettings::default()
+    };
+    let map = crate::map::export(&args.out, &args.out.join("map.ply"), &map_settings)?;
 
     let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset inlier_ratio correlation lost\n");
     for f in &output.frames {
@@ -417,6 +429,7 @@ as first estimated, before the pose graph moved any keyframe"
         keyframes: &output.keyframes,
         tracking: output.tracking,
         graph: output.graph.as_ref().map(GraphJson::from),
+        map: map.clone(),
         ate_se3_rmse_m: se3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_rmse_m: sim3.as_ref().map(|r| r.stats.rmse),
         ate_sim3_scale: sim3.as_ref().map(|r| r.transform.scale),
@@ -454,6 +467,13 @@ as first estimated, before the pose graph moved any keyframe"
             r.rmse
         );
     }
+    crate::say!(
+        "map: {} points ({} m voxels{}) in {}",
+        map.points,
+        map.voxel_m,
+        if map.labelled { ", labelled" } else { "" },
+        args.out.join("map.ply").display()
+    );
     crate::say!("wrote {}", args.out.display());
     // The run folder is complete whatever happened to the recordings; a failed one fails the
     // command after it.
@@ -472,6 +492,38 @@ as first estimated, before the pose graph moved any keyframe"
         crate::say!("wrote {w}");
     }
     Ok((output, se3.map(|r| r.stats.rmse)))
+}
+
+/// `keyframes/index.json`: the camera and each keyframe's final pose and scale, what
+/// `cnnslam map` needs beside the keyframe maps.
+fn write_keyframe_index(
+    dir: &Path,
+    info: &cnnslam_dataset::SequenceInfo,
+    output: &cnnslam_system::RunOutput,
+) -> Result<()> {
+    use crate::keyframe_maps::{pose_numbers, stem, IndexedKeyframe, KeyframeIndex};
+    let scales = output
+        .graph
+        .as_ref()
+        .map(cnnslam_system::GraphSummary::scales)
+        .unwrap_or_default();
+    let index = KeyframeIndex {
+        camera: info.calibration.intrinsics,
+        keyframes: output
+            .keyframes
+            .iter()
+            .map(|k| IndexedKeyframe {
+                id: k.id,
+                timestamp: k.timestamp,
+                stem: stem(k.timestamp),
+                world_from_keyframe: pose_numbers(&k.world_from_keyframe),
+                scale: scales.get(&k.id).copied().unwrap_or(1.0),
+            })
+            .collect(),
+    };
+    let path = dir.join("index.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&index)?)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {

@@ -1,5 +1,6 @@
 //! Evaluation of a SLAM run: absolute trajectory error (ATE) after Horn/Umeyama alignment,
-//! relative pose error (RPE), depth accuracy and semantic segmentation scores.
+//! relative pose error (RPE), depth accuracy, semantic segmentation scores and the point map's
+//! accuracy and completeness.
 //!
 //! The trajectory metrics follow the TUM RGB-D benchmark scripts (`associate.py`,
 //! `evaluate_ate.py`, `evaluate_rpe.py`) and agree with evo to 1e-6 m (tested against evo
@@ -8,6 +9,7 @@
 mod align;
 mod depth;
 mod error;
+mod map_points;
 mod segmentation;
 mod stats;
 mod trajectory;
@@ -15,6 +17,7 @@ mod trajectory;
 pub use align::{umeyama, Alignment, Sim3};
 pub use depth::{DepthAccumulator, DepthMetrics, ACCURATE_RATIO};
 pub use error::EvalError;
+pub use map_points::{MapAccumulator, MapMetrics, MapSample, MAP_TOLERANCE_M};
 pub use segmentation::{ConfusionMatrix, SegmentationMetrics};
 pub use stats::Stats;
 pub use trajectory::{

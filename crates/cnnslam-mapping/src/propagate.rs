@@ -4,23 +4,52 @@ use cnnslam_core::{Intrinsics, Pose};
 
 use crate::depth_map::DepthMap;
 
+/// Where each pixel of a new keyframe `k_i` came from in the previous keyframe `k_j` under the
+/// warp of eq. 5.6: the source pixel and the moved point's depth in `k_i`'s frame. Made once
+/// and applied to everything the keyframe carries over (depth and its variance, class
+/// evidence), so that all of it travels by the same warp.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Warp {
+    pub width: usize,
+    pub height: usize,
+    /// Per pixel of `k_i`: the index of its source pixel in `k_j`, if one landed on it.
+    pub source: Vec<Option<u32>>,
+    /// Per pixel of `k_i`: the depth (m) of the point that landed on it, 0 where none did.
+    pub depth: Vec<f32>,
+}
+
+impl Warp {
+    /// Values of the previous keyframe moved to the new one's pixels (`empty` where nothing
+    /// landed).
+    #[must_use]
+    pub fn apply<T: Copy>(&self, previous: &[T], empty: T) -> Vec<T> {
+        self.source
+            .iter()
+            .map(|s| s.map_or(empty, |j| previous[j as usize]))
+            .collect()
+    }
+}
+
 /// Eq. 5.6 in the forward direction: every pixel `p′` of the previous keyframe `k_j` with a
 /// depth is moved into the new keyframe `k_i`, `p = π(K · T(ki←kj) · V_kj(p′))`, and lands on
 /// the nearest pixel; where several land on one pixel the nearest surface wins (z-buffer).
 ///
 /// The dissertation writes the warp from `k_i` to `k_j` through the *prediction's* depth; going
 /// from `k_j` needs no depth of `k_i`, so an error of the prediction cannot pick the wrong
-/// pixel. The propagated depth is that of the moved point in `k_i`'s frame (its z), which is
-/// what eq. 5.7 and 5.9 compare with `D_init`; the variance travels unchanged (LSD-SLAM's
-/// `(d_new/d_old)⁴` growth of the inverse-depth variance is exactly that).
+/// pixel.
 #[must_use]
-pub fn propagate(previous: &DepthMap, k: &Intrinsics, new_from_previous: &Pose) -> DepthMap {
-    let (w, h) = (previous.width, previous.height);
-    let mut out = DepthMap {
+pub fn warp(
+    previous_depth: &[f32],
+    w: usize,
+    h: usize,
+    k: &Intrinsics,
+    new_from_previous: &Pose,
+) -> Warp {
+    let mut out = Warp {
         width: w,
         height: h,
+        source: vec![None; w * h],
         depth: vec![0.0; w * h],
-        variance: vec![0.0; w * h],
     };
     let m = new_from_previous.to_homogeneous();
     #[allow(clippy::cast_possible_truncation)]
@@ -29,7 +58,7 @@ pub fn propagate(previous: &DepthMap, k: &Intrinsics, new_from_previous: &Pose) 
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
-            let d = previous.depth[i];
+            let d = previous_depth[i];
             if d <= 0.0 {
                 continue;
             }
@@ -50,11 +79,40 @@ pub fn propagate(previous: &DepthMap, k: &Intrinsics, new_from_previous: &Pose) 
             let j = v as usize * w + u as usize;
             if out.depth[j] == 0.0 || nz < out.depth[j] {
                 out.depth[j] = nz;
-                out.variance[j] = previous.variance[i];
+                #[allow(clippy::cast_possible_truncation)]
+                let source = i as u32;
+                out.source[j] = Some(source);
             }
         }
     }
     out
+}
+
+/// The previous keyframe's depth in the new keyframe (eq. 5.6, by [`warp`]). The propagated
+/// depth is that of the moved point in `k_i`'s frame (its z), which is what eq. 5.7 and 5.9
+/// compare with `D_init`; the variance travels unchanged (LSD-SLAM's `(d_new/d_old)⁴` growth of
+/// the inverse-depth variance is exactly that).
+#[must_use]
+pub fn propagate(previous: &DepthMap, k: &Intrinsics, new_from_previous: &Pose) -> DepthMap {
+    let moved = warp(
+        &previous.depth,
+        previous.width,
+        previous.height,
+        k,
+        new_from_previous,
+    );
+    propagate_by(previous, &moved)
+}
+
+/// The previous keyframe's depth and variance moved by a warp made from it.
+#[must_use]
+pub fn propagate_by(previous: &DepthMap, moved: &Warp) -> DepthMap {
+    DepthMap {
+        width: moved.width,
+        height: moved.height,
+        variance: moved.apply(&previous.variance, 0.0),
+        depth: moved.depth.clone(),
+    }
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 use std::sync::Arc;
 
 use cnnslam_core::{Frame, Pose};
+use cnnslam_mapping::semantic::ClassEvidence;
 use cnnslam_mapping::stereo::RefineStats;
 use cnnslam_tracking::TrackResult;
 use image::RgbImage;
@@ -156,8 +157,13 @@ pub struct KeyframeDepth {
     pub sigma: Vec<f32>,
     /// The prediction as the keyframe got it (after eq. 5.5), m.
     pub prediction: Vec<f32>,
-    /// The prediction's most probable class per pixel, if it gave labels.
+    /// The fused labels: each pixel's most probable class under the class evidence of every
+    /// keyframe so far that saw its point (§5.3.4), if the prediction gave labels.
     pub labels: Option<Vec<u8>>,
+    /// The keyframe's own prediction's most probable class per pixel.
+    pub predicted_labels: Option<Vec<u8>>,
+    /// The class evidence the fused labels come from.
+    pub evidence: Option<Arc<ClassEvidence>>,
     /// Frames that refined it, and what stereo did over all of them.
     pub refinements: usize,
     pub stereo: RefineStats,

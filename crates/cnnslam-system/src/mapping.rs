@@ -13,9 +13,10 @@ use cnnslam_core::{Intrinsics, Pose};
 use cnnslam_mapping::correction::carry_correction;
 use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth, rescale, scale_offset};
 use cnnslam_mapping::regularise::{fill_holes, smooth};
+use cnnslam_mapping::semantic::{accumulate_class_evidence, carry_evidence, ClassEvidence};
 use cnnslam_mapping::stereo::{refine, RefineStats, StereoKeyframe};
-use cnnslam_mapping::{propagate, DepthMap, InverseDepthMap};
-use cnnslam_predict::{most_probable, Prediction};
+use cnnslam_mapping::{propagate_by, warp, DepthMap, InverseDepthMap};
+use cnnslam_predict::most_probable;
 use cnnslam_tracking::{KeyframeReference, Pyramid};
 use crossbeam_channel::{never, select, Receiver, Sender};
 use rand::SeedableRng;
@@ -41,7 +42,10 @@ struct Current {
     /// against them).
     initial: InverseDepthMap,
     prediction: Vec<f32>,
-    labels: Option<Vec<u8>>,
+    /// Its class evidence (its own prediction and what it carried over), and the prediction's
+    /// own most probable classes.
+    evidence: Option<Arc<ClassEvidence>>,
+    predicted_labels: Option<Vec<u8>>,
     rgb: Arc<RgbImage>,
     /// The last frame that refined it, and its timestamp.
     last_frame: (usize, f64),
@@ -173,13 +177,36 @@ impl Mapping<'_> {
         } else {
             prediction.depth.clone()
         };
-        let mut previous = self.current.as_ref().map(|p| {
-            // Where tracking has the previous keyframe now (the pose graph may have moved it).
-            let world_from_previous = request
-                .world_from_newest
-                .unwrap_or(p.keyframe.world_from_keyframe);
-            let new_from_previous = request.world_from_frame.inverse() * world_from_previous;
-            propagate(&p.smoothed.to_depth(), k, &new_from_previous)
+        let (mut previous, carried) = self
+            .current
+            .as_ref()
+            .map(|p| {
+                // Where tracking has the previous keyframe now (the pose graph may have moved it).
+                let world_from_previous = request
+                    .world_from_newest
+                    .unwrap_or(p.keyframe.world_from_keyframe);
+                let new_from_previous = request.world_from_frame.inverse() * world_from_previous;
+                let depth = p.smoothed.to_depth();
+                let moved = warp(
+                    &depth.depth,
+                    depth.width,
+                    depth.height,
+                    k,
+                    &new_from_previous,
+                );
+                let evidence = p.evidence.as_ref().map(|e| carry_evidence(e, &moved));
+                (propagate_by(&depth, &moved), evidence)
+            })
+            .unzip();
+        #[allow(clippy::cast_possible_truncation)]
+        let evidence = prediction.classes.as_deref().map(|classes| {
+            Arc::new(accumulate_class_evidence(
+                classes,
+                w,
+                h,
+                carried.flatten().as_ref(),
+                request.id as u32,
+            ))
         });
         let fused =
             c.mapping.cnn && c.mapping.refine && prediction.exact_inverse_depth_sigma.is_none();
@@ -254,7 +281,8 @@ impl Mapping<'_> {
             map,
             smoothed,
             prediction: d_init,
-            labels: prediction_labels(&prediction),
+            evidence,
+            predicted_labels: prediction.classes.as_deref().map(most_probable),
             rgb: Arc::new(request.frame.rgb),
             last_frame: (request.frame.index, request.frame.timestamp),
             refine,
@@ -405,18 +433,22 @@ impl Mapping<'_> {
         self.send(Event::KeyframeUpdate(Box::new(depth_report_of(
             c,
             c.prediction.clone(),
-            c.labels.clone(),
+            c.predicted_labels.clone(),
         ))))
     }
 }
 
 /// The final report of a keyframe's depth (its prediction and labels moved, not copied).
 fn depth_report(mut c: Current) -> KeyframeDepth {
-    let (prediction, labels) = (std::mem::take(&mut c.prediction), c.labels.take());
+    let (prediction, labels) = (std::mem::take(&mut c.prediction), c.predicted_labels.take());
     depth_report_of(&c, prediction, labels)
 }
 
-fn depth_report_of(c: &Current, prediction: Vec<f32>, labels: Option<Vec<u8>>) -> KeyframeDepth {
+fn depth_report_of(
+    c: &Current,
+    prediction: Vec<f32>,
+    predicted_labels: Option<Vec<u8>>,
+) -> KeyframeDepth {
     let depth = c.smoothed.to_depth();
     KeyframeDepth {
         id: c.keyframe.id,
@@ -430,7 +462,9 @@ fn depth_report_of(c: &Current, prediction: Vec<f32>, labels: Option<Vec<u8>>) -
         sigma: depth.variance.iter().map(|v| v.sqrt()).collect(),
         depth: depth.depth,
         prediction,
-        labels,
+        labels: c.evidence.as_ref().map(|e| e.labels()),
+        predicted_labels,
+        evidence: c.evidence.clone(),
         refinements: c.refinements,
         stereo: c.stats,
     }
@@ -504,8 +538,4 @@ fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
         map.variance[i] = sigma * sigma;
     }
     map
-}
-
-fn prediction_labels(p: &Prediction) -> Option<Vec<u8>> {
-    p.classes.as_deref().map(most_probable)
 }

@@ -102,6 +102,8 @@ mod tests {
             depth,
             sigma,
             labels,
+            predicted_labels: None,
+            evidence: None,
             refinements: 0,
             stereo: Default::default(),
         }

@@ -1,0 +1,178 @@
+//! The semantic point map against the truth: each map point of a keyframe compared with the
+//! ground-truth depth and label of its own pixel in that keyframe's frame.
+
+use cnnslam_core::SemanticClass;
+use serde::Serialize;
+
+/// A map point within this distance (m) of the true surface counts as accurate, and a true
+/// pixel with such a point as covered.
+pub const MAP_TOLERANCE_M: f64 = 0.05;
+
+/// One sampled keyframe pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapSample {
+    /// The depth (m) of the map point made from this pixel, if the map has one.
+    pub point_depth: Option<f32>,
+    /// Its class, if the map is labelled.
+    pub point_label: Option<u8>,
+    /// The true depth (m, 0 = none) and class (255 = none) of the pixel.
+    pub truth_depth: f32,
+    pub truth_label: u8,
+    /// The length of `K⁻¹ (u, v, 1)ᵀ`: a depth error times this is the distance between the
+    /// two points on the pixel's ray.
+    pub ray: f32,
+}
+
+/// Accumulates map samples over keyframes.
+#[derive(Clone, Debug, Default)]
+pub struct MapAccumulator {
+    errors: Vec<f64>,
+    labelled: u64,
+    correct: u64,
+    truth_pixels: u64,
+    covered: u64,
+    keyframes: usize,
+}
+
+/// What `cnnslam eval` reports of the map.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MapMetrics {
+    pub keyframes: usize,
+    /// Map points with a true depth to compare with.
+    pub points: usize,
+    pub median_error_m: f64,
+    pub p90_error_m: f64,
+    /// Share of those within [`MAP_TOLERANCE_M`] of the true surface.
+    pub within_5cm_percent: f64,
+    /// Labelled map points on a pixel with a true class, and the share of them right.
+    pub labelled_points: u64,
+    pub label_accuracy_percent: Option<f64>,
+    /// Share of the pixels with a true depth that have a map point within
+    /// [`MAP_TOLERANCE_M`].
+    pub completeness_percent: f64,
+    pub truth_pixels: u64,
+}
+
+impl MapAccumulator {
+    /// Adds one keyframe's samples.
+    pub fn add(&mut self, samples: &[MapSample]) {
+        self.keyframes += 1;
+        for s in samples {
+            let has_truth = s.truth_depth > 0.0 && s.truth_depth.is_finite();
+            let error = s
+                .point_depth
+                .filter(|_| has_truth)
+                .map(|d| f64::from((d - s.truth_depth).abs() * s.ray));
+            if has_truth {
+                self.truth_pixels += 1;
+                if error.is_some_and(|e| e <= MAP_TOLERANCE_M) {
+                    self.covered += 1;
+                }
+            }
+            if let Some(e) = error {
+                self.errors.push(e);
+            }
+            if let (Some(_), Some(label), Some(truth)) = (
+                s.point_depth,
+                s.point_label,
+                SemanticClass::from_id(s.truth_label),
+            ) {
+                self.labelled += 1;
+                self.correct += u64::from(label == truth.id());
+            }
+        }
+    }
+
+    /// The figures so far; `None` before any map point met a true depth.
+    #[must_use]
+    pub fn metrics(&self) -> Option<MapMetrics> {
+        if self.errors.is_empty() {
+            return None;
+        }
+        let mut sorted = self.errors.clone();
+        sorted.sort_by(f64::total_cmp);
+        #[allow(
+            clippy::cast_precision_loss,
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss
+        )]
+        let quantile = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+        #[allow(clippy::cast_precision_loss)]
+        let percent = |a: u64, b: u64| {
+            if b == 0 {
+                0.0
+            } else {
+                100.0 * a as f64 / b as f64
+            }
+        };
+        let within = sorted.iter().filter(|&&e| e <= MAP_TOLERANCE_M).count() as u64;
+        Some(MapMetrics {
+            keyframes: self.keyframes,
+            points: sorted.len(),
+            median_error_m: quantile(0.5),
+            p90_error_m: quantile(0.9),
+            within_5cm_percent: percent(within, sorted.len() as u64),
+            labelled_points: self.labelled,
+            label_accuracy_percent: (self.labelled > 0)
+                .then(|| percent(self.correct, self.labelled)),
+            completeness_percent: percent(self.covered, self.truth_pixels),
+            truth_pixels: self.truth_pixels,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(point: Option<f32>, truth: f32, label: Option<u8>, truth_label: u8) -> MapSample {
+        MapSample {
+            point_depth: point,
+            point_label: label,
+            truth_depth: truth,
+            truth_label,
+            ray: 1.0,
+        }
+    }
+
+    #[test]
+    fn figures_by_hand() {
+        let mut acc = MapAccumulator::default();
+        assert_eq!(acc.metrics(), None);
+        acc.add(&[
+            // 1 cm off, right label.
+            sample(Some(2.01), 2.0, Some(1), 1),
+            // 10 cm off, wrong label.
+            sample(Some(2.1), 2.0, Some(0), 1),
+            // No point: counts against completeness only.
+            sample(None, 2.0, None, 1),
+            // No true depth: its label still counts; no true class: not counted.
+            sample(Some(2.0), 0.0, Some(2), 2),
+            sample(Some(2.0), 2.0, Some(3), 255),
+        ]);
+        let m = acc.metrics().expect("in the test");
+        assert_eq!(m.points, 3);
+        assert!(
+            (m.median_error_m - 0.01).abs() < 1e-6,
+            "{}",
+            m.median_error_m
+        );
+        assert!((m.p90_error_m - 0.1).abs() < 1e-6);
+        assert!((m.within_5cm_percent - 200.0 / 3.0).abs() < 1e-9);
+        assert_eq!(m.labelled_points, 3);
+        assert!((m.label_accuracy_percent.expect("in the test") - 200.0 / 3.0).abs() < 1e-9);
+        assert_eq!(m.truth_pixels, 4);
+        assert!((m.completeness_percent - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_ray_turns_a_depth_error_into_a_distance() {
+        let mut acc = MapAccumulator::default();
+        let mut s = sample(Some(2.04), 2.0, None, 255);
+        s.ray = 1.5;
+        acc.add(&[s]);
+        let m = acc.metrics().expect("in the test");
+        assert!((m.median_error_m - 0.06).abs() < 1e-6);
+        assert_eq!(m.within_5cm_percent, 0.0);
+    }
+}
