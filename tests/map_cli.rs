@@ -83,7 +83,7 @@ fn fused_labels_beat_the_predictions_and_the_map_is_written_and_scored() {
     let map_args = |out: &Path, extra: &[&str]| {
         let mut a = vec!["map", "--run", s(&run), "--out", s(out)];
         a.extend_from_slice(extra);
-        cnnslam(&a.iter().map(|x| &**x).collect::<Vec<&str>>())
+        cnnslam(&a)
     };
     let (ok, _, err) = map_args(&every, &["--voxel", "0", "--colour", "class"]);
     assert!(ok, "{err}");

@@ -16,9 +16,6 @@ use cnnslam_eval::{
 };
 use cnnslam_map::KeyframeSurface;
 
-/// The point map is scored on every this many-th keyframe pixel (as `map.ply` is made).
-const MAP_STRIDE: usize = 2;
-
 use crate::eval_report::{ate_report, table, write_new, Report, SegmentationReport};
 use crate::truth::Truth;
 
@@ -280,7 +277,7 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
     // The point map, keyframe by keyframe, where the run has one and the truth has depth.
     let mut surfaces: BTreeMap<usize, Vec<KeyframeSurface>> = BTreeMap::new();
     if info.has_depth && run.join("keyframes/index.json").is_file() {
-        let (map, _) = crate::map::load_point_map(run, MAP_STRIDE)?;
+        let (map, _) = crate::map::load_point_map(run, crate::map::DEFAULT_STRIDE)?;
         for surface in map.keyframes.into_values() {
             match associate(&[surface.timestamp], &stamps, args.max_dt, 0.0).first() {
                 Some(m) => surfaces.entry(m.second).or_default().push(surface),
@@ -302,7 +299,7 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
     let wanted: BTreeSet<usize> = maps.keys().chain(surfaces.keys()).copied().collect();
     truth.visit(&wanted, load, |frame| {
         for surface in surfaces.get(&frame.index).into_iter().flatten() {
-            match crate::eval_map::samples(surface, frame, MAP_STRIDE) {
+            match crate::eval_map::samples(surface, frame, crate::map::DEFAULT_STRIDE) {
                 Ok(samples) => map_points.add(&samples),
                 Err(why) => report.warnings.push(format!(
                     "keyframe {}: {why}; its map points are not scored",

@@ -16,6 +16,10 @@ use crate::keyframe_maps::{load_evidence, KeyframeIndex, DEPTH_SCALE};
 /// thousand points, which any viewer opens at once.
 pub const DEFAULT_VOXEL: f64 = 0.01;
 
+/// Every this many-th keyframe pixel in x and y becomes a map point (and is scored by
+/// `cnnslam eval`).
+pub const DEFAULT_STRIDE: usize = 2;
+
 /// How the points of the map file are coloured.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum Colour {
@@ -39,7 +43,7 @@ pub struct MapSettings {
     #[arg(long, default_value_t = ExportOptions::default().max_relative_sigma)]
     pub max_relative_sigma: f32,
     /// Every this many-th pixel of a keyframe in x and y becomes a point.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = DEFAULT_STRIDE)]
     pub stride: usize,
     /// Point colours.
     #[arg(long, value_enum, default_value_t = Colour::Rgb)]
@@ -52,7 +56,7 @@ impl Default for MapSettings {
             voxel: DEFAULT_VOXEL,
             min_confidence: 0.0,
             max_relative_sigma: ExportOptions::default().max_relative_sigma,
-            stride: 2,
+            stride: DEFAULT_STRIDE,
             colour: Colour::Rgb,
         }
     }

@@ -63,6 +63,19 @@ impl SemanticClass {
     }
 }
 
+/// The index of the largest of four class scores (probabilities, evidence): the first one
+/// where several are equal.
+#[must_use]
+pub fn most_likely(scores: &[f32; 4]) -> usize {
+    let mut best = 0;
+    for c in 1..4 {
+        if scores[c] > scores[best] {
+            best = c;
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,5 +87,12 @@ mod tests {
         }
         assert_eq!(SemanticClass::from_id(LABEL_NONE), None);
         assert_eq!(SemanticClass::from_id(4), None);
+    }
+
+    #[test]
+    fn the_largest_score_wins_and_ties_go_to_the_first() {
+        assert_eq!(most_likely(&[0.1, 0.2, 0.6, 0.1]), 2);
+        assert_eq!(most_likely(&[0.4, 0.4, 0.1, 0.1]), 0);
+        assert_eq!(most_likely(&[0.0; 4]), 0);
     }
 }

@@ -10,6 +10,7 @@
 //! log(R, t) = [V⁻¹ t; ω]   with  ω = log(R),
 //!   V⁻¹ = I − ½ [ω]× + (1/θ²) (1 − θ sin θ / (2 (1 − cos θ))) [ω]×²
 //! Ad(T) = [[R, [t]× R], [0, R]]   so that  T exp(ξ) T⁻¹ = exp(Ad(T) ξ)
+//! ad([ρ; ω]) = [[[ω]×, [ρ]×], [0, [ω]×]]   so that  [ξ, η] = ad(ξ) η
 //! ```
 //!
 //! Below θ = 1e-5 the Taylor series are used (the closed forms lose all precision there).
@@ -109,6 +110,19 @@ pub fn adjoint(pose: &Pose) -> Matrix6<f64> {
     ad
 }
 
+/// The adjoint of the Lie algebra, `ad([ρ; ω]) = [[ω×, ρ×], [0, ω×]]`: the matrix of the
+/// bracket, `[ξ, η] = ad(ξ) η`.
+#[must_use]
+pub fn ad(xi: &Vector6<f64>) -> Matrix6<f64> {
+    let rho = hat(&Vector3::new(xi[0], xi[1], xi[2]));
+    let omega = hat(&Vector3::new(xi[3], xi[4], xi[5]));
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&omega);
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&rho);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&omega);
+    m
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -191,5 +205,15 @@ mod tests {
             assert!((delta - v.column(k)).norm() < 1e-5, "column {k}");
         }
         assert!((left_jacobian_inverse(&omega) * v - Matrix3::identity()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn ad_is_the_bracket_of_exp() {
+        // exp(ξ) exp(η) exp(−ξ) exp(−η) ≈ exp([ξ, η]) to second order.
+        let xi = Vector6::new(1e-3, -2e-3, 0.5e-3, 2e-3, 1e-3, -1e-3);
+        let eta = Vector6::new(-1e-3, 0.5e-3, 2e-3, -0.5e-3, 2e-3, 1e-3);
+        let commutator = exp(&xi) * exp(&eta) * exp(&-xi) * exp(&-eta);
+        let bracket = ad(&xi) * eta;
+        assert!((log(&commutator) - bracket).norm() < 1e-8);
     }
 }

@@ -149,40 +149,42 @@ impl PointMap {
         let ids: Vec<usize> = self.keyframes.keys().copied().collect();
         let mut merged = 0;
         for id in ids {
-            for j in self.revisit_candidates(id, options) {
-                let (Some(older), Some(target)) = (self.keyframes.get(&j), self.keyframes.get(&id))
-                else {
-                    continue;
-                };
-                let (Some(older_evidence), Some(_)) = (&older.evidence, &target.evidence) else {
-                    continue;
-                };
-                let target_from_older =
-                    target.world_from_keyframe.inverse() * older.world_from_keyframe;
-                let k = &target.intrinsics;
-                let moved = warp(
-                    &older.depth,
-                    k.width as usize,
-                    k.height as usize,
-                    k,
-                    &target_from_older,
-                );
-                let older_evidence = older_evidence.clone();
-                let target = self.keyframes.get_mut(&id).expect("listed above");
-                let depth = target.depth.clone();
-                if let Some(evidence) = target.evidence.as_mut() {
+            let candidates = self.revisit_candidates(id, options);
+            // Taken out while the older keyframes are read, put back after.
+            let Some(mut target) = self.keyframes.remove(&id) else {
+                continue;
+            };
+            if let Some(evidence) = target.evidence.as_mut() {
+                for j in candidates {
+                    let Some(older) = self.keyframes.get(&j) else {
+                        continue;
+                    };
+                    let Some(older_evidence) = &older.evidence else {
+                        continue;
+                    };
+                    let target_from_older =
+                        target.world_from_keyframe.inverse() * older.world_from_keyframe;
+                    let k = &target.intrinsics;
+                    let moved = warp(
+                        &older.depth,
+                        k.width as usize,
+                        k.height as usize,
+                        k,
+                        &target_from_older,
+                    );
                     #[allow(clippy::cast_possible_truncation)]
                     let older_id = j as u32;
                     merged += merge_seen_again(
                         evidence,
-                        &depth,
-                        &older_evidence,
+                        &target.depth,
+                        older_evidence,
                         older_id,
                         &moved,
                         options.depth_tolerance,
                     );
                 }
             }
+            self.keyframes.insert(id, target);
         }
         merged
     }

@@ -116,11 +116,12 @@ pub fn propagate_by(previous: &DepthMap, moved: &Warp) -> DepthMap {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::{Translation3, UnitQuaternion};
 
-    fn k() -> Intrinsics {
+    /// A 10 × 10 camera of focal length 100 (also the semantic module's tests').
+    pub(crate) fn k() -> Intrinsics {
         Intrinsics {
             fx: 100.0,
             fy: 100.0,

@@ -7,7 +7,7 @@
 //! again (a loop, a revisit) are matched by reprojection with a depth-consistency test
 //! ([`merge_seen_again`]).
 
-use cnnslam_core::LABEL_NONE;
+use cnnslam_core::{most_likely, LABEL_NONE};
 
 use crate::propagate::Warp;
 
@@ -131,12 +131,7 @@ pub fn most_probable_class(sums: &ClassScores) -> Option<(u8, f32)> {
     if !(total > 0.0 && total.is_finite()) {
         return None;
     }
-    let mut best = 0;
-    for c in 1..4 {
-        if sums[c] > sums[best] {
-            best = c;
-        }
-    }
+    let best = most_likely(sums);
     #[allow(clippy::cast_possible_truncation)]
     Some((best as u8, sums[best] / total))
 }
@@ -144,20 +139,10 @@ pub fn most_probable_class(sums: &ClassScores) -> Option<(u8, f32)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::propagate::tests::k;
     use crate::propagate::warp;
-    use cnnslam_core::{Intrinsics, Pose};
+    use cnnslam_core::Pose;
     use nalgebra::{Translation3, UnitQuaternion};
-
-    fn k() -> Intrinsics {
-        Intrinsics {
-            fx: 100.0,
-            fy: 100.0,
-            cx: 4.5,
-            cy: 4.5,
-            width: 10,
-            height: 10,
-        }
-    }
 
     fn side(metres: f64) -> Pose {
         Pose::from_parts(

@@ -5,8 +5,6 @@ use cnnslam_core::sim3::{self, Sim3};
 use cnnslam_core::{se3, Pose};
 use nalgebra::{SMatrix, SVector, Vector6};
 
-use crate::residual::ad;
-
 /// A matrix Lie group with `D` degrees of freedom, perturbed on the left: `T ← exp(δ) · T`.
 pub trait Group<const D: usize>: Copy + std::fmt::Debug {
     fn identity() -> Self;
@@ -44,7 +42,7 @@ impl Group<6> for Pose {
         se3::adjoint(self)
     }
     fn ad(xi: &Vector6<f64>) -> SMatrix<f64, 6, 6> {
-        ad(xi)
+        se3::ad(xi)
     }
     fn renormalized(self) -> Self {
         se3::renormalized(self)

@@ -1,6 +1,6 @@
-//! Levenberg–Marquardt over the free nodes' poses (ALGORITHM.md §5; SE(3) or Sim(3)), robust edges, the normal
-//! equations solved by a sparse Cholesky factorisation (faer: fill-reducing ordering, the
-//! symbolic factorisation made once per call and reused for every iteration).
+//! Levenberg–Marquardt over the free nodes' poses (ALGORITHM.md §5; SE(3) or Sim(3)), robust
+//! edges, the normal equations solved by a sparse Cholesky factorisation (faer: fill-reducing
+//! ordering, the symbolic factorisation made once per call and reused for every iteration).
 
 use std::collections::BTreeMap;
 

@@ -5,8 +5,7 @@
 //! `T ← exp(δ) · T`. An edge from `a` to `b` measures `Z ≈ T_a⁻¹ T_b` (the pose of `b` in `a`'s
 //! frame, what direct alignment of the two keyframes estimates).
 
-use cnnslam_core::se3::hat;
-use nalgebra::{Matrix6, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::{SMatrix, SVector};
 
 use crate::group::Group;
 
@@ -50,19 +49,6 @@ pub fn edge_jacobian<G: Group<D>, const D: usize>(
     (SMatrix::<f64, D, D>::identity() + G::ad(residual) * 0.5) * world_from_b.inverse().adjoint()
 }
 
-/// The adjoint of the Lie algebra, `ad([ρ; ω]) = [[ω×, ρ×], [0, ω×]]`: the matrix of the
-/// bracket, `[ξ, η] = ad(ξ) η`.
-#[must_use]
-pub fn ad(xi: &Vector6<f64>) -> Matrix6<f64> {
-    let rho = hat(&Vector3::new(xi[0], xi[1], xi[2]));
-    let omega = hat(&Vector3::new(xi[3], xi[4], xi[5]));
-    let mut m = Matrix6::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&omega);
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&rho);
-    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&omega);
-    m
-}
-
 /// Huber's weight for an edge whose squared Mahalanobis error is `chi2`: 1 up to `threshold`
 /// (in standard deviations), then `threshold / √chi2`, so a wrong edge pulls with a constant
 /// force instead of one that grows with its error.
@@ -92,6 +78,7 @@ mod tests {
     use super::*;
     use cnnslam_core::sim3::{self, Sim3, Vector7};
     use cnnslam_core::{se3, Pose};
+    use nalgebra::Vector6;
 
     fn pose(v: [f64; 6]) -> Pose {
         se3::exp(&Vector6::from_column_slice(&v))
@@ -159,16 +146,6 @@ mod tests {
                 assert!((da + jb.column(k)).norm() < tolerance, "a, {k}: {da:?}");
             }
         }
-    }
-
-    #[test]
-    fn ad_is_the_bracket_of_exp() {
-        // exp(ξ) exp(η) exp(−ξ) exp(−η) ≈ exp([ξ, η]) to second order.
-        let xi = Vector6::new(1e-3, -2e-3, 0.5e-3, 2e-3, 1e-3, -1e-3);
-        let eta = Vector6::new(-1e-3, 0.5e-3, 2e-3, -0.5e-3, 2e-3, 1e-3);
-        let commutator = se3::exp(&xi) * se3::exp(&eta) * se3::exp(&-xi) * se3::exp(&-eta);
-        let bracket = ad(&xi) * eta;
-        assert!((se3::log(&commutator) - bracket).norm() < 1e-8);
     }
 
     #[test]

@@ -83,14 +83,8 @@ pub fn most_probable(classes: &[ClassProbabilities]) -> Vec<u8> {
     classes
         .iter()
         .map(|p| {
-            let mut best = 0;
-            for c in 1..4 {
-                if p[c] > p[best] {
-                    best = c;
-                }
-            }
             #[allow(clippy::cast_possible_truncation)]
-            let label = best as u8;
+            let label = cnnslam_core::most_likely(p) as u8;
             label
         })
         .collect()
