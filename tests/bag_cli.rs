@@ -344,6 +344,7 @@ fn mcap_output_is_foxglove_ready() {
         ("/tf", "foxglove.FrameTransform"),
         ("/camera/calibration", "foxglove.CameraCalibration"),
         ("/map", "foxglove.PointCloud"),
+        ("/map/fused", "foxglove.PointCloud"),
         ("/keyframe/image", "foxglove.CompressedImage"),
     ] {
         let c = &m["channels"][topic];
@@ -374,6 +375,13 @@ fn mcap_output_is_foxglove_ready() {
         serde_json::json!(["red", 12, 1])
     );
     assert_eq!(topics["/map"]["frames"][0], "keyframe_0");
+    // The fused semantic map once at the end, in the world frame: map.ply's points.
+    assert_eq!(stats["/map/fused"], 1);
+    assert_eq!(topics["/map/fused"]["frames"][0], "world");
+    assert_eq!(
+        topics["/map/fused"]["points"][0],
+        json(&run.join("run.json"))["map"]["points"]
+    );
     let k = &topics["/camera/calibration"]["K"];
     let flags = intrinsics(&seq);
     assert_eq!(k[0].as_f64(), flags[1].parse().ok());

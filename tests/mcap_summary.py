@@ -39,7 +39,7 @@ with open(sys.argv[1], "rb") as f:
         if channel.topic == "/camera/pose":
             t.setdefault("positions", []).append(
                 [msg["pose"]["position"][k] for k in "xyz"] + [stamp])
-        elif channel.topic == "/map":
+        elif channel.topic in ("/map", "/map/fused"):
             data = base64.b64decode(msg["data"])
             stride = msg["point_stride"]
             assert len(data) % stride == 0

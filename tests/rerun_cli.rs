@@ -117,6 +117,16 @@ fn check_recording(summary: &Value, run_dir: &Path) {
         let classes = &summary[format!("{base}/classes")]["elements"];
         assert_eq!(classes["Points3D:class_ids"], points["Points3D:positions"]);
     }
+    // The fused semantic map at the end: map.ply's points, by colour and by class.
+    let map_points = &run["map"]["points"];
+    assert!(map_points.as_u64() > Some(1000), "{map_points}");
+    let map = &summary["/world/map/points"]["elements"];
+    assert_eq!(&map["Points3D:positions"], map_points);
+    assert_eq!(&map["Points3D:colors"], map_points);
+    assert_eq!(
+        &summary["/world/map/classes"]["elements"]["Points3D:class_ids"],
+        map_points
+    );
     for (entity, component) in [
         ("/world/keyframe/image/depth", "DepthImage:buffer"),
         ("/keyframe/uncertainty", "DepthImage:buffer"),

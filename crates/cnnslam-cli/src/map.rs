@@ -196,8 +196,12 @@ fn sampled(camera: &Intrinsics, w: usize, h: usize, stride: usize) -> Intrinsics
     }
 }
 
-/// Writes the map of `run` to `out` as PLY.
-pub fn export(run: &Path, out: &Path, settings: &MapSettings) -> Result<MapSummary> {
+/// Writes the map of `run` to `out` as PLY; returns what it did and the points.
+pub fn export(
+    run: &Path,
+    out: &Path,
+    settings: &MapSettings,
+) -> Result<(MapSummary, Vec<MapPoint>)> {
     if !(settings.voxel >= 0.0 && settings.voxel.is_finite()) {
         bail!(
             "--voxel {}: expected a size in metres, 0 or more",
@@ -229,13 +233,14 @@ pub fn export(run: &Path, out: &Path, settings: &MapSettings) -> Result<MapSumma
         "label: 0 floor, 1 wall, 2 large structure, 3 small structure, 255 none".to_owned(),
     ];
     write_ply(out, &cloud, &comments)?;
-    Ok(MapSummary {
+    let summary = MapSummary {
         keyframes: map.keyframes.len(),
         revisited_samples: revisited,
         points: cloud.len(),
         labelled,
         voxel_m: settings.voxel,
-    })
+    };
+    Ok((summary, points))
 }
 
 fn cloud_of(points: &[MapPoint], labelled: bool, colour: Colour) -> PlyCloud {
@@ -272,7 +277,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
     if args.out.exists() && !args.force {
         bail!("{} exists; pass --force to replace it", args.out.display());
     }
-    let summary = export(&args.run, &args.out, &args.settings)?;
+    let (summary, _) = export(&args.run, &args.out, &args.settings)?;
     crate::say!(
         "{} points from {} keyframes ({} keyframe samples merged across revisits{}); wrote {}",
         summary.points,

@@ -319,6 +319,16 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             | Event::Graph(_) => {}
         }
     });
+    // The semantic map, from the keyframe maps just written, before the viewers close: they
+    // show it too.
+    let map = output
+        .as_ref()
+        .ok()
+        .filter(|_| write_error.is_none())
+        .map(|o| write_map(args, &keyframe_dir, &info, o));
+    if let (Some(v), Some(Ok((_, points)))) = (&tap, &map) {
+        v.map(crate::visualise::map_points(points));
+    }
     // The sink closes when the last handle is gone (the feed's went with the run).
     drop(tap);
     let sink_report = sink.map(cnnslam_viz::SinkThread::finish).transpose();
@@ -327,6 +337,8 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     if let Some(e) = write_error {
         return Err(e);
     }
+    // Made above whenever the run and its keyframe maps were.
+    let (map, _) = map.unwrap_or_else(|| Err(anyhow::anyhow!("the map was not made")))?;
 
     // Lost frames have no pose: they are left out, as evo and the TUM tools expect.
     let poses = |pose: fn(&cnnslam_system::FrameResult) -> Pose| -> Vec<(f64, Pose)> {
@@ -366,12 +378,6 @@ as first estimated, before the pose graph moved any keyframe"
         &kf_poses,
         &format!("{header}\nkeyframe poses (ids, parents and points in run.json)"),
     )?;
-    write_keyframe_index(&keyframe_dir, &info, &output)?;
-    let map_settings = crate::map::MapSettings {
-        voxel: args.map_voxel,
-        ..crate::map::MapSettings::default()
-    };
-    let map = crate::map::export(&args.out, &args.out.join("map.ply"), &map_settings)?;
 
     let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset inlier_ratio correlation lost\n");
     for f in &output.frames {
@@ -492,6 +498,21 @@ as first estimated, before the pose graph moved any keyframe"
         crate::say!("wrote {w}");
     }
     Ok((output, se3.map(|r| r.stats.rmse)))
+}
+
+/// `keyframes/index.json` and `map.ply`; the map's summary and points.
+fn write_map(
+    args: &RunArgs,
+    keyframe_dir: &Path,
+    info: &cnnslam_dataset::SequenceInfo,
+    output: &cnnslam_system::RunOutput,
+) -> Result<(crate::map::MapSummary, Vec<cnnslam_map::MapPoint>)> {
+    write_keyframe_index(keyframe_dir, info, output)?;
+    let settings = crate::map::MapSettings {
+        voxel: args.map_voxel,
+        ..crate::map::MapSettings::default()
+    };
+    crate::map::export(&args.out, &args.out.join("map.ply"), &settings)
 }
 
 /// `keyframes/index.json`: the camera and each keyframe's final pose and scale, what

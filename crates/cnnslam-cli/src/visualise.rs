@@ -9,7 +9,8 @@ use clap::Args;
 use cnnslam_core::Frame;
 use cnnslam_dataset::{Sequence, SequenceInfo};
 use cnnslam_viz::{
-    Backend, McapLog, PointOptions, RerunLog, RerunTarget, RunStart, SinkThread, Visualiser,
+    Backend, MapPoints, McapLog, PointOptions, RerunLog, RerunTarget, RunStart, SinkThread,
+    Visualiser,
 };
 
 /// Live keyframe depth is reported every this many refinements while visualising.
@@ -85,6 +86,16 @@ impl Sequence for Feed {
             tap.image(f.index, f.timestamp, Arc::new(f.rgb.clone()));
         }
         frame
+    }
+}
+
+/// The run's map as the viewers draw it: the image colours, and the classes when labelled.
+pub fn map_points(points: &[cnnslam_map::MapPoint]) -> MapPoints {
+    let labelled = points.iter().any(|p| p.label != cnnslam_core::LABEL_NONE);
+    MapPoints {
+        positions: points.iter().map(|p| p.position).collect(),
+        colors: points.iter().map(|p| p.colour).collect(),
+        classes: labelled.then(|| points.iter().map(|p| p.label).collect()),
     }
 }
 

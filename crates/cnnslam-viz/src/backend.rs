@@ -4,6 +4,8 @@ use std::sync::Arc;
 
 use cnnslam_core::{Intrinsics, Pose};
 use cnnslam_system::Event;
+
+use crate::points::MapPoints;
 use image::RgbImage;
 
 use crate::error::VizError;
@@ -25,6 +27,9 @@ pub trait Backend: Send {
     /// A frame's colour image as it was read (may be skipped when the sink is behind).
     fn image(&mut self, index: usize, timestamp: f64, rgb: &Arc<RgbImage>) -> Result<(), VizError>;
     fn event(&mut self, event: &Event) -> Result<(), VizError>;
+    /// The run's semantic map (`map.ply`'s points) in the world frame, once, after the last
+    /// event: the labels fused over every keyframe that saw a point, revisits included.
+    fn map(&mut self, map: &MapPoints) -> Result<(), VizError>;
     /// The run is over: write what is pending and close.
     fn finish(&mut self) -> Result<(), VizError>;
 }

@@ -2,7 +2,8 @@
 //! `/camera/pose`, `foxglove.FrameTransform` on `/tf`), the calibration
 //! (`foxglove.CameraCalibration` on `/camera/calibration`), each keyframe's final map points
 //! (`foxglove.PointCloud` on `/map`, in the keyframe's frame `keyframe_N`, with RGBA and class
-//! fields) and its image (`foxglove.CompressedImage` on `/keyframe/image`). JSON messages with
+//! fields) and its image (`foxglove.CompressedImage` on `/keyframe/image`), and at the end the
+//! run's fused semantic map (`foxglove.PointCloud` on `/map/fused`, in `world`). JSON messages with
 //! their JSON schemas, in LZ4-compressed chunks with message and chunk indexes and statistics.
 //!
 //! As in the Rerun layout, points stay in their keyframe's frame: a new `/tf` message for
@@ -25,17 +26,18 @@ use crate::backend::{Backend, RunStart};
 use crate::encode::jpeg;
 use crate::error::VizError;
 use crate::foxglove::{schema, time, FLOAT32, UINT8};
-use crate::points::{keyframe_points, PointOptions};
+use crate::points::{keyframe_points, MapPoints, PointOptions};
 
 /// Bytes per map point: x, y, z (f32), red, green, blue, alpha, class (u8).
 const POINT_STRIDE: usize = 17;
 
 /// The topics, each with the Foxglove type it carries.
-const TOPICS: [(&str, &str); 5] = [
+const TOPICS: [(&str, &str); 6] = [
     ("/camera/pose", "foxglove.PoseInFrame"),
     ("/tf", "foxglove.FrameTransform"),
     ("/camera/calibration", "foxglove.CameraCalibration"),
     ("/map", "foxglove.PointCloud"),
+    ("/map/fused", "foxglove.PointCloud"),
     ("/keyframe/image", "foxglove.CompressedImage"),
 ];
 
@@ -147,7 +149,8 @@ impl McapLog {
         };
         let t = d.frame_timestamp;
         let frame = keyframe_frame(d.id);
-        let cloud = point_cloud(d, &intrinsics, &self.points, t, &frame);
+        let points = keyframe_points(d, &intrinsics, &self.points);
+        let cloud = point_cloud(&points, t, &frame);
         self.write("/map", t, &cloud)?;
         let engine = base64::engine::general_purpose::STANDARD;
         let image = json!({
@@ -196,6 +199,11 @@ impl Backend for McapLog {
             Event::Graph(g) => self.graph(g),
             Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => Ok(()),
         }
+    }
+
+    fn map(&mut self, map: &MapPoints) -> Result<(), VizError> {
+        let cloud = point_cloud(map, self.last_time, "world");
+        self.write("/map/fused", self.last_time, &cloud)
     }
 
     fn finish(&mut self) -> Result<(), VizError> {
@@ -252,14 +260,8 @@ fn calibration(k: &Intrinsics, seconds: f64) -> Value {
     })
 }
 
-fn point_cloud(
-    d: &KeyframeDepth,
-    intrinsics: &Intrinsics,
-    options: &PointOptions,
-    seconds: f64,
-    frame: &str,
-) -> Value {
-    let points = keyframe_points(d, intrinsics, options);
+/// `points` as a `foxglove.PointCloud` in `frame`.
+fn point_cloud(points: &MapPoints, seconds: f64, frame: &str) -> Value {
     let mut data = Vec::with_capacity(points.positions.len() * POINT_STRIDE);
     for (i, (p, c)) in points.positions.iter().zip(&points.colors).enumerate() {
         for v in p {

@@ -24,7 +24,8 @@ impl Default for PointOptions {
     }
 }
 
-/// Points of one keyframe, in its camera frame (x right, y down, z forward, metres).
+/// Map points in one frame: a keyframe's in its camera frame (x right, y down, z forward,
+/// metres), or the whole run's fused map in the world frame.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MapPoints {
     pub positions: Vec<[f32; 3]>,

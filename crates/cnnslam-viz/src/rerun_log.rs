@@ -35,7 +35,7 @@ use re_sdk_types::datatypes::{ChannelDatatype, Quaternion, Rgba32};
 use crate::backend::{Backend, RunStart};
 use crate::encode::{depth_mm_bytes, jpeg, subsample, DEPTH_UNITS_PER_METRE};
 use crate::error::VizError;
-use crate::points::{keyframe_points, PointOptions};
+use crate::points::{keyframe_points, MapPoints, PointOptions};
 use crate::timeline::TimeStamp;
 
 /// Where a running viewer listens by default.
@@ -139,6 +139,15 @@ impl RerunLog {
             TimeStamp::SinceEpoch(s) => self.rec.set_timestamp_secs_since_epoch("time", s),
             TimeStamp::Relative(s) => self.rec.set_duration_secs("time", s),
         }
+    }
+
+    /// The last frame with a pose, and its timestamp.
+    fn last_frame(&self) -> Option<(usize, f64)> {
+        self.estimated
+            .iter()
+            .enumerate()
+            .rev()
+            .find_map(|(i, e)| Some((i, e.as_ref()?.0)))
     }
 
     /// Re-logs keyframe `id` at a new pose (its frustum and points follow).
@@ -399,14 +408,29 @@ impl Backend for RerunLog {
         }
     }
 
+    /// The whole run's fused map at the last frame's time, `world/map/points` coloured by the
+    /// images and `world/map/classes` by class (the annotation context of `world`).
+    fn map(&mut self, map: &MapPoints) -> Result<(), VizError> {
+        if let Some((index, t)) = self.last_frame() {
+            self.set_time(index, t);
+        }
+        let colors = map.colors.iter().map(|c| Color::from_rgb(c[0], c[1], c[2]));
+        self.log(
+            "world/map/points",
+            &Points3D::new(map.positions.clone()).with_colors(colors),
+        )?;
+        if let Some(classes) = &map.classes {
+            self.log(
+                "world/map/classes",
+                &Points3D::new(map.positions.clone())
+                    .with_class_ids(classes.iter().map(|&c| u16::from(c))),
+            )?;
+        }
+        Ok(())
+    }
+
     fn finish(&mut self) -> Result<(), VizError> {
-        let last = self
-            .estimated
-            .iter()
-            .enumerate()
-            .rev()
-            .find_map(|(i, e)| Some((i, e.as_ref()?.0)));
-        if let Some((index, t)) = last {
+        if let Some((index, t)) = self.last_frame() {
             self.set_time(index, t);
             self.log_path()?;
             if !self.ground_truth.is_empty() {

@@ -17,6 +17,7 @@ use image::RgbImage;
 
 use crate::backend::{Backend, RunStart};
 use crate::error::VizError;
+use crate::points::MapPoints;
 
 /// Frames and live updates the sink may fall behind by before it drops them.
 const LOSSY_CAPACITY: usize = 4;
@@ -29,6 +30,7 @@ enum Message {
     },
     // Boxed: a frame result is several times the size of an image handle.
     Event(Box<Event>),
+    Map(Arc<MapPoints>),
 }
 
 /// How many messages the sink dropped or handled.
@@ -117,6 +119,11 @@ impl Visualiser {
         }
     }
 
+    /// The run's fused map in the world frame (never dropped).
+    pub fn map(&self, map: MapPoints) {
+        let _ = self.lossless.send(Message::Map(Arc::new(map)));
+    }
+
     fn send_lossy(&self, message: Message, dropped: &AtomicUsize) {
         if self.wait {
             let _ = self.lossy.send(message);
@@ -175,6 +182,7 @@ fn drain(
                 report.events += 1;
                 backends.iter_mut().try_for_each(|b| b.event(e))
             }
+            Message::Map(m) => backends.iter_mut().try_for_each(|b| b.map(m)),
         };
         failed = result.err();
     }
@@ -224,6 +232,10 @@ mod tests {
             }
             Ok(())
         }
+        fn map(&mut self, _: &MapPoints) -> Result<(), VizError> {
+            self.seen.lock().expect("lock").push("map".into());
+            Ok(())
+        }
         fn finish(&mut self) -> Result<(), VizError> {
             self.seen.lock().expect("lock").push("finished".into());
             Ok(())
@@ -258,6 +270,7 @@ mod tests {
             viz.image(i, 0.0, Arc::clone(&rgb));
             viz.event(&frame(i));
         }
+        viz.map(MapPoints::default());
         drop(viz);
         let report = sink.finish().expect("finish");
         let seen = seen.lock().expect("lock").clone();
@@ -281,5 +294,12 @@ mod tests {
         assert_eq!(report.dropped_images, 0);
         assert_eq!(report.images, 40);
         assert_eq!(seen.iter().filter(|s| s.starts_with("image")).count(), 40);
+        // The map, sent after the last event, reaches the backend after every pose.
+        let map = seen.iter().position(|s| s == "map").expect("the map");
+        assert!(
+            seen[map..].iter().all(|s| !s.starts_with("pose")),
+            "{seen:?}"
+        );
+        assert_eq!(seen.last().map(String::as_str), Some("finished"));
     }
 }
