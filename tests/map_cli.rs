@@ -77,6 +77,13 @@ fn fused_labels_beat_the_predictions_and_the_map_is_written_and_scored() {
         "{m}"
     );
     assert!(m["completeness_percent"].as_f64() > Some(10.0), "{m}");
+    // Seen from the other keyframe, the points' labels are mostly right too (with the two
+    // keyframes' poses swapped: 13 % of 256 points).
+    assert!(m["other_view_labels"].as_u64() > Some(1000), "{m}");
+    assert!(
+        m["other_view_label_accuracy_percent"].as_f64() > Some(75.0),
+        "{m}"
+    );
 
     // Written again without SLAM: every point, class colours; never over an existing file.
     let every = tmp.path().join("every.ply");

@@ -14,7 +14,7 @@ use cnnslam_eval::{
     ate, rotation_ate, rpe, Alignment, Association, AteOptions, AteResult, ConfusionMatrix,
     DepthAccumulator, MapAccumulator, RpeDelta,
 };
-use cnnslam_map::KeyframeSurface;
+use cnnslam_map::{PointMap, RevisitOptions};
 
 use crate::eval_report::{ate_report, table, write_new, Report, SegmentationReport};
 use crate::truth::Truth;
@@ -274,13 +274,14 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
         has(KeyframeMap::Labels),
         has(KeyframeMap::PredictedLabels),
     );
-    // The point map, keyframe by keyframe, where the run has one and the truth has depth.
-    let mut surfaces: BTreeMap<usize, Vec<KeyframeSurface>> = BTreeMap::new();
+    // The point map, where the run has one and the truth has depth: its keyframes by frame.
+    let mut point_map = PointMap::default();
+    let mut surfaces: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     if info.has_depth && run.join("keyframes/index.json").is_file() {
-        let (map, _) = crate::map::load_point_map(run, crate::map::DEFAULT_STRIDE)?;
-        for surface in map.keyframes.into_values() {
+        (point_map, _) = crate::map::load_point_map(run, crate::map::DEFAULT_STRIDE)?;
+        for surface in point_map.keyframes.values() {
             match associate(&[surface.timestamp], &stamps, args.max_dt, 0.0).first() {
-                Some(m) => surfaces.entry(m.second).or_default().push(surface),
+                Some(m) => surfaces.entry(m.second).or_default().push(surface.id),
                 None => report.warnings.push(format!(
                     "keyframe {} ({:.6}): no dataset frame within {} s; its map points are not scored",
                     surface.id, surface.timestamp, args.max_dt
@@ -292,15 +293,21 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
     let (mut confusion, mut predicted_confusion) =
         (ConfusionMatrix::default(), ConfusionMatrix::default());
     let mut map_points = MapAccumulator::default();
+    // Each scored keyframe's sampled true labels, for the labels seen from other keyframes.
+    let mut true_labels: BTreeMap<usize, Vec<u8>> = BTreeMap::new();
     let load = Load {
         depth: with_depth || with_prediction || !surfaces.is_empty(),
         labels: with_labels || with_predicted_labels,
     };
     let wanted: BTreeSet<usize> = maps.keys().chain(surfaces.keys()).copied().collect();
     truth.visit(&wanted, load, |frame| {
-        for surface in surfaces.get(&frame.index).into_iter().flatten() {
+        for id in surfaces.get(&frame.index).into_iter().flatten() {
+            let surface = &point_map.keyframes[id];
             match crate::eval_map::samples(surface, frame, crate::map::DEFAULT_STRIDE) {
-                Ok(samples) => map_points.add(&samples),
+                Ok(samples) => {
+                    map_points.add(&samples);
+                    true_labels.insert(*id, samples.iter().map(|s| s.truth_label).collect());
+                }
                 Err(why) => report.warnings.push(format!(
                     "keyframe {}: {why}; its map points are not scored",
                     surface.id
@@ -345,6 +352,18 @@ fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
             metrics: predicted_confusion.metrics(),
             confusion: predicted_confusion,
         });
+    }
+    // Each pair of keyframes that see the same place, both ways.
+    for (&id, surface) in &point_map.keyframes {
+        for other in point_map.revisit_candidates(id, &RevisitOptions::default()) {
+            let o = &point_map.keyframes[&other];
+            for (a, b) in [(surface, o), (o, surface)] {
+                if let Some(truth) = true_labels.get(&b.id) {
+                    let (checked, right) = crate::eval_map::labels_in_other_view(a, b, truth);
+                    map_points.add_other_view(checked, right);
+                }
+            }
+        }
     }
     report.map = map_points.metrics();
     Ok(())

@@ -1,11 +1,11 @@
 //! `cnnslam eval --run`: the run's semantic point map against the truth — each keyframe's map
 //! points (before the voxel filter of `map.ply`) against the true depth and labels of their
-//! own pixels.
+//! own pixels, and their labels against the true labels of the other keyframes that see them.
 
 use cnnslam_core::{Frame, LABEL_NONE};
 use cnnslam_eval::MapSample;
-use cnnslam_map::{ExportOptions, KeyframeSurface};
-use cnnslam_mapping::semantic::most_probable_class;
+use cnnslam_map::{ExportOptions, KeyframeSurface, RevisitOptions};
+use cnnslam_mapping::warp;
 
 /// The map samples of `surface` against `frame`'s ground truth, or why they cannot be compared.
 pub fn samples(
@@ -31,14 +31,8 @@ pub fn samples(
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
-            let d = surface.depth[i];
-            let point_depth =
-                (d > 0.0 && d.is_finite() && surface.sigma[i] <= trusted * d).then_some(d);
-            let point_label = surface
-                .evidence
-                .as_ref()
-                .and_then(|e| most_probable_class(&e.sums[i]))
-                .map(|(c, _)| c);
+            let point_depth = surface.trusted_depth(i, trusted);
+            let point_label = surface.label(i).map(|(c, _)| c);
             #[allow(clippy::cast_possible_truncation)]
             let (u, v) = ((x * stride) as u32, (y * stride) as u32);
             #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
@@ -56,4 +50,47 @@ pub fn samples(
         }
     }
     Ok(out)
+}
+
+/// The labels of `surface`'s map points checked in the view of `other`, another keyframe that
+/// sees them: each point moved into `other` by the two keyframes' estimated poses, kept where
+/// it lands on a pixel whose estimated depth is the same surface (within the revisit merge's
+/// tolerance) and that has a true class (`other_truth`, `other`'s sampled true labels).
+/// Returns (points checked, labels right).
+pub fn labels_in_other_view(
+    surface: &KeyframeSurface,
+    other: &KeyframeSurface,
+    other_truth: &[u8],
+) -> (u64, u64) {
+    let trusted = ExportOptions::default().max_relative_sigma;
+    let tolerance = RevisitOptions::default().depth_tolerance;
+    let k = &other.intrinsics;
+    let other_from_surface = other.world_from_keyframe.inverse() * surface.world_from_keyframe;
+    let moved = warp(
+        &surface.depth,
+        k.width as usize,
+        k.height as usize,
+        k,
+        &other_from_surface,
+    );
+    let (mut checked, mut right) = (0, 0);
+    for (i, source) in moved.source.iter().enumerate() {
+        let Some(j) = source.map(|j| j as usize) else {
+            continue;
+        };
+        let same_surface = other
+            .trusted_depth(i, trusted)
+            .is_some_and(|d| (moved.depth[i] - d).abs() <= tolerance * d);
+        let label = surface
+            .label(j)
+            .filter(|_| surface.trusted_depth(j, trusted).is_some());
+        match (same_surface, label, other_truth.get(i)) {
+            (true, Some((c, _)), Some(&t)) if t != LABEL_NONE && t < 4 => {
+                checked += 1;
+                right += u64::from(c == t);
+            }
+            _ => {}
+        }
+    }
+    (checked, right)
 }

@@ -230,6 +230,13 @@ pub fn table(report: &Report, markdown: bool) -> String {
                 m.labelled_points
             );
         }
+        if let Some(a) = m.other_view_label_accuracy_percent {
+            let _ = writeln!(
+                s,
+                "{row}in other views{sep}{a:.2} % of {} points{end}",
+                m.other_view_labels
+            );
+        }
         s.push('\n');
     }
     if markdown && !report.warnings.is_empty() {

@@ -32,6 +32,8 @@ pub struct MapAccumulator {
     truth_pixels: u64,
     covered: u64,
     keyframes: usize,
+    other_view_labels: u64,
+    other_view_correct: u64,
 }
 
 /// What `cnnslam eval` reports of the map.
@@ -47,6 +49,10 @@ pub struct MapMetrics {
     /// Labelled map points on a pixel with a true class, and the share of them right.
     pub labelled_points: u64,
     pub label_accuracy_percent: Option<f64>,
+    /// Labelled map points checked in the view of another keyframe that sees the same surface,
+    /// against that keyframe's true class, and the share right.
+    pub other_view_labels: u64,
+    pub other_view_label_accuracy_percent: Option<f64>,
     /// Share of the pixels with a true depth that have a map point within
     /// [`MAP_TOLERANCE_M`].
     pub completeness_percent: f64,
@@ -83,6 +89,13 @@ impl MapAccumulator {
         }
     }
 
+    /// Adds labels checked in other keyframes' views: `checked` points, `right` of them with the
+    /// true class.
+    pub fn add_other_view(&mut self, checked: u64, right: u64) {
+        self.other_view_labels += checked;
+        self.other_view_correct += right.min(checked);
+    }
+
     /// The figures so far; `None` before any map point met a true depth.
     #[must_use]
     pub fn metrics(&self) -> Option<MapMetrics> {
@@ -115,6 +128,9 @@ impl MapAccumulator {
             labelled_points: self.labelled,
             label_accuracy_percent: (self.labelled > 0)
                 .then(|| percent(self.correct, self.labelled)),
+            other_view_labels: self.other_view_labels,
+            other_view_label_accuracy_percent: (self.other_view_labels > 0)
+                .then(|| percent(self.other_view_correct, self.other_view_labels)),
             completeness_percent: percent(self.covered, self.truth_pixels),
             truth_pixels: self.truth_pixels,
         })
@@ -163,6 +179,11 @@ mod tests {
         assert!((m.label_accuracy_percent.expect("in the test") - 200.0 / 3.0).abs() < 1e-9);
         assert_eq!(m.truth_pixels, 4);
         assert!((m.completeness_percent - 50.0).abs() < 1e-9);
+        assert_eq!(m.other_view_label_accuracy_percent, None);
+        acc.add_other_view(4, 3);
+        let m = acc.metrics().expect("metrics");
+        assert_eq!(m.other_view_labels, 4);
+        assert_eq!(m.other_view_label_accuracy_percent, Some(75.0));
     }
 
     #[test]

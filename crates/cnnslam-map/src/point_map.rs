@@ -32,6 +32,22 @@ pub struct KeyframeSurface {
 }
 
 impl KeyframeSurface {
+    /// Sample `i`'s depth if it is certain enough to be a map point (σ ≤ `max_relative_sigma`
+    /// × depth).
+    #[must_use]
+    pub fn trusted_depth(&self, i: usize, max_relative_sigma: f32) -> Option<f32> {
+        let d = self.depth[i];
+        (d > 0.0 && d.is_finite() && self.sigma[i] <= max_relative_sigma * d).then_some(d)
+    }
+
+    /// Sample `i`'s most probable class and its probability, if the keyframe has evidence.
+    #[must_use]
+    pub fn label(&self, i: usize) -> Option<(u8, f32)> {
+        self.evidence
+            .as_ref()
+            .and_then(|e| most_probable_class(&e.sums[i]))
+    }
+
     /// Sample `i`'s point in the keyframe's frame.
     #[must_use]
     pub fn point(&self, i: usize) -> nalgebra::Vector3<f64> {
@@ -198,15 +214,11 @@ impl PointMap {
         let mut raw = Vec::new();
         for k in self.keyframes.values() {
             for i in 0..k.depth.len() {
-                let d = k.depth[i];
-                if !(d > 0.0 && d.is_finite()) || k.sigma[i] > options.max_relative_sigma * d {
+                if k.trusted_depth(i, options.max_relative_sigma).is_none() {
                     continue;
                 }
                 let sums = k.evidence.as_ref().map(|e| e.sums[i]);
-                let (label, confidence) = sums
-                    .as_ref()
-                    .and_then(most_probable_class)
-                    .unwrap_or((LABEL_NONE, 0.0));
+                let (label, confidence) = k.label(i).unwrap_or((LABEL_NONE, 0.0));
                 if confidence < options.min_confidence {
                     continue;
                 }
