@@ -65,6 +65,36 @@ fn fused_labels_beat_the_predictions_and_the_map_is_written_and_scored() {
         "run.json's map"
     );
     assert!(map.len() > 5_000, "{} points", map.len());
+    // A standard reader (plyfile, in the test's own venv) sees the same vertices, and the
+    // points per class that run.json reports.
+    let python = common::python_with(
+        "ply-venv",
+        &["plyfile==1.1.5"],
+        "plyfile",
+        "CNNSLAM_PLY_PYTHON",
+    );
+    let ply = common::python_summary(&python, "ply_summary.py", &run.join("map.ply"));
+    assert_eq!(ply["format"], "format binary_little_endian 1.0");
+    assert_eq!(ply["vertices"], report["map"]["points"], "{ply}");
+    let names: Vec<&str> = ply["properties"]
+        .as_array()
+        .expect("properties")
+        .iter()
+        .filter_map(|p| p[0].as_str())
+        .collect();
+    assert_eq!(
+        names,
+        ["x", "y", "z", "red", "green", "blue", "label", "confidence"]
+    );
+    for (class, count) in report["map"]["class_points"]
+        .as_array()
+        .expect("class points")
+        .iter()
+        .enumerate()
+    {
+        let read = ply["labels"][class.to_string()].as_u64().unwrap_or(0);
+        assert_eq!(Some(read), count.as_u64(), "class {class}: {ply}");
+    }
     let labels = map.labels.as_ref().expect("a labelled map");
     assert!(labels
         .iter()
@@ -115,6 +145,21 @@ fn fused_labels_beat_the_predictions_and_the_map_is_written_and_scored() {
     assert!(read_ply(&every).expect("read").len() < map.len());
     let (ok, _, err) = map_args(&tmp.path().join("x.ply"), &["--min-confidence", "2"]);
     assert!(!ok && err.contains("--min-confidence"), "{err}");
+    let (ok, _, err) = map_args(&tmp.path().join("x.ply"), &["--voxel", "-0.01"]);
+    assert!(!ok && err.contains("--voxel"), "{err}");
+    // A bad --map-voxel stops `run` before it starts, not after the whole sequence.
+    let bad = tmp.path().join("bad");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&bad),
+        "--map-voxel",
+        "-1",
+    ]);
+    assert!(!ok && err.contains("--map-voxel"), "{err}");
+    assert!(!bad.exists());
 
     // A damaged run folder: the file at fault is named.
     fs::write(kf.join("index.json"), "{\"camera\": 3}").expect("write");

@@ -34,13 +34,17 @@ pub enum Colour {
 #[derive(Args, Clone, Debug)]
 pub struct MapSettings {
     /// Voxel filter edge in metres: one point per occupied cube (0: every point).
-    #[arg(long = "voxel", default_value_t = DEFAULT_VOXEL)]
+    #[arg(long = "voxel", default_value_t = DEFAULT_VOXEL, value_parser = parse_voxel, allow_hyphen_values = true)]
     pub voxel: f64,
     /// Leave out points whose label is less probable than this (0–1).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = parse_confidence, allow_hyphen_values = true)]
     pub min_confidence: f32,
-    /// Leave out pixels whose depth is less certain than this (σ / depth).
-    #[arg(long, default_value_t = ExportOptions::default().max_relative_sigma)]
+    /// Leave out pixels whose depth is less certain than this (σ / depth, above 0).
+    #[arg(
+        long,
+        default_value_t = ExportOptions::default().max_relative_sigma,
+        value_parser = parse_relative_sigma
+    )]
     pub max_relative_sigma: f32,
     /// Every this many-th pixel of a keyframe in x and y becomes a point.
     #[arg(long, default_value_t = DEFAULT_STRIDE)]
@@ -78,6 +82,32 @@ pub struct MapArgs {
     pub settings: MapSettings,
 }
 
+/// `--voxel` / `--map-voxel`: an edge in metres, 0 (no filter) or more.
+pub fn parse_voxel(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v >= 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}`: expected a size in metres, 0 or more")),
+    }
+}
+
+/// `--min-confidence`: a probability, 0 to 1.
+fn parse_confidence(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("`{s}`: expected a probability from 0 to 1")),
+    }
+}
+
+/// `--max-relative-sigma`: a share of the depth, above 0.
+fn parse_relative_sigma(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!(
+            "`{s}`: expected a share of the depth above 0 (0.1: 10 %)"
+        )),
+    }
+}
+
 /// What a map export did.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct MapSummary {
@@ -86,6 +116,9 @@ pub struct MapSummary {
     pub revisited_samples: usize,
     pub points: usize,
     pub labelled: bool,
+    /// Points per class (floor, wall, large structure, small structure), when labelled.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub class_points: Option<[usize; 4]>,
     pub voxel_m: f64,
 }
 
@@ -202,18 +235,6 @@ pub fn export(
     out: &Path,
     settings: &MapSettings,
 ) -> Result<(MapSummary, Vec<MapPoint>)> {
-    if !(settings.voxel >= 0.0 && settings.voxel.is_finite()) {
-        bail!(
-            "--voxel {}: expected a size in metres, 0 or more",
-            settings.voxel
-        );
-    }
-    if !(0.0..=1.0).contains(&settings.min_confidence) {
-        bail!(
-            "--min-confidence {}: expected 0 to 1",
-            settings.min_confidence
-        );
-    }
     let (map, revisited) = load_point_map(run, settings.stride)?;
     let options = ExportOptions {
         voxel: settings.voxel,
@@ -238,6 +259,15 @@ pub fn export(
         revisited_samples: revisited,
         points: cloud.len(),
         labelled,
+        class_points: labelled.then(|| {
+            let mut counts = [0; 4];
+            for p in &points {
+                if let Some(c) = counts.get_mut(usize::from(p.label)) {
+                    *c += 1;
+                }
+            }
+            counts
+        }),
         voxel_m: settings.voxel,
     };
     Ok((summary, points))

@@ -88,7 +88,7 @@ pub struct RunArgs {
     pub quiet: bool,
     /// Voxel filter edge (m) of `map.ply`, the semantic point map (0: every point;
     /// `cnnslam map` writes it again with other settings).
-    #[arg(long, default_value_t = crate::map::DEFAULT_VOXEL)]
+    #[arg(long, default_value_t = crate::map::DEFAULT_VOXEL, value_parser = crate::map::parse_voxel, allow_hyphen_values = true)]
     pub map_voxel: f64,
     #[command(flatten)]
     pub viz: crate::visualise::VizArgs,

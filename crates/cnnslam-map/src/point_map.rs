@@ -377,6 +377,37 @@ mod tests {
         );
     }
 
+    /// Points live in their keyframe's frame: a keyframe the pose graph moves takes its
+    /// points and their evidence with it.
+    #[test]
+    fn evidence_follows_a_moved_keyframe() {
+        let every = ExportOptions {
+            voxel: 0.0,
+            ..ExportOptions::default()
+        };
+        let mut map = PointMap::new(vec![surface(0, 0.0, WALL)]);
+        let before = map.points(&every);
+        let moved = Pose::from_parts(
+            Translation3::new(0.3, -0.1, 0.5),
+            UnitQuaternion::from_euler_angles(0.1, 0.2, -0.3),
+        );
+        map.keyframes
+            .get_mut(&0)
+            .expect("keyframe 0")
+            .world_from_keyframe = moved;
+        let after = map.points(&every);
+        assert_eq!(before.len(), after.len());
+        for (b, a) in before.iter().zip(&after) {
+            let expected = moved * nalgebra::Point3::from(b.position.map(f64::from));
+            let got = nalgebra::Point3::from(a.position.map(f64::from));
+            assert!((expected - got).norm() < 1e-5, "{expected} vs {got}");
+            assert_eq!(
+                (a.label, a.confidence, a.colour),
+                (b.label, b.confidence, b.colour)
+            );
+        }
+    }
+
     #[test]
     fn the_voxel_filter_keeps_one_point_per_cube_with_the_best_seen_label() {
         let mut map = PointMap::new(vec![surface(0, 0.0, WALL), surface(1, 0.0, FLOOR)]);
