@@ -193,3 +193,47 @@ fn predictions_from_files() {
     );
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// A relative network's stand-in (`affine:degraded-gt`: inverse depth with a random scale and
+/// shift per keyframe) is aligned to the map and tracks as well as the metric predictions it
+/// hides; `predict` refuses it, since its values have no metres to write.
+#[test]
+fn relative_depth_is_aligned_to_the_map_and_never_written_as_metres() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("seq");
+    synth("living0", "30", &data);
+    let metric = run(&data, &tmp.path().join("metric"), &["--depth", "degraded-gt"]);
+    let relative = run(
+        &data,
+        &tmp.path().join("relative"),
+        &["--depth", "affine:degraded-gt"],
+    );
+    let ate = |r: &serde_json::Value| r["ate_se3_rmse_m"].as_f64().expect("ATE");
+    assert!(
+        ate(&relative) < 1.5 * ate(&metric) + 0.005,
+        "relative {} m against metric {} m",
+        ate(&relative),
+        ate(&metric)
+    );
+    let (ok, _, err) = cnnslam(&[
+        "predict",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&tmp.path().join("pred")),
+        "--depth",
+        "affine:gt",
+    ]);
+    assert!(!ok);
+    assert!(err.contains("relative depth"), "{err}");
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&tmp.path().join("bad")),
+        "--depth",
+        "affine:affine:gt",
+    ]);
+    assert!(!ok && err.contains("metric source"), "{err}");
+}

@@ -165,6 +165,12 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         let started = Instant::now();
         let p = predictor.predict(&frame, &k)?;
         seconds += started.elapsed().as_secs_f64();
+        if p.values != cnnslam_predict::DepthValues::Metric {
+            bail!(
+                "--depth {} gives relative depth (inverse depth up to a scale and shift), which has no metres to write as a depth PNG; run it with `cnnslam run`, which aligns each keyframe to the map",
+                args.depth.name()
+            );
+        }
         let stem = if frame.name.is_empty() {
             format!("{:.6}", frame.timestamp)
         } else {

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use cnnslam_net::OnnxNetwork;
 use cnnslam_predict::{
-    DegradedGroundTruth, DepthPredictor, FilePredictor, GroundTruth, LabelSource, WithLabels,
+    AffineStandIn, DegradedGroundTruth, DepthPredictor, FilePredictor, GroundTruth, LabelSource,
+    WithLabels,
 };
 use cnnslam_system::SlamConfig;
 
@@ -22,6 +23,10 @@ pub enum Source {
     Cnn,
     /// An ONNX network with its model card beside it.
     Onnx(PathBuf),
+    /// Another source's depth as a relative network would give it: inverse depth with a
+    /// random scale and shift per keyframe (`affine:degraded-gt`, …), aligned by the mapping
+    /// thread.
+    Affine(Box<Source>),
 }
 
 impl Source {
@@ -32,12 +37,17 @@ impl Source {
             Self::Files(_) => "files",
             Self::Cnn => "cnn",
             Self::Onnx(_) => "onnx",
+            Self::Affine(_) => "affine",
         }
     }
 
     /// Whether it reads the dataset's ground-truth depth and labels.
     pub fn needs_truth(&self) -> bool {
-        matches!(self, Self::Gt | Self::DegradedGt)
+        match self {
+            Self::Gt | Self::DegradedGt => true,
+            Self::Affine(inner) => inner.needs_truth(),
+            _ => false,
+        }
     }
 
     /// Opens the predictor; networks are loaded and checked here, before the first frame.
@@ -56,11 +66,16 @@ impl Source {
                     .context("the shipped network (--depth cnn) does not load")?,
             ),
             Self::Onnx(path) => Box::new(OnnxNetwork::open(path)?),
+            Self::Affine(inner) => Box::new(AffineStandIn {
+                inner: inner.open(config)?,
+                seed: config.degraded_gt.seed,
+            }),
         })
     }
 }
 
-const EXPECTED: &str = "gt, degraded-gt, cnn, onnx:MODEL.onnx or files:DIR";
+const EXPECTED: &str =
+    "gt, degraded-gt, cnn, onnx:MODEL.onnx, files:DIR or affine:SOURCE (one of these)";
 
 /// `--depth`.
 pub fn parse_source(s: &str) -> std::result::Result<Source, String> {
@@ -69,6 +84,14 @@ pub fn parse_source(s: &str) -> std::result::Result<Source, String> {
         "degraded-gt" => Ok(Source::DegradedGt),
         "cnn" => Ok(Source::Cnn),
         _ => {
+            if let Some(inner) = s.strip_prefix("affine:") {
+                return match parse_source(inner)? {
+                    Source::Affine(_) => Err(format!(
+                        "'{s}': affine: takes a metric source (gt, degraded-gt, cnn, onnx:, files:)"
+                    )),
+                    source => Ok(Source::Affine(Box::new(source))),
+                };
+            }
             let path = |prefix: &str| {
                 s.strip_prefix(prefix)
                     .filter(|p| !p.is_empty())
@@ -144,6 +167,13 @@ mod tests {
         );
         assert_eq!(parse_source("files:p"), Ok(Source::Files("p".into())));
         assert!(parse_source("onnx:").is_err());
+        assert_eq!(
+            parse_source("affine:degraded-gt"),
+            Ok(Source::Affine(Box::new(Source::DegradedGt)))
+        );
+        assert!(parse_source("affine:degraded-gt").is_ok_and(|s| s.needs_truth()));
+        assert!(parse_source("affine:affine:gt").is_err());
+        assert!(parse_source("affine:").is_err());
         let e = parse_source("fcrn").expect_err("unknown");
         assert!(e.contains("onnx:MODEL.onnx"), "{e}");
         assert_eq!(parse_labels("none"), Ok(Labels::None));

@@ -1,5 +1,7 @@
 //! A keyframe's depth in CNN-SLAM (dissertation §5.3.2–5.3.3, ALGORITHM.md §3–§4).
 //!
+//! - [`affine`]: relative (affine-invariant inverse depth) predictions aligned to the
+//!   propagated depth before the fusion;
 //! - [`fusion`]: the CNN prediction rescaled to this camera (eq. 5.5) and fused with the depth
 //!   propagated from the previous keyframe (eq. 5.6–5.10);
 //! - [`stereo`]: semi-dense small-baseline stereo of every tracked frame against the keyframe
@@ -11,6 +13,7 @@
 //! Stereo works in inverse depth, as LSD-SLAM does; the CNN fusion is written in depth in the
 //! dissertation and is computed in depth here ([`DepthMap`] converts).
 
+pub mod affine;
 pub mod correction;
 mod depth_map;
 pub mod fusion;

@@ -3,8 +3,8 @@
 //! keyframe's resolution.
 
 use cnnslam_core::{Frame, Intrinsics};
-use cnnslam_predict::model_card::{ChannelOrder, Layout, ModelCard, ScoreKind};
-use cnnslam_predict::{ClassProbabilities, DepthPredictor, PredictError, Prediction};
+use cnnslam_predict::model_card::{ChannelOrder, DepthKind, Layout, ModelCard, ScoreKind};
+use cnnslam_predict::{ClassProbabilities, DepthPredictor, DepthValues, PredictError, Prediction};
 
 use crate::network::{OnnxNetwork, RawOutput};
 use crate::resample::upsample_bilinear;
@@ -89,10 +89,19 @@ impl DepthPredictor for OnnxNetwork {
         // Sizes were checked against the card when the network was loaded.
         let depth_out = &outputs[card.depth.output];
         let (dh, dw) = depth_out.map_size().unwrap_or((0, 0));
+        // Relative networks' values stay as they are (the mapping thread aligns them).
+        let values = if card.depth.kind == DepthKind::AffineInverse {
+            DepthValues::AffineInverse
+        } else {
+            DepthValues::Metric
+        };
         let metres: Vec<f32> = depth_out
             .values
             .iter()
-            .map(|&v| card.metres(v).max(0.0))
+            .map(|&v| match values {
+                DepthValues::Metric => card.metres(v).max(0.0),
+                DepthValues::AffineInverse => v,
+            })
             .collect();
         let depth = upsample_bilinear(&metres, dw, dh, width, height);
         let classes = card.labels.as_ref().map(|l| {
@@ -118,6 +127,7 @@ impl DepthPredictor for OnnxNetwork {
             classes,
             f_train,
             exact_inverse_depth_sigma: None,
+            values,
         })
     }
 }

@@ -84,3 +84,43 @@ fn a_missing_card_or_graph_names_the_file() {
     let network = OnnxNetwork::open(&onnx).expect("card beside the graph");
     assert_eq!(network.name, "net.onnx");
 }
+
+/// A relative network's card (`kind = "affine-inverse"`, no focal length): its outputs reach
+/// the keyframe as they are, marked for the mapping thread's alignment, and not clamped to
+/// positive metres.
+#[test]
+fn an_affine_inverse_card_passes_the_values_on_for_alignment() {
+    use cnnslam_core::{Frame, Intrinsics};
+    use cnnslam_predict::{DepthPredictor, DepthValues};
+    let metric = OnnxNetwork::shipped().expect("loads");
+    let mut relative_card = card();
+    relative_card.depth.kind = cnnslam_predict::model_card::DepthKind::AffineInverse;
+    relative_card.depth.f_train = 0.0;
+    let relative = OnnxNetwork::from_bytes(relative_card, shipped::ONNX, Path::new("net.onnx"))
+        .expect("loads");
+    let frame = Frame {
+        index: 0,
+        timestamp: 0.0,
+        name: String::new(),
+        rgb: image::RgbImage::from_fn(320, 240, |x, y| {
+            image::Rgb([(x % 256) as u8, (y % 256) as u8, 90])
+        }),
+        depth: None,
+        labels: None,
+        world_from_camera: None,
+    };
+    let k = Intrinsics {
+        fx: 240.0,
+        fy: 240.0,
+        cx: 160.0,
+        cy: 120.0,
+        width: 320,
+        height: 240,
+    };
+    let m = metric.predict(&frame, &k).expect("metric");
+    let r = relative.predict(&frame, &k).expect("relative");
+    assert_eq!(m.values, DepthValues::Metric);
+    assert_eq!(r.values, DepthValues::AffineInverse);
+    // The shipped network gives positive metres, so the two agree value for value.
+    assert_eq!(m.depth, r.depth);
+}

@@ -59,7 +59,7 @@ impl DepthPredictor for WithLabels {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::GroundTruth;
+    use crate::{DepthValues, GroundTruth};
     use cnnslam_core::{DepthImage, LabelImage};
 
     struct Constant(f32);
@@ -77,6 +77,7 @@ mod tests {
                 classes: Some(vec![[1.0, 0.0, 0.0, 0.0]; w * h]),
                 f_train: k.fx,
                 exact_inverse_depth_sigma: None,
+                values: DepthValues::Metric,
             })
         }
     }

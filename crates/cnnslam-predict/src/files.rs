@@ -19,7 +19,9 @@ use std::path::{Path, PathBuf};
 use cnnslam_core::{Frame, Intrinsics};
 use serde::Deserialize;
 
-use crate::{one_hot, ClassProbabilities, DepthPredictor, PredictError, Prediction};
+use crate::{
+    one_hot, ClassProbabilities, DepthPredictor, DepthValues, PredictError, Prediction,
+};
 
 /// `DIR/prediction.toml`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -434,6 +436,7 @@ impl DepthPredictor for FilePredictor {
             classes: read_classes(entry, w, h)?,
             f_train: self.settings.f_train.unwrap_or(k.fx),
             exact_inverse_depth_sigma: None,
+            values: DepthValues::Metric,
         })
     }
 }

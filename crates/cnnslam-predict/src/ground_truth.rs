@@ -2,7 +2,7 @@
 
 use cnnslam_core::{Frame, Intrinsics};
 
-use crate::{one_hot, DepthPredictor, PredictError, Prediction};
+use crate::{one_hot, DepthPredictor, DepthValues, PredictError, Prediction};
 
 /// The frame's ground-truth depth (and labels, when the dataset has them), "trained" for this
 /// very camera (`f_train = f_x`, so eq. 5.5 changes nothing), exact up to an inverse-depth
@@ -51,6 +51,7 @@ impl DepthPredictor for GroundTruth {
             classes: frame.labels.as_ref().map(one_hot),
             f_train: k.fx,
             exact_inverse_depth_sigma: Some(self.inverse_depth_sigma),
+            values: DepthValues::Metric,
         })
     }
 }

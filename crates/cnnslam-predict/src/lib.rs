@@ -6,11 +6,14 @@
 //! - [`DegradedGroundTruth`] (`--depth degraded-gt`): ground truth with the error character of a
 //!   CNN such as FCRN (blurred boundaries, smooth scale errors, a global bias, noise, wrong label
 //!   regions), seeded;
-//! - [`FilePredictor`] (`--depth files:DIR`): precomputed maps, e.g. a Python network's output.
+//! - [`FilePredictor`] (`--depth files:DIR`): precomputed maps, e.g. a Python network's output;
+//! - [`AffineStandIn`] (`--depth affine:SOURCE`): another predictor's depth turned into inverse
+//!   depth with a random scale and shift per keyframe, a stand-in for relative networks.
 //!
 //! The ONNX networks (`cnnslam-net`) implement the same trait; [`WithLabels`] pairs the depth of
 //! one predictor with the labels of another.
 
+mod affine;
 mod blur;
 mod combined;
 mod degraded;
@@ -19,6 +22,7 @@ mod files;
 mod ground_truth;
 pub mod model_card;
 
+pub use affine::AffineStandIn;
 pub use combined::{LabelSource, WithLabels};
 pub use degraded::{DegradedConfig, DegradedGroundTruth};
 pub use error::PredictError;
@@ -30,13 +34,28 @@ use cnnslam_core::{Frame, Intrinsics};
 /// Per-pixel probabilities of the four classes (floor, wall, large structure, small structure).
 pub type ClassProbabilities = [f32; 4];
 
+/// What the values of [`Prediction::depth`] are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DepthValues {
+    /// Metres, before the focal-length rescale of eq. 5.5.
+    #[default]
+    Metric,
+    /// Inverse depth up to an unknown positive scale and an unknown shift, `1/z = s·v + t`: what
+    /// relative monocular networks give (trained scale- and shift-invariant, as MiDaS and Depth
+    /// Anything are). The mapping thread aligns each keyframe's values to the depth propagated
+    /// from the previous keyframe (`cnnslam_mapping::affine`); eq. 5.5 does not apply.
+    AffineInverse,
+}
+
 /// What a predictor gives for one keyframe image.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prediction {
     pub width: usize,
     pub height: usize,
-    /// Depth in metres as predicted, before the focal-length rescale of eq. 5.5; 0 = none.
+    /// Depth in metres as predicted, before the focal-length rescale of eq. 5.5 (or what
+    /// `values` says); 0 = none.
     pub depth: Vec<f32>,
+    pub values: DepthValues,
     /// Class probabilities per pixel, if the predictor gives labels.
     pub classes: Option<Vec<ClassProbabilities>>,
     /// The focal length (pixels, at this image's resolution) of the camera the predictor was

@@ -14,7 +14,8 @@
 //! std = [0.25, 0.25, 0.25]      # … then divided by these
 //! [depth]
 //! output = 0                    # index of the output tensor
-//! kind = "metric"               # metres; "inverse" (1/m) or "relative" (times `scale`)
+//! kind = "metric"               # metres; "inverse" (1/m), "relative" (times `scale`) or
+//!                               # "affine-inverse" (1/m up to an unknown scale and shift)
 //! f_train = 240.6               # focal length of the training camera at the input width, px
 //! width = 160                   # the output's resolution (checked against the network)
 //! height = 128
@@ -40,6 +41,10 @@ pub enum DepthKind {
     Inverse,
     /// Metres up to a known factor, `scale`.
     Relative,
+    /// Inverse depth up to an unknown scale and shift (a relative network such as MiDaS or
+    /// Depth Anything): each keyframe's values are aligned to the propagated map's depth.
+    #[serde(rename = "affine-inverse")]
+    AffineInverse,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -82,6 +87,9 @@ pub struct DepthSection {
     /// For `relative` depth: metres per output unit.
     #[serde(default)]
     pub scale: Option<f64>,
+    /// Focal length of the training camera at the input width, pixels (eq. 5.5); not needed
+    /// for `affine-inverse` depth, which has no scale of its own.
+    #[serde(default)]
     pub f_train: f64,
     /// The output's resolution, pixels.
     pub width: usize,
@@ -159,9 +167,9 @@ impl ModelCard {
                 d.width, d.height
             ));
         }
-        if !(d.f_train.is_finite() && d.f_train > 0.0) {
+        if d.kind != DepthKind::AffineInverse && !(d.f_train.is_finite() && d.f_train > 0.0) {
             return Err(format!(
-                "depth.f_train must be positive pixels, got {}",
+                "depth.f_train must be positive pixels (the training camera's focal length), got {}",
                 d.f_train
             ));
         }
@@ -172,7 +180,7 @@ impl ModelCard {
             (DepthKind::Relative, Some(s)) if !(s.is_finite() && s > 0.0) => {
                 return Err(format!("depth.scale must be positive, got {s}"))
             }
-            (DepthKind::Metric | DepthKind::Inverse, Some(_)) => {
+            (DepthKind::Metric | DepthKind::Inverse | DepthKind::AffineInverse, Some(_)) => {
                 return Err("depth.scale is only for depth.kind = \"relative\"".into())
             }
             _ => {}
@@ -208,11 +216,12 @@ impl ModelCard {
         resize_rgb(rgb, w, h)
     }
 
-    /// Metres from one depth output value.
+    /// Metres from one depth output value (an `affine-inverse` value has none of its own: it
+    /// is returned as it is, for the mapping thread's alignment).
     #[must_use]
     pub fn metres(&self, value: f32) -> f32 {
         match self.depth.kind {
-            DepthKind::Metric => value,
+            DepthKind::Metric | DepthKind::AffineInverse => value,
             DepthKind::Inverse => {
                 if value > 0.0 {
                     1.0 / value
@@ -284,6 +293,15 @@ classes = [0, 1, 2, 3, 255]
         )
         .expect("relative");
         assert!((relative.metres(1500.0) - 1.5).abs() < 1e-6);
+        // A relative network's card needs no focal length; its values pass through.
+        let affine = ModelCard::parse(
+            &CARD
+                .replace("kind = \"metric\"", "kind = \"affine-inverse\"")
+                .replace("f_train = 240.6", ""),
+        )
+        .expect("affine-inverse");
+        assert_eq!(affine.depth.kind, DepthKind::AffineInverse);
+        assert_eq!(affine.metres(-0.25), -0.25);
     }
 
     #[test]
@@ -314,6 +332,12 @@ classes = [0, 1, 2, 3, 255]
                 "unknown field",
             ),
             ("f_train = 240.6", "", "f_train"),
+            (
+                "kind = \"metric\"",
+                "kind = \"affine-inverse\"\nscale = 2.0",
+                "depth.scale is only for",
+            ),
+            ("kind = \"metric\"", "kind = \"affine\"", "unknown variant"),
             ("height = 128", "height = 0", "depth.height"),
             (
                 "classes = [0, 1, 2, 3, 255]",

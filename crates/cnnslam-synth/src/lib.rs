@@ -20,8 +20,12 @@ pub use layout::{RoomConfig, RoomKind};
 pub use preset::{
     embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS,
 };
-pub use render::{render, render_moving, RenderConfig, RenderedFrame, Shutter};
+pub use render::{
+    gaussian_blur, render, render_moving, srgb_encode, RenderConfig, RenderedFrame, Shutter,
+};
 pub use scene::{Decal, Light, Object, Scene, ShellSurface};
-pub use sensor::{auto_exposure, jpeg_round_trip, kinect_depth, AutoExposure, KinectDepth};
+pub use sensor::{
+    auto_exposure, jpeg_round_trip, kinect_depth, srgb_decode, AutoExposure, KinectDepth,
+};
 pub use texture::Material;
 pub use trajectory::{interpolate, look_at, PathKind, TrajectoryConfig};

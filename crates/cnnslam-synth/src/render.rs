@@ -406,7 +406,8 @@ fn shade_pixel(
 
 /// A separable Gaussian blur of standard deviation `sigma` pixels (the kernel cut at 3σ,
 /// renormalised at the borders): the optics' point-spread function.
-fn gaussian_blur(image: &[[f32; 3]], w: usize, h: usize, sigma: f32) -> Vec<[f32; 3]> {
+#[must_use]
+pub fn gaussian_blur(image: &[[f32; 3]], w: usize, h: usize, sigma: f32) -> Vec<[f32; 3]> {
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let radius = (3.0 * sigma).ceil() as usize;
     #[allow(clippy::cast_precision_loss)]
@@ -510,7 +511,8 @@ fn shade(
 
 /// The sRGB transfer curve (linear light to display value, both in [0, 1]).
 #[inline]
-fn srgb_encode(linear: f32) -> f32 {
+#[must_use]
+pub fn srgb_encode(linear: f32) -> f32 {
     let x = linear.clamp(0.0, 1.0);
     if x <= 0.003_130_8 {
         12.92 * x

@@ -69,6 +69,9 @@ pub struct MappingConfig {
     pub initial_validity: i16,
     /// A pixel without depth is filled from its 5×5 window when that has this many hypotheses.
     pub fill_min_neighbours: usize,
+    /// A relative (`affine-inverse`) prediction on a first keyframe without ground-truth
+    /// depth: its median is put at this depth, metres (the map's scale is then a guess).
+    pub affine_median_depth: f32,
 }
 
 /// Checks of each frame's tracking beyond the tracker's own (`[tracking]`).
@@ -220,6 +223,10 @@ impl SlamConfig {
             (
                 "mapping.random_init_sigma",
                 f64::from(self.mapping.random_init_sigma),
+            ),
+            (
+                "mapping.affine_median_depth",
+                f64::from(self.mapping.affine_median_depth),
             ),
             ("degraded_gt.f_train", self.degraded_gt.f_train),
             (

@@ -10,13 +10,14 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_mapping::affine::{affine_depth, fit_affine_inverse, median_depth_fit};
 use cnnslam_mapping::correction::carry_correction;
 use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth, rescale, scale_offset};
 use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::semantic::{accumulate_class_evidence, carry_evidence, ClassEvidence};
 use cnnslam_mapping::stereo::{refine, RefineStats, StereoKeyframe};
 use cnnslam_mapping::{propagate_by, warp, DepthMap, InverseDepthMap};
-use cnnslam_predict::most_probable;
+use cnnslam_predict::{most_probable, DepthValues, Prediction};
 use cnnslam_tracking::{KeyframeReference, Pyramid};
 use crossbeam_channel::{never, select, Receiver, Sender};
 use rand::SeedableRng;
@@ -168,15 +169,6 @@ impl Mapping<'_> {
         let c = &self.config;
         let k = &self.intrinsics;
         let (w, h) = (prediction.width, prediction.height);
-        let d_init: Vec<f32> = if c.mapping.focal_rescale {
-            prediction
-                .depth
-                .iter()
-                .map(|&d| focal_rescale(d, k.fx, prediction.f_train))
-                .collect()
-        } else {
-            prediction.depth.clone()
-        };
         let (mut previous, carried) = self
             .current
             .as_ref()
@@ -198,6 +190,7 @@ impl Mapping<'_> {
                 (propagate_by(&depth, &moved), evidence)
             })
             .unzip();
+        let d_init = self.initial_depth(&prediction, previous.as_ref(), &request.frame);
         #[allow(clippy::cast_possible_truncation)]
         let evidence = prediction.classes.as_deref().map(|classes| {
             Arc::new(accumulate_class_evidence(
@@ -210,9 +203,11 @@ impl Mapping<'_> {
         });
         let fused =
             c.mapping.cnn && c.mapping.refine && prediction.exact_inverse_depth_sigma.is_none();
+        // A relative prediction was given the map's scale: it has none of its own to average.
+        let metric = prediction.values == DepthValues::Metric;
         if let Some(p) = previous
             .as_mut()
-            .filter(|_| fused && c.fusion.scale_averaging)
+            .filter(|_| fused && metric && c.fusion.scale_averaging)
         {
             if let Some(offset) = scale_offset(&d_init, p) {
                 // The map holds the mean log scale of the predictions so far.
@@ -361,6 +356,45 @@ impl Mapping<'_> {
         let widths: Vec<usize> = pyramid.levels.iter().map(|l| l.image.width).collect();
         let (finest, _) = self.config.tracker.tracked_levels(&widths);
         reference.levels.get(finest).map_or(0, Vec::len)
+    }
+
+    /// `D_init`, the prediction in metres for this camera: a metric network's depth rescaled
+    /// by eq. 5.5; a relative network's values aligned to the depth propagated from the
+    /// previous keyframe (`cnnslam_mapping::affine`), or on the first keyframe to its ground
+    /// truth where the dataset has it (as `--no-cnn` takes its scale) and else put at
+    /// `mapping.affine_median_depth`. A keyframe whose values no map fits (too little overlap
+    /// with the propagated depth) keeps the propagated depth's median.
+    fn initial_depth(
+        &self,
+        prediction: &Prediction,
+        previous: Option<&DepthMap>,
+        frame: &cnnslam_core::Frame,
+    ) -> Vec<f32> {
+        let c = &self.config.mapping;
+        if prediction.values == DepthValues::Metric {
+            if !c.focal_rescale {
+                return prediction.depth.clone();
+            }
+            let fx = self.intrinsics.fx;
+            return prediction
+                .depth
+                .iter()
+                .map(|&d| focal_rescale(d, fx, prediction.f_train))
+                .collect();
+        }
+        let values = &prediction.depth;
+        // At least 2 % of the pixels must agree with the map.
+        let min_inliers = values.len() / 50;
+        let reference = previous
+            .map(|p| (p.depth.as_slice(), Some(p.variance.as_slice())))
+            .or_else(|| frame.depth.as_ref().map(|d| (d.as_raw().as_slice(), None)));
+        let fit = reference
+            .and_then(|(depth, variance)| fit_affine_inverse(values, depth, variance, min_inliers))
+            .or_else(|| {
+                let median = previous.and_then(median_depth).unwrap_or(c.affine_median_depth);
+                median_depth_fit(values, median)
+            });
+        fit.map_or_else(|| vec![0.0; values.len()], |f| affine_depth(values, &f))
     }
 
     /// LSD-SLAM's random start for `--no-cnn`: pixels with gradient get an inverse depth drawn
@@ -538,4 +572,14 @@ fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
         map.variance[i] = sigma * sigma;
     }
     map
+}
+
+/// The median of a map's known depths.
+fn median_depth(map: &DepthMap) -> Option<f32> {
+    let mut known: Vec<f32> = map.depth.iter().copied().filter(|d| *d > 0.0).collect();
+    if known.is_empty() {
+        return None;
+    }
+    let mid = known.len() / 2;
+    Some(*known.select_nth_unstable_by(mid, f32::total_cmp).1)
 }

@@ -574,3 +574,63 @@ fn a_keyframe_is_judged_against_its_own_first_match() {
         }
     }
 }
+
+/// A relative network (here degraded ground truth as inverse depth with a random scale and
+/// shift per keyframe) gets metric keyframes: the first is aligned to the frame's ground
+/// truth, every later one to the depth propagated from the one before, so each keyframe's
+/// initial depth has the true scale within a few per cent although the raw values' scale
+/// varies a hundredfold.
+#[test]
+fn relative_predictions_are_aligned_to_the_map() {
+    let seq = rendered(60);
+    let truth: std::collections::HashMap<usize, Vec<f32>> = seq
+        .frames
+        .as_slice()
+        .iter()
+        .map(|f| {
+            let depth = f.depth.as_ref().expect("depth");
+            (f.index, depth.as_raw().clone())
+        })
+        .collect();
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.1;
+    let stand_in = cnnslam_predict::AffineStandIn {
+        inner: Box::new(DegradedGroundTruth {
+            config: config.degraded_gt.clone(),
+        }),
+        seed: 5,
+    };
+    let mut depths = Vec::new();
+    let out = run(
+        Box::new(seq),
+        Box::new(stand_in),
+        &config,
+        RunOptions::new(Mode::Deterministic),
+        |event| {
+            if let Event::KeyframeDepth(kd) = event {
+                depths.push((kd.id, kd.prediction.clone()));
+            }
+        },
+    )
+    .expect("run");
+    assert!(depths.len() >= 3, "{} keyframes", depths.len());
+    let frame_of: std::collections::HashMap<usize, usize> =
+        out.keyframes.iter().map(|k| (k.id, k.frame_index)).collect();
+    for (id, prediction) in &depths {
+        let gt = &truth[&frame_of[id]];
+        let mut ratios: Vec<f32> = prediction
+            .iter()
+            .zip(gt)
+            .filter(|(p, g)| **p > 0.0 && **g > 0.0)
+            .map(|(p, g)| p / g)
+            .collect();
+        assert!(ratios.len() > gt.len() / 2, "keyframe {id}");
+        let mid = ratios.len() / 2;
+        let median = *ratios.select_nth_unstable_by(mid, f32::total_cmp).1;
+        assert!(
+            (median - 1.0).abs() < 0.05,
+            "keyframe {id}: initial depth {median} times the truth"
+        );
+    }
+    assert!(out.frames.iter().all(|f| !f.lost));
+}

@@ -9,6 +9,8 @@ use cnnslam_dataset::{open, OpenOptions, Sequence};
 use cnnslam_predict::model_card::resize_rgb;
 use rand::Rng;
 
+use crate::camera::CameraEffects;
+
 /// One view at the working resolution (half the rendered one).
 #[derive(Debug, Clone)]
 pub struct View {
@@ -56,18 +58,45 @@ pub fn load_views(root: &Path) -> Result<Vec<View>, String> {
                     frame.index
                 ));
             };
-            views.push(halve(&frame.rgb, depth, labels, fx));
+            views.push(halve(&frame.rgb, depth, Some(labels), fx));
         }
     }
     Ok(views)
 }
 
+/// Every `every`-th frame with depth of the recording in `folder` (any layout the dataset
+/// crate reads: a TUM RGB-D folder with its depth, for example), halved, without labels: real
+/// images to score the network on (its depth against the sensor's), never to train on.
+pub fn load_recording(folder: &Path, every: usize) -> Result<Vec<View>, String> {
+    let mut sequence = open(folder, &OpenOptions::default())
+        .map_err(|e| format!("{}: {e}", folder.display()))?;
+    let fx = sequence.info().calibration.intrinsics.fx;
+    let mut views = Vec::new();
+    let mut index = 0usize;
+    while let Some(frame) = sequence.next_frame() {
+        let frame = frame.map_err(|e| format!("{}: {e}", folder.display()))?;
+        if index.is_multiple_of(every.max(1)) {
+            if let Some(depth) = &frame.depth {
+                views.push(halve(&frame.rgb, depth, None, fx));
+            }
+        }
+        index += 1;
+    }
+    if views.is_empty() {
+        return Err(format!(
+            "{}: no frame with depth to score the network against",
+            folder.display()
+        ));
+    }
+    Ok(views)
+}
+
 /// Colour resized as at inference (`cnnslam_predict::model_card::resize_rgb`); depth the mean
-/// of each 2×2 block's known depths; the top-left label of each block.
+/// of each 2×2 block's known depths; the top-left label of each block (none without labels).
 fn halve(
     rgb: &image::RgbImage,
     depth: &cnnslam_core::DepthImage,
-    labels: &image::GrayImage,
+    labels: Option<&image::GrayImage>,
     fx: f64,
 ) -> View {
     let (w, h) = (rgb.width() as usize / 2, rgb.height() as usize / 2);
@@ -97,8 +126,9 @@ fn halve(
             }
             view.depth.push(if n > 0.0 { d / n } else { 0.0 });
             #[allow(clippy::cast_possible_truncation)]
-            view.labels
-                .push(labels.get_pixel((2 * x) as u32, (2 * y) as u32).0[0]);
+            view.labels.push(labels.map_or(cnnslam_core::LABEL_NONE, |l| {
+                l.get_pixel((2 * x) as u32, (2 * y) as u32).0[0]
+            }));
         }
     }
     view
@@ -118,6 +148,41 @@ pub struct Augmentation {
     /// Random in-plane rotation by up to this many degrees either way (FCRN: 5°). Rotating the
     /// camera about its optical axis leaves every depth as it is.
     pub max_rotation_deg: f32,
+    /// A real camera's faults drawn per crop ([`CameraEffects::draw`]), with `random`.
+    pub camera_effects: bool,
+    /// The weight of each class in the cross-entropy ([`median_frequency_weights`], or 1).
+    pub class_weights: [f32; 4],
+}
+
+/// The share of each class among the labelled pixels of `views`.
+#[must_use]
+pub fn class_frequencies(views: &[View]) -> [f64; 4] {
+    let mut counts = [0u64; 4];
+    for l in views.iter().flat_map(|v| &v.labels) {
+        if let Some(c) = counts.get_mut(usize::from(*l)) {
+            *c += 1;
+        }
+    }
+    let total = counts.iter().sum::<u64>().max(1);
+    #[allow(clippy::cast_precision_loss)]
+    counts.map(|c| c as f64 / total as f64)
+}
+
+/// Median frequency balancing (Eigen & Fergus 2015, used by FCRN's segmentation
+/// successors): class `c` weighs `median(f) / f_c`, the median over the classes present, so
+/// a rare class (small structure: 3–15 % of the pixels) counts as much in the loss as a
+/// common one. A class absent from the data weighs 0.
+#[must_use]
+pub fn median_frequency_weights(frequencies: [f64; 4]) -> [f32; 4] {
+    let mut present: Vec<f64> = frequencies.iter().copied().filter(|&f| f > 0.0).collect();
+    present.sort_by(f64::total_cmp);
+    let median = match present.len() {
+        0 => return [0.0; 4],
+        n if n % 2 == 1 => present[n / 2],
+        n => 0.5 * (present[n / 2 - 1] + present[n / 2]),
+    };
+    #[allow(clippy::cast_possible_truncation)]
+    frequencies.map(|f| if f > 0.0 { (median / f) as f32 } else { 0.0 })
 }
 
 /// The pixel of a view (or crop) whose target a network output pixel `x` (at half resolution)
@@ -148,7 +213,7 @@ pub fn batch(
     let mut depth = vec![0.0f32; b * oh * ow];
     let mut valid = vec![0.0f32; b * oh * ow];
     let mut labels = vec![0i64; b * oh * ow];
-    let mut known = vec![0.0f32; b * oh * ow];
+    let mut label_weight = vec![0.0f32; b * oh * ow];
     for (n, view) in views.iter().enumerate() {
         let zoom = if aug.random {
             rng.random_range(1.0..=aug.max_zoom.max(1.0))
@@ -191,15 +256,21 @@ pub fn batch(
             let i = sy as usize * view.width + sx as usize;
             i
         };
+        let mut crop = Vec::with_capacity(w * h);
         for y in 0..h {
             for x in 0..w {
                 let xs = if flip { w - 1 - x } else { x };
                 #[allow(clippy::cast_precision_loss)]
                 let i = sample(xs as f32 + 0.5, y as f32 + 0.5);
-                for c in 0..3 {
-                    images[((n * 3 + c) * h + y) * w + x] =
-                        normalise((view.rgb[i][c] * gains[c]).min(1.0));
-                }
+                crop.push(std::array::from_fn(|c| (view.rgb[i][c] * gains[c]).min(1.0)));
+            }
+        }
+        if aug.random && aug.camera_effects {
+            CameraEffects::draw(rng).apply(&mut crop, w, h, rng);
+        }
+        for (p, rgb) in crop.iter().enumerate() {
+            for (c, v) in rgb.iter().enumerate() {
+                images[(n * 3 + c) * h * w + p] = normalise(*v);
             }
         }
         for y in 0..oh {
@@ -214,9 +285,9 @@ pub fn batch(
                     valid[o] = 1.0;
                 }
                 // A pixel without a class (255) keeps class 0 but weighs nothing in the loss.
-                if l < 4 {
+                if let Some(&weight) = aug.class_weights.get(usize::from(l)) {
                     labels[o] = i64::from(l);
-                    known[o] = 1.0;
+                    label_weight[o] = weight;
                 }
             }
         }
@@ -226,7 +297,7 @@ pub fn batch(
         depth: Tensor::from_data(TensorData::new(depth, [b, 1, oh, ow]), device),
         valid: Tensor::from_data(TensorData::new(valid, [b, 1, oh, ow]), device),
         labels: Tensor::from_data(TensorData::new(labels, [b, oh, ow]), device),
-        known: Tensor::from_data(TensorData::new(known, [b, oh, ow]), device),
+        label_weight: Tensor::from_data(TensorData::new(label_weight, [b, oh, ow]), device),
     }
 }
 
@@ -234,6 +305,26 @@ pub fn batch(
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// Frequencies 0.5, 0.3, 0.15, 0.05: the median is (0.15 + 0.3) / 2 = 0.225, so the
+    /// weights are 0.45, 0.75, 1.5 and 4.5; a missing class weighs 0 and leaves the median
+    /// to the others.
+    #[test]
+    fn median_frequency_weights_by_hand() {
+        let w = median_frequency_weights([0.5, 0.3, 0.15, 0.05]);
+        for (got, want) in w.iter().zip([0.45, 0.75, 1.5, 4.5]) {
+            assert!((got - want).abs() < 1e-6, "{w:?}");
+        }
+        let w = median_frequency_weights([0.6, 0.3, 0.1, 0.0]);
+        for (got, want) in w.iter().zip([0.5, 1.0, 3.0, 0.0]) {
+            assert!((got - want).abs() < 1e-6, "{w:?}");
+        }
+        let mut view = two_halves();
+        view.labels[0] = cnnslam_core::LABEL_NONE;
+        let f = class_frequencies(&[view]);
+        // 15 of 40 columns are class 0, less the one pixel without a class.
+        assert!((f[0] - 449.0 / 1199.0).abs() < 1e-12 && f[2] == 0.0, "{f:?}");
+    }
 
     /// A 40×30 view: left of column 15 red, 1 m away, floor (0); right of it blue, 3 m away,
     /// wall (1).
@@ -270,6 +361,8 @@ mod tests {
             random: true,
             max_zoom: 1.5,
             max_rotation_deg: 5.0,
+            camera_effects: false,
+            class_weights: [1.0; 4],
         };
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
         let (mut flipped, mut straight) = (0, 0);
@@ -331,10 +424,12 @@ mod tests {
             random: false,
             max_zoom: 1.0,
             max_rotation_deg: 0.0,
+            camera_effects: false,
+            class_weights: [1.0, 2.0, 1.0, 1.0],
         };
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
         let b = batch(&[&view], &aug, &mut rng, &device);
-        let known = b.known.into_data().try_to_vec::<f32>().expect("f32");
+        let known = b.label_weight.into_data().try_to_vec::<f32>().expect("f32");
         let labels = b.labels.into_data().try_to_vec::<i32>().expect("i32");
         // Targets at half resolution: rows 0–4 sample view rows 0–9.
         for (o, (&k, &l)) in known.iter().zip(&labels).enumerate() {
@@ -342,8 +437,9 @@ mod tests {
             if y < 5 {
                 assert_eq!((k, l), (0.0, 0), "({x}, {y})");
             } else {
-                assert_eq!(k, 1.0, "({x}, {y})");
+                // Class 1 weighs 2.
                 assert!(l == 0 || l == 1, "({x}, {y}): {l}");
+                assert_eq!(k, if l == 1 { 2.0 } else { 1.0 }, "({x}, {y})");
             }
         }
     }

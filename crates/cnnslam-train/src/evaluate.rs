@@ -4,6 +4,7 @@
 use burn::prelude::*;
 use burn::tensor::ops::PadMode;
 use cnnslam_eval::{ConfusionMatrix, DepthAccumulator, DepthMetrics, SegmentationMetrics};
+use cnnslam_mapping::fusion::focal_rescale;
 use image::{GrayImage, ImageBuffer, Luma};
 
 use crate::data::{normalise, target_pixel, View};
@@ -62,12 +63,23 @@ pub fn predict(model: &Fcrn, view: &View, device: &Device) -> (Vec<f32>, Vec<u8>
     (depth, labels)
 }
 
-/// The scores of `model` on `views` against their depth and labels halved to its output.
-pub fn score(model: &Fcrn, views: &[View], device: &Device) -> Result<Scores, String> {
+/// The scores of `model` on `views` against their depth and labels halved to its output. The
+/// network learnt a camera of focal length `f_train` (at the views' resolution); a view of
+/// another camera (a real recording's) has its prediction rescaled by eq. 5.5 first, as the
+/// SLAM system does.
+pub fn score(
+    model: &Fcrn,
+    views: &[View],
+    f_train: f64,
+    device: &Device,
+) -> Result<Scores, String> {
     let mut depth = DepthAccumulator::default();
     let mut confusion = ConfusionMatrix::default();
     for (k, view) in views.iter().enumerate() {
-        let (d, l) = predict(model, view, device);
+        let (mut d, l) = predict(model, view, device);
+        for z in &mut d {
+            *z = focal_rescale(*z, view.fx, f_train);
+        }
         let (ow, oh) = (view.width / 2, view.height / 2);
         let (mut truth_d, mut truth_l) = (vec![0.0f32; ow * oh], vec![255u8; ow * oh]);
         for y in 0..oh {

@@ -1,6 +1,7 @@
 //! The depth and segmentation network of CNN-SLAM (dissertation Chapter 4, ALGORITHM.md §7):
 //! an FCRN-style encoder-decoder, trained with burn on the CPU.
 
+pub mod camera;
 pub mod checkpoint;
 pub mod data;
 pub mod evaluate;

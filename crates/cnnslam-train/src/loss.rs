@@ -28,26 +28,29 @@ pub fn berhu(prediction: Tensor<4>, target: Tensor<4>, valid: Tensor<4>) -> Tens
     quadratic.mask_where(small, magnitude).sum() / count
 }
 
-/// Cross-entropy of the class logits (`[n, classes]`), averaged over the pixels whose class
-/// is known (`known` 1; FCRN's softmax loss, dissertation §4.3):
+/// Cross-entropy of the class logits (`[n, classes]`), weighted per pixel (FCRN's softmax
+/// loss, dissertation §4.3, with class balancing):
 ///
 /// ```text
-/// L = −(1/N) Σ_{known i} log softmax(z_i)[y_i],   N = number of known pixels
+/// L = −Σ_i w_i log softmax(z_i)[y_i] / Σ_i w_i
 /// ```
 ///
-/// Pixels without a class (255 in the data: nothing was rendered there) neither count nor pull;
-/// their `targets` may be any valid class index.
+/// `weights` holds `w_i`: the weight of pixel `i`'s class (1 for all, or
+/// [`crate::data::median_frequency_weights`]), 0 for a pixel without a class (255 in the
+/// data: nothing was rendered there), which then neither counts nor pulls and whose `targets`
+/// entry may be any valid class index.
 #[must_use]
 pub fn masked_cross_entropy(
     logits: Tensor<2>,
     targets: Tensor<1, Int>,
-    known: Tensor<1>,
+    weights: Tensor<1>,
 ) -> Tensor<1> {
     let [n, _] = logits.dims();
     let log_p = burn::tensor::activation::log_softmax(logits, 1);
     let picked = log_p.gather(1, targets.reshape([n, 1])).reshape([n]);
-    let count = known.clone().sum().into_scalar::<f32>().max(1.0);
-    -(picked * known).sum() / count
+    let total = weights.clone().sum().into_scalar::<f32>();
+    // A batch without a labelled pixel contributes nothing (and no division by 0).
+    -(picked * weights).sum() / if total > 0.0 { total } else { 1.0 }
 }
 
 #[cfg(test)]
@@ -117,6 +120,35 @@ mod tests {
         assert!((g[4] - (0.25 - 1.0) / 2.0).abs() < 1e-5, "{g:?}");
         assert!((g[5] - 0.125).abs() < 1e-5, "{g:?}");
         assert!(g[8..].iter().all(|&v| v == 0.0), "{g:?}");
+    }
+
+    /// Weights 3 on the first pixel's class and 1 on the second's: the loss is their weighted
+    /// mean, `(3·ℓ₀ + ℓ₁) / 4`, and the gradient of each row scales with its weight.
+    #[test]
+    fn class_weighted_cross_entropy_by_hand() {
+        let device = Device::flex().autodiff();
+        let values = [0.0f32, 1.0, 2.0, 3.0, 1.0, 1.0, 1.0, 1.0];
+        let logits: Tensor<2> =
+            Tensor::from_data(TensorData::new(values.to_vec(), [2, 4]), &device).require_grad();
+        let targets = Tensor::<1, Int>::from_data(TensorData::new(vec![3i64, 0], [2]), &device);
+        let weights = Tensor::<1>::from_data(TensorData::new(vec![3.0f32, 1.0], [2]), &device);
+        let loss = masked_cross_entropy(logits.clone(), targets, weights);
+        let row0 = (1.0f32 + 1f32.exp() + 2f32.exp() + 3f32.exp()).ln() - 3.0;
+        let expected = (3.0 * row0 + 4f32.ln()) / 4.0;
+        let value = loss.clone().into_scalar::<f32>();
+        assert!((value - expected).abs() < 1e-5, "{value} against {expected}");
+        let g = logits
+            .grad(&loss.backward())
+            .expect("gradient")
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32");
+        // Row 1 (uniform softmax, class 0): (0.25 − 1) / 4 and 0.25 / 4.
+        assert!((g[4] - (0.25 - 1.0) / 4.0).abs() < 1e-5, "{g:?}");
+        assert!((g[5] - 0.0625).abs() < 1e-5, "{g:?}");
+        // Row 0, class 3: 3 · (softmax₃ − 1) / 4.
+        let p3 = 3f32.exp() / (1.0 + 1f32.exp() + 2f32.exp() + 3f32.exp());
+        assert!((g[3] - 3.0 * (p3 - 1.0) / 4.0).abs() < 1e-5, "{g:?}");
     }
 
     #[test]

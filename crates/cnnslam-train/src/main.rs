@@ -9,7 +9,10 @@ use anyhow::{bail, Context, Result};
 use burn::prelude::*;
 use clap::Parser;
 use cnnslam_train::checkpoint;
-use cnnslam_train::data::{batch, load_views, Augmentation, View};
+use cnnslam_train::data::{
+    batch, class_frequencies, load_recording, load_views, median_frequency_weights, Augmentation,
+    View,
+};
 use cnnslam_train::evaluate::score;
 use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
 use cnnslam_train::plot::{loss_curves, parse_log, EpochScores, LossLog};
@@ -30,6 +33,21 @@ struct Args {
     /// Folders of held-out rooms, scored after every epoch.
     #[arg(long, num_args = 1..)]
     holdout: Vec<PathBuf>,
+    /// Real recordings with depth (a TUM RGB-D folder, …), scored after every epoch against
+    /// their sensor's depth, predictions rescaled by eq. 5.5 (`real.csv`); never trained on.
+    #[arg(long, num_args = 1..)]
+    real: Vec<PathBuf>,
+    /// Score every N-th frame of the `--real` recordings.
+    #[arg(long, default_value_t = 10)]
+    real_every: usize,
+    /// Class weights of the cross-entropy: all 1 (`none`), or median frequency balancing over
+    /// the training views (`median-frequency`: rare classes count as much as common ones).
+    #[arg(long, value_enum, default_value = "none")]
+    class_balance: ClassBalance,
+    /// A real camera's faults drawn per crop: motion and lens blur, exposure, vignetting, tone
+    /// curve, saturation, noise, JPEG (`camera::CameraEffects`).
+    #[arg(long)]
+    camera_effects: bool,
     /// Output folder (created; must not exist): checkpoints and the loss log.
     #[arg(long, required_unless_present_any = ["replot", "continue_run"])]
     out: Option<PathBuf>,
@@ -47,7 +65,8 @@ struct Args {
         value_name = "RUN",
         conflicts_with_all = [
             "data", "holdout", "out", "resume", "batch", "lr", "halve_every", "class_weight",
-            "task", "base_channels", "crop_width", "crop_height", "seed"
+            "task", "base_channels", "crop_width", "crop_height", "seed", "real", "real_every",
+            "class_balance", "camera_effects"
         ]
     )]
     continue_run: Option<PathBuf>,
@@ -79,6 +98,12 @@ struct Args {
     /// Seed of the initial weights, the order of the views and the augmentations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ClassBalance {
+    None,
+    MedianFrequency,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -150,6 +175,13 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
     }
     let views = load_all(&args.data)?;
     let holdout = load_all(&args.holdout)?;
+    let mut real = Vec::new();
+    for folder in &args.real {
+        real.push((
+            folder.clone(),
+            load_recording(folder, args.real_every).map_err(anyhow::Error::msg)?,
+        ));
+    }
     if let Some(v) = views.first() {
         if v.width < args.crop_width || v.height < args.crop_height {
             bail!(
@@ -231,22 +263,30 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         mut rng,
         mut order,
     } = start;
+    let class_weights = match args.class_balance {
+        ClassBalance::None => [1.0; 4],
+        ClassBalance::MedianFrequency => median_frequency_weights(class_frequencies(&views)),
+    };
     let aug = Augmentation {
         width: args.crop_width,
         height: args.crop_height,
         random: true,
         max_zoom: 1.5,
         max_rotation_deg: 5.0,
+        camera_effects: args.camera_effects,
+        class_weights,
     };
     let (mut log, earlier) = open_log(&out.join("losses.csv"), continuing.map(|_| done))?;
     let steps_per_epoch = views.len().div_ceil(args.batch);
     eprintln!(
-        "network: {} parameters; {} training views, {} held out; {} epochs of {steps_per_epoch} batches",
+        "network: {} parameters; {} training views, {} held out, {} real; {} epochs of {steps_per_epoch} batches; class weights {class_weights:?}",
         trainer.model.num_params(),
         views.len(),
         holdout.len(),
+        real.iter().map(|(_, v)| v.len()).sum::<usize>(),
         epochs,
     );
+    let mut real_log = open_real_log(&out.join(REAL_LOG), continuing.map(|_| done), &real)?;
     let (mut depth_losses, mut class_losses, mut history) =
         (earlier.depth, earlier.classes, earlier.scores);
     for epoch in done + 1..=epochs {
@@ -281,7 +321,8 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         resume::save_epoch(out, &trainer, &state).map_err(anyhow::Error::msg)?;
         if !holdout.is_empty() {
             let inference = trainer.model.valid();
-            let s = score(&inference, &holdout, &Device::flex()).map_err(anyhow::Error::msg)?;
+            let s = score(&inference, &holdout, trained.f_train, &Device::flex())
+                .map_err(anyhow::Error::msg)?;
             let (d, g) = (&s.depth, &s.segmentation);
             eprintln!(
                 "epoch {epoch}: held out (depth on {:.1} % of pixels) rel {:.3}, δ1 {:.3}, rmse {:.3} m, {:.1} % within 10 %; pixel accuracy {:.1} %, mean IoU {:.1} %",
@@ -305,6 +346,32 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
                 pixel_accuracy: g.pixel_accuracy,
                 mean_iou: g.mean_iou,
             });
+        }
+        if let Some(log) = &mut real_log {
+            let inference = trainer.model.valid();
+            for (folder, views) in &real {
+                let d = score(&inference, views, trained.f_train, &Device::flex())
+                    .map_err(anyhow::Error::msg)?
+                    .depth;
+                eprintln!(
+                    "epoch {epoch}: {} (depth on {:.1} % of pixels) rel {:.3}, δ1 {:.3}, rmse {:.3} m, {:.1} % within 10 %",
+                    folder.display(),
+                    coverage(&d),
+                    d.rel,
+                    d.delta1,
+                    d.rmse,
+                    d.accurate_percent
+                );
+                writeln!(
+                    log,
+                    "{epoch},{},{},{},{},{}",
+                    folder.display(),
+                    d.rel,
+                    d.delta1,
+                    d.rmse,
+                    d.accurate_percent
+                )?;
+            }
         }
         loss_curves(
             &depth_losses,
@@ -384,6 +451,35 @@ fn open_log(path: &Path, done: Option<usize>) -> Result<(fs::File, LossLog)> {
         .open(path)
         .with_context(|| format!("cannot append to {}", path.display()))?;
     Ok((file, earlier))
+}
+
+/// The real recordings' scores per epoch (`--real`).
+const REAL_LOG: &str = "real.csv";
+
+/// `real.csv` opened for appending (none without `--real`): new with its header, or,
+/// continuing after epoch `done`, with the rows of the finished epochs.
+fn open_real_log(
+    path: &Path,
+    done: Option<usize>,
+    real: &[(PathBuf, Vec<View>)],
+) -> Result<Option<fs::File>> {
+    if real.is_empty() {
+        return Ok(None);
+    }
+    let header = "epoch,recording,rel,delta1,rmse,accurate_percent\n";
+    let kept = match done {
+        Some(epoch) => {
+            let text = fs::read_to_string(path).unwrap_or_else(|_| header.to_owned());
+            resume::log_through(&text, epoch)
+        }
+        None => header.to_owned(),
+    };
+    fs::write(path, &kept).with_context(|| format!("cannot write {}", path.display()))?;
+    let file = fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot append to {}", path.display()))?;
+    Ok(Some(file))
 }
 
 fn load_all(folders: &[PathBuf]) -> Result<Vec<View>> {

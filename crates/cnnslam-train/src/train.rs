@@ -17,8 +17,8 @@ pub struct Batch {
     pub valid: Tensor<4>,
     /// `[b, h/2, w/2]`: the class of each pixel (0 where it has none).
     pub labels: Tensor<3, Int>,
-    /// `[b, h/2, w/2]`: 1 where the pixel has a class.
-    pub known: Tensor<3>,
+    /// `[b, h/2, w/2]`: the weight of the pixel's class in the loss (0 where it has none).
+    pub label_weight: Tensor<3>,
 }
 
 /// The losses of one batch.
@@ -46,8 +46,8 @@ pub fn losses(output: FcrnOutput, batch: &Batch, weights: Weights) -> Losses {
     let [b, c, h, w] = output.logits.dims();
     let logits = output.logits.permute([0, 2, 3, 1]).reshape([b * h * w, c]);
     let targets = batch.labels.clone().reshape([b * h * w]);
-    let known = batch.known.clone().reshape([b * h * w]);
-    let classes = masked_cross_entropy(logits, targets, known);
+    let label_weight = batch.label_weight.clone().reshape([b * h * w]);
+    let classes = masked_cross_entropy(logits, targets, label_weight);
     let (d, k) = (
         depth.clone().into_scalar::<f32>(),
         classes.clone().into_scalar::<f32>(),
@@ -141,7 +141,7 @@ mod tests {
             depth: Tensor::from_data(TensorData::new(depth, [b, 1, h / 2, w / 2]), device),
             valid: Tensor::from_data(TensorData::new(valid, [b, 1, h / 2, w / 2]), device),
             labels: Tensor::from_data(TensorData::new(labels, [b, h / 2, w / 2]), device),
-            known: Tensor::from_data(TensorData::new(known, [b, h / 2, w / 2]), device),
+            label_weight: Tensor::from_data(TensorData::new(known, [b, h / 2, w / 2]), device),
         }
     }
 

@@ -56,7 +56,7 @@ fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
             ),
             &device,
         ),
-        known: Tensor::ones([2, 32, 32], &device),
+        label_weight: Tensor::ones([2, 32, 32], &device),
     };
     for _ in 0..2 {
         trainer.step(&batch, 1e-2);

@@ -142,6 +142,15 @@ fn a_continued_run_is_the_run_that_did_not_stop() {
             "64",
             "--crop-height",
             "32",
+            // Class weights, a real camera's faults and a recording scored each epoch (the
+            // room stands in for one) go on as exactly as the rest.
+            "--class-balance",
+            "median-frequency",
+            "--camera-effects",
+            "--real",
+            &s(&data.join("room-000")),
+            "--real-every",
+            "2",
         ]
         .iter()
         .map(|a| (*a).to_owned())
@@ -172,6 +181,9 @@ fn a_continued_run_is_the_run_that_did_not_stop() {
     let read = |p: &Path| std::fs::read_to_string(p.join("losses.csv")).expect("log");
     // The same steps with the same losses: weights, Adam's state and the generator went on.
     assert_eq!(read(&straight), read(&stopped));
+    let real = |p: &Path| std::fs::read_to_string(p.join("real.csv")).expect("real.csv");
+    assert_eq!(real(&straight), real(&stopped));
+    assert_eq!(real(&straight).lines().count(), 1 + 3, "{}", real(&straight));
     let command = std::fs::read_to_string(stopped.join("command.txt")).expect("command");
     assert!(command.contains("# continued after epoch 1"), "{command}");
     // A setting the run would ignore is refused, not silently dropped.
