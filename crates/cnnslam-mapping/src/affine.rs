@@ -88,10 +88,7 @@ pub fn fit_affine_inverse(
             continue;
         }
         let shift = a.inverse - scale * a.value;
-        let count = pairs
-            .iter()
-            .filter(|&&p| agrees(p, scale, shift))
-            .count();
+        let count = pairs.iter().filter(|&&p| agrees(p, scale, shift)).count();
         if best.is_none_or(|(n, _, _)| count > n) {
             best = Some((count, scale, shift));
         }
@@ -298,7 +295,13 @@ mod tests {
         let variance: Vec<f32> = reference
             .iter()
             .enumerate()
-            .map(|(i, z)| if i % 3 == 0 { 1e-4 * z * z } else { 1e-2 * z * z })
+            .map(|(i, z)| {
+                if i % 3 == 0 {
+                    1e-4 * z * z
+                } else {
+                    1e-2 * z * z
+                }
+            })
             .collect();
         let fit = fit_affine_inverse(&values, &reference, Some(&variance), 100).expect("fit");
         let depth = affine_depth(&values, &fit);
@@ -323,7 +326,10 @@ mod tests {
             shift: -2.0,
             inliers: 0,
         };
-        assert_eq!(affine_depth(&[4.0, 1.0, f32::NAN], &fit), vec![0.5, 0.0, 0.0]);
+        assert_eq!(
+            affine_depth(&[4.0, 1.0, f32::NAN], &fit),
+            vec![0.5, 0.0, 0.0]
+        );
     }
 
     #[test]

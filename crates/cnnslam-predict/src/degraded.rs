@@ -9,9 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::blur::{blur_valid, gaussian_blur};
 use crate::ground_truth::ground_truth_depth;
-use crate::{
-    one_hot, ClassProbabilities, DepthPredictor, DepthValues, PredictError, Prediction,
-};
+use crate::{one_hot, ClassProbabilities, DepthPredictor, DepthValues, PredictError, Prediction};
 
 /// The error model (`configs/slam.toml`, section `[degraded_gt]`). Lengths in the image are
 /// shares of its width, so that the character does not change with resolution.

@@ -19,9 +19,7 @@ use std::path::{Path, PathBuf};
 use cnnslam_core::{Frame, Intrinsics};
 use serde::Deserialize;
 
-use crate::{
-    one_hot, ClassProbabilities, DepthPredictor, DepthValues, PredictError, Prediction,
-};
+use crate::{one_hot, ClassProbabilities, DepthPredictor, DepthValues, PredictError, Prediction};
 
 /// `DIR/prediction.toml`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]

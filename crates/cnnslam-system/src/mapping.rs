@@ -391,7 +391,9 @@ impl Mapping<'_> {
         let fit = reference
             .and_then(|(depth, variance)| fit_affine_inverse(values, depth, variance, min_inliers))
             .or_else(|| {
-                let median = previous.and_then(median_depth).unwrap_or(c.affine_median_depth);
+                let median = previous
+                    .and_then(median_depth)
+                    .unwrap_or(c.affine_median_depth);
                 median_depth_fit(values, median)
             });
         fit.map_or_else(|| vec![0.0; values.len()], |f| affine_depth(values, &f))

@@ -88,20 +88,15 @@ impl CameraEffects {
             Normal::new(0.0, 1e-6).unwrap_or_else(|_| unreachable!("a positive deviation"))
         });
         #[allow(clippy::cast_precision_loss)]
-        let (cx, cy, r2) = (
-            w as f32 / 2.0,
-            h as f32 / 2.0,
-            (w * w + h * h) as f32 / 4.0,
-        );
+        let (cx, cy, r2) = (w as f32 / 2.0, h as f32 / 2.0, (w * w + h * h) as f32 / 4.0);
         for (i, (out, lin)) in rgb.iter_mut().zip(&linear).enumerate() {
             #[allow(clippy::cast_precision_loss)]
             let (dx, dy) = ((i % w) as f32 + 0.5 - cx, (i / w) as f32 + 0.5 - cy);
             let gain = self.exposure * (1.0 - self.vignetting * (dx * dx + dy * dy) / r2);
             let display = lin.map(|v| srgb_encode(v * gain).powf(self.gamma));
             let grey = (display[0] + display[1] + display[2]) / 3.0;
-            *out = display.map(|v| {
-                (grey + self.saturation * (v - grey) + noise.sample(rng)).clamp(0.0, 1.0)
-            });
+            *out = display
+                .map(|v| (grey + self.saturation * (v - grey) + noise.sample(rng)).clamp(0.0, 1.0));
         }
         if let Some(quality) = self.jpeg_quality {
             jpeg(rgb, w, h, quality);

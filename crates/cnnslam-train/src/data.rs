@@ -68,8 +68,8 @@ pub fn load_views(root: &Path) -> Result<Vec<View>, String> {
 /// crate reads: a TUM RGB-D folder with its depth, for example), halved, without labels: real
 /// images to score the network on (its depth against the sensor's), never to train on.
 pub fn load_recording(folder: &Path, every: usize) -> Result<Vec<View>, String> {
-    let mut sequence = open(folder, &OpenOptions::default())
-        .map_err(|e| format!("{}: {e}", folder.display()))?;
+    let mut sequence =
+        open(folder, &OpenOptions::default()).map_err(|e| format!("{}: {e}", folder.display()))?;
     let fx = sequence.info().calibration.intrinsics.fx;
     let mut views = Vec::new();
     let mut index = 0usize;
@@ -126,9 +126,10 @@ fn halve(
             }
             view.depth.push(if n > 0.0 { d / n } else { 0.0 });
             #[allow(clippy::cast_possible_truncation)]
-            view.labels.push(labels.map_or(cnnslam_core::LABEL_NONE, |l| {
-                l.get_pixel((2 * x) as u32, (2 * y) as u32).0[0]
-            }));
+            view.labels
+                .push(labels.map_or(cnnslam_core::LABEL_NONE, |l| {
+                    l.get_pixel((2 * x) as u32, (2 * y) as u32).0[0]
+                }));
         }
     }
     view
@@ -262,7 +263,9 @@ pub fn batch(
                 let xs = if flip { w - 1 - x } else { x };
                 #[allow(clippy::cast_precision_loss)]
                 let i = sample(xs as f32 + 0.5, y as f32 + 0.5);
-                crop.push(std::array::from_fn(|c| (view.rgb[i][c] * gains[c]).min(1.0)));
+                crop.push(std::array::from_fn(|c| {
+                    (view.rgb[i][c] * gains[c]).min(1.0)
+                }));
             }
         }
         if aug.random && aug.camera_effects {
@@ -323,7 +326,10 @@ mod tests {
         view.labels[0] = cnnslam_core::LABEL_NONE;
         let f = class_frequencies(&[view]);
         // 15 of 40 columns are class 0, less the one pixel without a class.
-        assert!((f[0] - 449.0 / 1199.0).abs() < 1e-12 && f[2] == 0.0, "{f:?}");
+        assert!(
+            (f[0] - 449.0 / 1199.0).abs() < 1e-12 && f[2] == 0.0,
+            "{f:?}"
+        );
     }
 
     /// A 40×30 view: left of column 15 red, 1 m away, floor (0); right of it blue, 3 m away,

@@ -136,7 +136,10 @@ mod tests {
         let row0 = (1.0f32 + 1f32.exp() + 2f32.exp() + 3f32.exp()).ln() - 3.0;
         let expected = (3.0 * row0 + 4f32.ln()) / 4.0;
         let value = loss.clone().into_scalar::<f32>();
-        assert!((value - expected).abs() < 1e-5, "{value} against {expected}");
+        assert!(
+            (value - expected).abs() < 1e-5,
+            "{value} against {expected}"
+        );
         let g = logits
             .grad(&loss.backward())
             .expect("gradient")

@@ -54,7 +54,9 @@ struct Args {
     /// Only redraw RUN/losses.png from RUN/losses.csv (a run of an older binary, or resumed).
     #[arg(long, value_name = "RUN", conflicts_with_all = ["data", "out", "resume", "continue_run"])]
     replot: Option<PathBuf>,
-    /// Weights to start from (a checkpoint of an earlier run); a new run with its own Adam.
+    /// Weights to start from: a checkpoint of an earlier run, or (built with `--features onnx`)
+    /// a graph written by `cnnslam-export`, such as the shipped `models/fcrn-small.onnx`; a new
+    /// run with its own Adam.
     #[arg(long)]
     resume: Option<PathBuf>,
     /// Go on with an interrupted or finished run in its folder, from its last complete epoch,

@@ -1,12 +1,14 @@
 //! The exported ONNX graph, run by tract (as the SLAM binary runs it), computes what burn
-//! computes: same input, outputs within 1e-4.
+//! computes: same input, outputs within 1e-4; and its weights, read back into burn
+//! (`--resume NET.onnx`), are the network's.
 
 use burn::prelude::*;
 use cnnslam_net::OnnxNetwork;
 use cnnslam_predict::model_card::ModelCard;
+use cnnslam_train::checkpoint;
 use cnnslam_train::evaluate::inference_forward;
 use cnnslam_train::export::{model_card, onnx_graph};
-use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
+use cnnslam_train::model::{Fcrn, FcrnConfig, TrainedNetwork};
 use cnnslam_train::train::{Batch, Trainer, Weights};
 
 /// Deterministic pseudo-random values in −2..2.
@@ -21,13 +23,11 @@ fn values(n: usize, seed: u32) -> Vec<f32> {
         .collect()
 }
 
-#[test]
-fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
-    let (w, h) = (64, 48); // 48 is not a multiple of 32: the graph pads and crops
+/// A network of `config` after two training steps, so that batch norm's running statistics
+/// are not the initial ones.
+fn trained_network(config: &FcrnConfig) -> Fcrn {
     let device = Device::flex().autodiff();
     device.seed(3);
-    let config = FcrnConfig::new().with_base_channels(8);
-    // Two training steps, so that batch norm's running statistics are not the initial ones.
     let weights = Weights {
         depth: 1.0,
         classes: 0.5,
@@ -61,7 +61,14 @@ fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
     for _ in 0..2 {
         trainer.step(&batch, 1e-2);
     }
-    let model = trainer.model.valid();
+    trainer.model.valid()
+}
+
+#[test]
+fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
+    let (w, h) = (64, 48); // 48 is not a multiple of 32: the graph pads and crops
+    let config = FcrnConfig::new().with_base_channels(8);
+    let model = trained_network(&config);
 
     // burn's outputs first: exporting moves the model to the capture device.
     let input = values(3 * w * h, 9);
@@ -101,4 +108,56 @@ fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
             "{name}: tract and burn differ by {largest}"
         );
     }
+}
+
+#[test]
+fn an_exported_graph_gives_its_weights_back_to_training() {
+    let (w, h) = (64, 64);
+    let config = FcrnConfig::new().with_base_channels(8);
+    let model = trained_network(&config);
+    let input = values(3 * w * h, 5);
+    let image = || {
+        Tensor::<4>::from_data(
+            TensorData::new(input.clone(), [1, 3, h, w]),
+            &Device::flex(),
+        )
+    };
+    let (depth, logits) = inference_forward(&model, image());
+    let folder = tempfile::tempdir().expect("temporary folder");
+    let path = folder.path().join("net.onnx");
+    std::fs::write(&path, onnx_graph(model, w, h).expect("export")).expect("write the graph");
+
+    let mut fresh = config.init(&Device::flex());
+    checkpoint::load(&mut fresh, &path).expect("the graph's weights load");
+    let (depth_again, logits_again) = inference_forward(&fresh, image());
+    for (name, a, b) in [
+        ("depth", depth, depth_again),
+        ("logits", logits, logits_again),
+    ] {
+        let a = a.into_data().try_to_vec::<f32>().expect("f32");
+        let b = b.into_data().try_to_vec::<f32>().expect("f32");
+        let largest = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            largest <= 1e-6,
+            "{name}: the reloaded network differs by {largest}"
+        );
+    }
+
+    // A network of another width is refused, naming the file.
+    let mut wider = FcrnConfig::new()
+        .with_base_channels(16)
+        .init(&Device::flex());
+    let error = checkpoint::load(&mut wider, &path).expect_err("another width");
+    assert!(
+        error.contains("net.onnx") && error.contains("not a checkpoint of this network"),
+        "{error}"
+    );
+    // So is a file that is no ONNX graph.
+    std::fs::write(&path, b"not protobuf at all").expect("write");
+    let error = checkpoint::load(&mut fresh, &path).expect_err("garbage");
+    assert!(error.contains("net.onnx"), "{error}");
 }

@@ -183,7 +183,12 @@ fn a_continued_run_is_the_run_that_did_not_stop() {
     assert_eq!(read(&straight), read(&stopped));
     let real = |p: &Path| std::fs::read_to_string(p.join("real.csv")).expect("real.csv");
     assert_eq!(real(&straight), real(&stopped));
-    assert_eq!(real(&straight).lines().count(), 1 + 3, "{}", real(&straight));
+    assert_eq!(
+        real(&straight).lines().count(),
+        1 + 3,
+        "{}",
+        real(&straight)
+    );
     let command = std::fs::read_to_string(stopped.join("command.txt")).expect("command");
     assert!(command.contains("# continued after epoch 1"), "{command}");
     // A setting the run would ignore is refused, not silently dropped.
