@@ -150,6 +150,7 @@ pub fn table(report: &Report, markdown: bool) -> String {
             }
             for (k, v) in [
                 ("accurate %", m.accurate_percent),
+                ("accurate % (median-scaled)", m.scale_free_accurate_percent),
                 ("rel", m.rel),
                 ("rmse (m)", m.rmse),
                 ("rmse log", m.rmse_log),
@@ -158,7 +159,7 @@ pub fn table(report: &Report, markdown: bool) -> String {
                 ("δ<1.25²", m.delta2),
                 ("δ<1.25³", m.delta3),
             ] {
-                let _ = writeln!(s, "{row}{k:<10}{sep}{v:.4}{end}");
+                let _ = writeln!(s, "{row}{k:<26}{sep}{v:.4}{end}");
             }
             s.push('\n');
         }

@@ -15,6 +15,11 @@ pub struct DepthMetrics {
     /// % of pixels with ground truth whose prediction is within 10 % of it; a missing
     /// prediction counts as wrong, so density matters.
     pub accurate_percent: f64,
+    /// The same share after each image's depth is divided by its own median ratio d / d*
+    /// (median scaling, as monocular depth is scored without scale): the map's shape alone.
+    /// A monocular map cannot observe its scale, so a network's bias on one room stays in the
+    /// refined map; this tells that error apart from the shape that fusion and stereo refine.
+    pub scale_free_accurate_percent: f64,
     /// Mean |d − d*| / d* over pixels where both exist.
     pub rel: f64,
     /// sqrt(mean (d − d*)²), metres.
@@ -40,6 +45,7 @@ pub struct DepthAccumulator {
     gt_pixels: u64,
     valid: u64,
     accurate: u64,
+    scale_free_accurate: u64,
     abs_rel: f64,
     sq: f64,
     sq_log: f64,
@@ -57,6 +63,7 @@ impl DepthAccumulator {
         what: &str,
     ) -> Result<(), EvalError> {
         check_same_size(predicted.dimensions(), truth.dimensions(), what)?;
+        let mut ratios = Vec::new();
         for (p, g) in predicted.pixels().zip(truth.pixels()) {
             let (d, t) = (f64::from(p.0[0]), f64::from(g.0[0]));
             if !(t.is_finite() && t > 0.0) {
@@ -67,6 +74,7 @@ impl DepthAccumulator {
                 continue;
             }
             self.valid += 1;
+            ratios.push(d / t);
             let rel = (d - t).abs() / t;
             if rel <= ACCURATE_RATIO {
                 self.accurate += 1;
@@ -82,6 +90,7 @@ impl DepthAccumulator {
                 }
             }
         }
+        self.scale_free_accurate += scale_free_accurate(&mut ratios);
         self.images += 1;
         Ok(())
     }
@@ -96,6 +105,7 @@ impl DepthAccumulator {
         #[allow(clippy::cast_precision_loss)]
         DepthMetrics {
             accurate_percent: 100.0 * self.accurate as f64 / g,
+            scale_free_accurate_percent: 100.0 * self.scale_free_accurate as f64 / g,
             rel: self.abs_rel / n,
             rmse: (self.sq / n).sqrt(),
             rmse_log: (self.sq_log / n).sqrt(),
@@ -108,6 +118,21 @@ impl DepthAccumulator {
             images: self.images,
         }
     }
+}
+
+/// Of one image's depth ratios d / d*, how many lie within [`ACCURATE_RATIO`] of their median
+/// (the image rescaled by its median ratio).
+fn scale_free_accurate(ratios: &mut [f64]) -> u64 {
+    if ratios.is_empty() {
+        return 0;
+    }
+    let mid = ratios.len() / 2;
+    let median = *ratios.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let count = ratios
+        .iter()
+        .filter(|&&r| (r / median - 1.0).abs() <= ACCURATE_RATIO)
+        .count();
+    u64::try_from(count).unwrap_or(u64::MAX)
 }
 
 #[cfg(test)]
@@ -131,6 +156,15 @@ mod tests {
         assert!((m.rel - (0.0 + 0.05 + 0.5) / 3.0).abs() < 1e-6);
         assert!((m.rmse - ((0.01 + 1.0) / 3.0f64).sqrt()).abs() < 1e-6);
         assert!((m.delta1 - 2.0 / 3.0).abs() < 1e-12 && (m.delta2 - 1.0).abs() < 1e-12);
+        // Median ratio 1.05: exact (−4.8 %) and +5 % are within 10 % of it, ×1.5 is not.
+        assert!((m.scale_free_accurate_percent - 50.0).abs() < 1e-12);
+        // A map 20 % too far everywhere has no accurate pixel but a perfect shape.
+        let far = DepthImage::from_pixel(2, 2, Luma([2.4]));
+        let mut biased = DepthAccumulator::default();
+        biased.add(&far, &truth, "biased").expect("same size");
+        let m = biased.metrics();
+        assert_eq!(m.accurate_percent, 0.0);
+        assert!((m.scale_free_accurate_percent - 100.0).abs() < 1e-12);
         let wrong = DepthImage::new(3, 2);
         assert!(acc.add(&wrong, &truth, "kf 1").is_err());
     }

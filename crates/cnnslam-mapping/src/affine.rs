@@ -319,7 +319,8 @@ mod tests {
     fn no_fit_without_agreement_and_no_depth_where_the_map_is_negative() {
         assert!(fit_affine_inverse(&[1.0, 2.0, 3.0], &[0.0, 0.0, 0.0], None, 2).is_none());
         let values: Vec<f32> = (1..100).map(|i| i as f32).collect();
-        let falling: Vec<f32> = values.iter().map(|v| *v).collect();
+        // Depth equal to the values: inverse depth falls as the values rise.
+        let falling = values.clone();
         assert!(fit_affine_inverse(&values, &falling, None, 10).is_none());
         let fit = AffineFit {
             scale: 1.0,

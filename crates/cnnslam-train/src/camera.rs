@@ -73,7 +73,7 @@ impl CameraEffects {
 
     /// `rgb` (row-major `w`×`h`, display values in 0–1) as this camera would have recorded it.
     /// `rng` draws the sensor noise.
-    pub fn apply(&self, rgb: &mut Vec<[f32; 3]>, w: usize, h: usize, rng: &mut impl Rng) {
+    pub fn apply(&self, rgb: &mut [[f32; 3]], w: usize, h: usize, rng: &mut impl Rng) {
         if *self == Self::NONE {
             return;
         }
