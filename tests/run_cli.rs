@@ -142,7 +142,8 @@ fn bad_input_is_refused_clearly() {
         "cnn2",
     ]);
     assert!(
-        !ok && err.contains("expected gt, degraded-gt, cnn, onnx:MODEL.onnx, files:DIR or affine:SOURCE"),
+        !ok && err
+            .contains("expected gt, degraded-gt, cnn, onnx:MODEL.onnx, files:DIR or affine:SOURCE"),
         "{err}"
     );
     // An output folder with files in it.
