@@ -14,6 +14,8 @@
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
+use crate::depth_map::median;
+
 /// The affine map from a prediction's values to inverse depth, `1/z = scale · v + shift`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AffineFit {
@@ -194,8 +196,7 @@ pub fn median_depth_fit(values: &[f32], median_depth: f32) -> Option<AffineFit> 
     if positive.is_empty() || median_depth <= 0.0 {
         return None;
     }
-    let mid = positive.len() / 2;
-    let median = *positive.select_nth_unstable_by(mid, f32::total_cmp).1;
+    let median = median(&mut positive);
     Some(AffineFit {
         scale: 1.0 / (median * median_depth),
         shift: 0.0,

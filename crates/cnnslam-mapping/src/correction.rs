@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::depth_map::InverseDepthMap;
+use crate::depth_map::{median, InverseDepthMap};
 
 /// Where and how far stereo's corrections are carried (`[correction]` of `configs/slam.toml`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -87,12 +87,6 @@ pub fn carry_correction(
         }
     }
     corrected
-}
-
-fn median(values: &mut [f32]) -> f32 {
-    let mid = values.len() / 2;
-    let (_, m, _) = values.select_nth_unstable_by(mid, f32::total_cmp);
-    *m
 }
 
 /// Cells without a value take the mean of their 8 neighbours' values, where any has one.

@@ -22,6 +22,13 @@ pub struct InverseDepthMap {
 }
 
 impl DepthMap {
+    /// The median of the known depths (> 0), `None` where there are none.
+    #[must_use]
+    pub fn median_depth(&self) -> Option<f32> {
+        let mut known: Vec<f32> = self.depth.iter().copied().filter(|d| *d > 0.0).collect();
+        (!known.is_empty()).then(|| median(&mut known))
+    }
+
     /// First-order conversion: `ρ = 1/D`, `Var ρ = U / D⁴` (since `dρ/dD = −1/D²`).
     #[must_use]
     pub fn to_inverse(&self, validity: i16) -> InverseDepthMap {
@@ -94,6 +101,13 @@ impl InverseDepthMap {
         let share = n as f64 / self.inverse_depth.len().max(1) as f64;
         share
     }
+}
+
+/// The middle value of `values` (the upper of the two middle ones for an even count), reordering
+/// them; `values` must not be empty.
+pub(crate) fn median(values: &mut [f32]) -> f32 {
+    let mid = values.len() / 2;
+    *values.select_nth_unstable_by(mid, f32::total_cmp).1
 }
 
 #[cfg(test)]

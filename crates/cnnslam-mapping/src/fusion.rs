@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::depth_map::DepthMap;
+use crate::depth_map::{median, DepthMap};
 
 /// Constants of the fusion (`configs/slam.toml`, section `[fusion]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -46,9 +46,7 @@ pub fn scale_offset(prediction: &[f32], propagated: &DepthMap) -> Option<f32> {
     if logs.is_empty() || logs.len() < prediction.len() / 20 {
         return None;
     }
-    let mid = logs.len() / 2;
-    let (_, median, _) = logs.select_nth_unstable_by(mid, f32::total_cmp);
-    Some(*median)
+    Some(median(&mut logs))
 }
 
 /// `map` (depth and variance) scaled by `exp(log_scale)`.

@@ -392,7 +392,7 @@ impl Mapping<'_> {
             .and_then(|(depth, variance)| fit_affine_inverse(values, depth, variance, min_inliers))
             .or_else(|| {
                 let median = previous
-                    .and_then(median_depth)
+                    .and_then(DepthMap::median_depth)
                     .unwrap_or(c.affine_median_depth);
                 median_depth_fit(values, median)
             });
@@ -574,14 +574,4 @@ fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
         map.variance[i] = sigma * sigma;
     }
     map
-}
-
-/// The median of a map's known depths.
-fn median_depth(map: &DepthMap) -> Option<f32> {
-    let mut known: Vec<f32> = map.depth.iter().copied().filter(|d| *d > 0.0).collect();
-    if known.is_empty() {
-        return None;
-    }
-    let mid = known.len() / 2;
-    Some(*known.select_nth_unstable_by(mid, f32::total_cmp).1)
 }
