@@ -196,10 +196,9 @@ fn predictions_from_files() {
 
 /// A relative network's stand-in (`affine:degraded-gt`: inverse depth with a random scale and
 /// shift per keyframe) is aligned to the map and tracks to about a centimetre (measured here
-/// 12.2 mm against 1.2 mm for the metric predictions it hides: the fit to the first frame's
-/// depth follows the prevalent 2–3 m and leaves the near depths ≈ 25 % too far, where the
-/// metric prediction is 15 % too far); `predict` refuses it, since its values have no metres
-/// to write.
+/// 9.5 mm against 1.2 mm for the metric predictions it hides, 1.1 mm for both after a Sim(3)
+/// alignment: the one keyframe's fit to the first frame's depth leaves the map 13 % too
+/// large); `predict` refuses it, since its values have no metres to write.
 #[test]
 fn relative_depth_is_aligned_to_the_map_and_never_written_as_metres() {
     let tmp = tempfile::tempdir().expect("tmp");

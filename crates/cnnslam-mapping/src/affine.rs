@@ -110,11 +110,14 @@ pub fn fit_affine_inverse(
         }
     }
     // Least squares in inverse depth leaves the depth ratio's median off 1 by a per cent or
-    // two when the values are noisy (E[1/x] ≠ 1/E[x]), and a chain of keyframes would add
-    // those up: the map is scaled so that the consensus' median ratio is exactly 1.
+    // two when the values are noisy (E[1/x] ≠ 1/E[x]), and the consensus may be the part of
+    // the overlap where the network's scale error happens to be uniform, off the rest by more
+    // than the tolerance; a chain of keyframes would add either up. So the map is scaled so
+    // that the median ratio over the whole overlap is exactly 1: the median still ignores
+    // gross errors up to half the weight. Measured over the suite and three predictor seeds
+    // (docs/mapping.md): 32 mm mean ATE instead of 41 mm with the consensus' median.
     let mut ratios: Vec<(f32, f32)> = pairs
         .iter()
-        .filter(|&&p| agrees(p, scale, shift))
         .map(|p| ((scale * p.value + shift) / p.inverse, p.weight))
         .collect();
     if let Some(median) = weighted_median(&mut ratios) {
@@ -312,6 +315,36 @@ mod tests {
         let unweighted = fit_affine_inverse(&values, &reference, None, 100).expect("fit");
         let d = affine_depth(&values[..1], &unweighted)[0];
         assert!(d / truth[0] > 1.04, "{d} against {}", truth[0]);
+    }
+
+    /// A network whose scale error differs across the image by more than the tolerance: the
+    /// reference is the truth times 1.0 on 40 % of the pixels, 1.15 on 35 % and 1.3 on 25 %.
+    /// Whichever patch the consensus settles on, the map comes out with the whole overlap's
+    /// median scale (1.15), not the patch's.
+    #[test]
+    fn the_map_takes_the_median_scale_of_the_whole_overlap() {
+        let n = 20_000;
+        #[allow(clippy::cast_precision_loss)]
+        let truth: Vec<f32> = (0..n)
+            .map(|i| 1.0 + 3.0 * ((i * 7919) % n) as f32 / n as f32)
+            .collect();
+        let values: Vec<f32> = truth.iter().map(|z| 1.0 / z).collect();
+        let factor = |i: usize| match i % 20 {
+            0..=7 => 1.0,
+            8..=14 => 1.15,
+            _ => 1.3,
+        };
+        let reference: Vec<f32> = truth
+            .iter()
+            .enumerate()
+            .map(|(i, z)| z * factor(i))
+            .collect();
+        let fit = fit_affine_inverse(&values, &reference, None, 1000).expect("fit");
+        let depth = affine_depth(&values, &fit);
+        let mut to_reference: Vec<f32> = depth.iter().zip(&reference).map(|(d, r)| d / r).collect();
+        let mut to_truth: Vec<f32> = depth.iter().zip(&truth).map(|(d, z)| d / z).collect();
+        assert!((median(&mut to_reference) - 1.0).abs() < 0.01);
+        assert!((median(&mut to_truth) - 1.15).abs() < 0.03);
     }
 
     /// A reference without overlap, or values that fall with inverse depth, give no fit; a
