@@ -15,6 +15,8 @@ macro_rules! say {
 pub(crate) use say;
 
 mod bag;
+mod bench;
+mod bench_charts;
 mod demo;
 mod eval;
 mod eval_map;
@@ -61,6 +63,9 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Write the semantic point map of a finished run again (PLY) with other settings.
     Map(map::MapArgs),
+    /// Run a benchmark suite (sequences × methods × predictors × seeds) and write its
+    /// Table-5.1 report; resumable, shardable (`bench merge` combines shards).
+    Bench(bench::BenchArgs),
     /// The main job on an embedded default: generate a synthetic sequence and read it back.
     Demo(demo::DemoArgs),
 }
@@ -74,6 +79,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Bench(args) => bench::run(&args),
         Command::Predict(args) => predict::run(&args),
     };
     match result {
