@@ -97,7 +97,11 @@ fn hash(sequence: &Sequence, run_arguments: &[String], settings: &str) -> String
         "{:?}\n{run_arguments:?}\n{settings}",
         sequence.source()
     ));
-    h.update(format!("{:?}", sequence.synth_arguments()));
+    h.update(format!(
+        "{:?}{:?}",
+        sequence.synth_arguments(),
+        sequence.arguments
+    ));
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 

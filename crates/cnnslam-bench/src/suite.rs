@@ -51,6 +51,11 @@ pub struct Sequence {
     /// Also render what a real camera does (`synth --realistic`).
     #[serde(default)]
     pub realistic: bool,
+    /// Input arguments that `cnnslam run` and `cnnslam eval` both take, given to both for this
+    /// recording: a bag's topics (`["--image-topic", "/camera/rgb/image_color"]`), `--calib
+    /// FILE`.
+    #[serde(default)]
+    pub arguments: Vec<String>,
 }
 
 /// Where a sequence comes from.
@@ -253,6 +258,7 @@ frames = 20
 [[sequence]]
 name = "rpy"
 path = "rgbd_dataset_freiburg1_rpy"
+arguments = ["--calib", "cam.yaml"]
 [[method]]
 name = "cnn-slam"
 [[method]]
@@ -276,6 +282,7 @@ enabled = false
         assert_eq!(s.sequences.len(), 2);
         assert_eq!(s.sequences[0].source(), SequenceSource::Preset("office0"));
         assert_eq!(s.sequences[0].synth_arguments(), ["--frames", "20"]);
+        assert_eq!(s.sequences[1].arguments, ["--calib", "cam.yaml"]);
         assert_eq!(s.settings["graph"]["enabled"].as_bool(), Some(false));
     }
 

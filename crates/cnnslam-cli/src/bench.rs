@@ -395,6 +395,14 @@ impl<'a> Bench<'a> {
             "--out".into(),
             path_text(&run_dir),
         ];
+        let inputs = self
+            .suite
+            .sequences
+            .iter()
+            .find(|s| s.name == cell.sequence)
+            .map(|s| s.arguments.clone())
+            .unwrap_or_default();
+        args.extend(inputs.iter().cloned());
         args.extend([
             "--config".into(),
             path_text(&settings),
@@ -405,7 +413,7 @@ impl<'a> Bench<'a> {
         if let Err(e) = self.call(&args, &dir.join("run.log")) {
             return Outcome::Failed(e);
         }
-        let eval_args: Vec<String> = vec![
+        let mut eval_args: Vec<String> = vec![
             "eval".into(),
             input.into(),
             path_text(&sequence),
@@ -414,6 +422,7 @@ impl<'a> Bench<'a> {
             "--json".into(),
             path_text(&eval_json),
         ];
+        eval_args.extend(inputs);
         if let Err(e) = self.call(&eval_args, &dir.join("eval.log")) {
             return Outcome::Failed(e);
         }
