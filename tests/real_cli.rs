@@ -75,3 +75,43 @@ fn real_frames_track_with_the_networks_depth() {
         "ATE {ate} m, rotation {rotation}°"
     );
 }
+
+/// A copy of the clip under a name that names no TUM camera loses the fr1 calibration and its
+/// undistortion: the run says so (and with the dataset's own name it does not).
+#[test]
+fn a_renamed_tum_folder_is_warned_about() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let copy = tmp.path().join("clip");
+    for sub in ["rgb", "depth"] {
+        std::fs::create_dir_all(copy.join(sub)).expect("dir");
+        for entry in std::fs::read_dir(clip().join(sub)).expect("clip") {
+            let entry = entry.expect("entry");
+            std::fs::copy(entry.path(), copy.join(sub).join(entry.file_name())).expect("copy");
+        }
+    }
+    for list in ["rgb.txt", "depth.txt", "groundtruth.txt"] {
+        std::fs::copy(clip().join(list), copy.join(list)).expect("copy");
+    }
+    let warned = |dataset: &Path| {
+        let out = tmp.path().join(format!(
+            "run-{}",
+            dataset.file_name().and_then(|n| n.to_str()).unwrap_or("x")
+        ));
+        let (ok, _, err) = cnnslam(&[
+            "run",
+            "--dataset",
+            s(dataset),
+            "--out",
+            s(&out),
+            "--depth",
+            "gt",
+            "--quiet",
+            "--max-frames",
+            "2",
+        ]);
+        assert!(ok, "{err}");
+        err.contains("names no TUM camera")
+    };
+    assert!(warned(&copy));
+    assert!(!warned(&clip()));
+}

@@ -245,6 +245,14 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     let predictor = crate::predictors::open(&args.depth, &args.labels, &config)?;
     check_out(&args.out)?;
     let (mut sequence, input) = open_input(args)?;
+    if sequence.info().calibration_source == cnnslam_dataset::UNKNOWN_TUM_CAMERA {
+        eprintln!(
+            "warning: {}: no calibration file, and the folder's name names no TUM camera \
+             (freiburg1, freiburg2, freiburg3): using TUM's default 525/525/319.5/239.5 without \
+             undistortion; give --calib FILE, or keep the dataset's folder name",
+            input.display()
+        );
+    }
     let needs_truth = args.no_cnn || args.depth.needs_truth() || args.labels.needs_truth();
     if needs_truth && !sequence.info().has_depth {
         let who = if args.depth.needs_truth() {

@@ -20,7 +20,9 @@ pub use cnnslam_core::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use error::{DatasetError, Result};
 pub use images::{depth_from_metres, depth_to_metres, load_depth_raw, load_labels, load_rgb, save};
 pub use ply::{read_ply, write_ply, PlyCloud};
-pub use readers::{detect_format, flip_y_convention, image_files, open, OpenOptions};
+pub use readers::{
+    detect_format, flip_y_convention, image_files, open, OpenOptions, UNKNOWN_TUM_CAMERA,
+};
 pub use sequence::{frame_name, FileSequence, Format, Load, Sequence, SequenceInfo};
 pub use text::{
     parse_trajectory, read_list, read_trajectory, trajectory_line, write_trajectory, ListEntry,

@@ -150,6 +150,12 @@ fn associated_or_nearest(stamps: &[f64], other: &[f64], max_dt: f64) -> Vec<Opti
     out
 }
 
+/// `SequenceInfo::calibration_source` of a TUM folder whose camera is not known: no calibration
+/// file, and a folder name that names no TUM camera (renamed or cut copies). The fr1 and fr2
+/// cameras then lose their intrinsics and undistortion, which costs tracking (`cnnslam run`
+/// warns).
+pub const UNKNOWN_TUM_CAMERA: &str = "TUM default 525/525/319.5/239.5 (camera unknown)";
+
 fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
     let rgb_list = root.join("rgb.txt");
     if !rgb_list.is_file() {
@@ -160,12 +166,7 @@ fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
     }
     let fallback = tum_camera_from_name(root)
         .map(|(name, c)| (format!("TUM {name} (from the folder name)"), c))
-        .unwrap_or_else(|| {
-            (
-                "TUM default 525/525/319.5/239.5 (camera unknown)".into(),
-                TUM_DEFAULT,
-            )
-        });
+        .unwrap_or_else(|| (UNKNOWN_TUM_CAMERA.into(), TUM_DEFAULT));
     let (raw, source) = resolve_calibration(root, options, Some(fallback))?;
     let rgb = read_list(&rgb_list)?;
     let rgb_paths = entry_paths(root, &rgb_list, &rgb)?;
