@@ -221,6 +221,16 @@ pub fn table(report: &Report, markdown: bool) -> String {
         let _ = writeln!(s, "{row}within 5 cm{sep}{:.2} %{end}", m.within_5cm_percent);
         let _ = writeln!(
             s,
+            "{row}median error, scale {:.4} out{sep}{:.4} m{end}",
+            m.median_scale, m.median_error_scaled_m
+        );
+        let _ = writeln!(
+            s,
+            "{row}within 5 cm, scale out{sep}{:.2} %{end}",
+            m.within_5cm_scaled_percent
+        );
+        let _ = writeln!(
+            s,
             "{row}completeness{sep}{:.2} %{end}",
             m.completeness_percent
         );

@@ -27,6 +27,9 @@ pub struct MapSample {
 #[derive(Clone, Debug, Default)]
 pub struct MapAccumulator {
     errors: Vec<f64>,
+    /// Per scored point: its depth, the true depth and the ray factor, for the figures after
+    /// one global scale.
+    scored: Vec<(f32, f32, f32)>,
     labelled: u64,
     correct: u64,
     truth_pixels: u64,
@@ -46,6 +49,13 @@ pub struct MapMetrics {
     pub p90_error_m: f64,
     /// Share of those within [`MAP_TOLERANCE_M`] of the true surface.
     pub within_5cm_percent: f64,
+    /// The median of point depth / true depth over the scored points: the map's scale error,
+    /// which a monocular map cannot observe (its predictor's bias) …
+    pub median_scale: f64,
+    /// … and the figures after dividing every point's depth by it (one scale for the whole
+    /// map, as a Sim(3) alignment of a monocular run would apply).
+    pub median_error_scaled_m: f64,
+    pub within_5cm_scaled_percent: f64,
     /// Labelled map points on a pixel with a true class, and the share of them right.
     pub labelled_points: u64,
     pub label_accuracy_percent: Option<f64>,
@@ -77,6 +87,9 @@ impl MapAccumulator {
             }
             if let Some(e) = error {
                 self.errors.push(e);
+                if let Some(d) = s.point_depth {
+                    self.scored.push((d, s.truth_depth, s.ray));
+                }
             }
             if let (Some(_), Some(label), Some(truth)) = (
                 s.point_depth,
@@ -94,6 +107,24 @@ impl MapAccumulator {
     pub fn add_other_view(&mut self, checked: u64, right: u64) {
         self.other_view_labels += checked;
         self.other_view_correct += right.min(checked);
+    }
+
+    /// The median depth ratio of the scored points and each point's distance to the truth
+    /// after its depth is divided by it.
+    fn scaled_errors(&self) -> (f64, Vec<f64>) {
+        let mut ratios: Vec<f64> = self
+            .scored
+            .iter()
+            .map(|&(d, t, _)| f64::from(d) / f64::from(t))
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        let scale = ratios[ratios.len() / 2];
+        let errors = self
+            .scored
+            .iter()
+            .map(|&(d, t, ray)| (f64::from(d) / scale - f64::from(t)).abs() * f64::from(ray))
+            .collect();
+        (scale, errors)
     }
 
     /// The figures so far; `None` before any map point met a true depth.
@@ -119,12 +150,24 @@ impl MapAccumulator {
             }
         };
         let within = sorted.iter().filter(|&&e| e <= MAP_TOLERANCE_M).count() as u64;
+        let (median_scale, mut scaled) = self.scaled_errors();
+        scaled.sort_by(f64::total_cmp);
+        #[allow(
+            clippy::cast_precision_loss,
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss
+        )]
+        let scaled_median = scaled[((scaled.len() - 1) as f64 * 0.5).round() as usize];
+        let scaled_within = scaled.iter().filter(|&&e| e <= MAP_TOLERANCE_M).count() as u64;
         Some(MapMetrics {
             keyframes: self.keyframes,
             points: sorted.len(),
             median_error_m: quantile(0.5),
             p90_error_m: quantile(0.9),
             within_5cm_percent: percent(within, sorted.len() as u64),
+            median_scale,
+            median_error_scaled_m: scaled_median,
+            within_5cm_scaled_percent: percent(scaled_within, scaled.len() as u64),
             labelled_points: self.labelled,
             label_accuracy_percent: (self.labelled > 0)
                 .then(|| percent(self.correct, self.labelled)),
@@ -184,6 +227,27 @@ mod tests {
         let m = acc.metrics().expect("metrics");
         assert_eq!(m.other_view_labels, 4);
         assert_eq!(m.other_view_label_accuracy_percent, Some(75.0));
+    }
+
+    /// A map 10 % too deep everywhere: far off before the scale is taken out, exact after.
+    #[test]
+    fn one_global_scale_takes_out_a_predictors_bias() {
+        let mut acc = MapAccumulator::default();
+        acc.add(&[
+            sample(Some(2.2), 2.0, None, 255),
+            sample(Some(3.3), 3.0, None, 255),
+            sample(Some(1.1), 1.0, None, 255),
+        ]);
+        let m = acc.metrics().expect("in the test");
+        assert!(
+            (m.median_error_m - 0.2).abs() < 1e-6,
+            "{}",
+            m.median_error_m
+        );
+        assert!((m.median_scale - 1.1).abs() < 1e-6);
+        assert!(m.median_error_scaled_m < 1e-6);
+        assert!((m.within_5cm_scaled_percent - 100.0).abs() < 1e-9);
+        assert!(m.within_5cm_percent < 1e-9);
     }
 
     #[test]
