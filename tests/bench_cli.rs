@@ -213,3 +213,20 @@ fn bad_suites_and_arguments_are_clear_errors() {
     let (ok, _, err) = cnnslam(&["bench", s(&tmp.path().join("none.toml")), "--list"]);
     assert!(!ok && err.contains("none.toml"), "{err}");
 }
+
+/// The shipped suites parse, with the cells docs/bench.md counts.
+#[test]
+fn the_shipped_suites_list_their_cells() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/bench");
+    for (name, cells) in [
+        ("synthetic", 150),
+        ("table51", 27),
+        ("real", 3),
+        ("relative", 42),
+    ] {
+        let file = dir.join(format!("{name}.toml"));
+        let (ok, out, err) = cnnslam(&["bench", s(&file), "--list"]);
+        assert!(ok, "{name}: {err}");
+        assert_eq!(out.lines().count(), cells, "{name}");
+    }
+}
