@@ -50,7 +50,6 @@ impl CellResult {
         provenance: (&str, Option<&str>, f64),
     ) -> Self {
         let (version, git_revision, wall_secs) = provenance;
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let count = |v: &Value, k: &str| v.get(k).and_then(Value::as_u64);
         Self {
             id: cell.id.clone(),
@@ -257,6 +256,23 @@ impl Report {
         }
     }
 
+    /// The sequences of the rows, in the suite's order (the tables' rows, the charts' x).
+    #[must_use]
+    pub fn sequences(&self) -> Vec<&str> {
+        ordered(self.rows.iter().map(|r| r.sequence.as_str()))
+    }
+
+    /// The (method, predictor) pairs of the rows, in the suite's order (the tables' columns,
+    /// the charts' bars).
+    #[must_use]
+    pub fn columns(&self) -> Vec<(&str, &str)> {
+        ordered(
+            self.rows
+                .iter()
+                .map(|r| (r.method.as_str(), r.predictor.as_str())),
+        )
+    }
+
     /// `report.md`: per metric a table with a row per sequence and a column per method and
     /// predictor (mean ± spread over seeds, how many finished when not all did), published
     /// figures beside (Table 5.1's layout); then missing and failed cells.
@@ -269,13 +285,7 @@ impl Report {
             self.missing.len(),
             self.failed.len()
         ));
-        let sequences = ordered(self.rows.iter().map(|r| r.sequence.as_str()));
-        let mut columns: Vec<(&str, &str)> = Vec::new();
-        for r in &self.rows {
-            if !columns.contains(&(r.method.as_str(), r.predictor.as_str())) {
-                columns.push((&r.method, &r.predictor));
-            }
-        }
+        let (sequences, columns) = (self.sequences(), self.columns());
         let one_predictor = ordered(self.rows.iter().map(|r| r.predictor.as_str())).len() == 1;
         for m in &METRICS {
             let published: Vec<&str> = ordered(
@@ -400,9 +410,9 @@ fn cell_text(row: Option<&Row>, m: &Metric) -> String {
     text
 }
 
-/// Distinct names in first-seen order.
-fn ordered<'a>(names: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
-    let mut out: Vec<&str> = Vec::new();
+/// Distinct items in first-seen order.
+fn ordered<T: PartialEq>(names: impl Iterator<Item = T>) -> Vec<T> {
+    let mut out: Vec<T> = Vec::new();
     for n in names {
         if !out.contains(&n) {
             out.push(n);

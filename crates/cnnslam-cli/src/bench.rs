@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use cnnslam_bench::{shard, Cell, CellResult, Report, SequenceSource, Shard, Suite};
+use cnnslam_bench::{shard, Cell, CellResult, Report, Sequence, SequenceSource, Shard, Suite};
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -100,16 +100,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         args.jobs
     ));
     bench.render(&chosen, args.jobs)?;
-    let queue = Mutex::new(chosen.into_iter());
-    std::thread::scope(|s| {
-        for _ in 0..args.jobs {
-            s.spawn(|| loop {
-                let next = queue.lock().map(|mut q| q.next());
-                let Ok(Some(cell)) = next else { break };
-                bench.run_cell(cell);
-            });
-        }
-    });
+    in_parallel(args.jobs, &chosen, |cell| bench.run_cell(cell))?;
     let report = write_report(out, &suite)?;
     say!(
         "{} cells finished, {} missing, {} failed; report in {}",
@@ -127,6 +118,23 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             out.join("report.md").display()
         )
     }
+}
+
+/// Calls `work` on every item, `jobs` at once (each item its own task, so a long cell does
+/// not hold up the ones queued behind it).
+fn in_parallel<T: Sync>(jobs: usize, items: &[T], work: impl Fn(&T) + Sync) -> Result<()> {
+    use rayon::prelude::*;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .context("cannot start the bench's threads")?;
+    pool.install(|| items.par_iter().with_max_len(1).for_each(&work));
+    Ok(())
+}
+
+/// The folder of `cell` in the bench folder `out`.
+fn cell_dir(out: &Path, cell: &Cell) -> PathBuf {
+    out.join("cells").join(&cell.id)
 }
 
 /// Makes `out` this suite's folder, or checks that it is one already.
@@ -212,16 +220,10 @@ impl<'a> Bench<'a> {
         }
     }
 
-    /// The folder of sequence `name`, or why it is missing.
-    fn sequence_dir(&self, name: &str) -> Result<PathBuf, String> {
-        let s = self
-            .suite
-            .sequences
-            .iter()
-            .find(|s| s.name == name)
-            .ok_or("not in the suite")?;
+    /// The folder of sequence `s`, or why it is missing.
+    fn sequence_dir(&self, s: &Sequence) -> Result<PathBuf, String> {
         match s.source() {
-            SequenceSource::Preset(_) => Ok(self.out.join("sequences").join(name)),
+            SequenceSource::Preset(_) => Ok(self.out.join("sequences").join(&s.name)),
             SequenceSource::Path(p) => {
                 let path = Path::new(p);
                 let full = match (path.is_absolute(), self.data) {
@@ -255,46 +257,39 @@ impl<'a> Bench<'a> {
             .filter(|s| names.contains(&s.name.as_str()) && s.preset.is_some())
             .filter(|s| !self.out.join("sequences").join(&s.name).exists())
             .collect();
-        let queue = Mutex::new(todo.into_iter());
         let errors = Mutex::new(Vec::new());
-        std::thread::scope(|scope| {
-            for _ in 0..jobs {
-                scope.spawn(|| loop {
-                    let next = queue.lock().map(|mut q| q.next());
-                    let Ok(Some(s)) = next else { break };
-                    let dir = self.out.join("sequences").join(&s.name);
-                    // Per process: `--cell` runs started by GNU parallel may render at once.
-                    let partial = partial_name(&dir);
-                    let _ = std::fs::remove_dir_all(&partial);
-                    self.log(&format!("render {}", s.name));
-                    let mut args = vec![
-                        "synth".to_owned(),
-                        "--preset".into(),
-                        s.preset.clone().unwrap_or_default(),
-                    ];
-                    args.extend(s.synth_arguments());
-                    args.extend(["--out".into(), partial.display().to_string()]);
-                    let result = self
-                        .call(
-                            &args,
-                            &self.out.join("sequences").join(format!("{}.log", s.name)),
-                        )
-                        .and_then(|()| match std::fs::rename(&partial, &dir) {
-                            // Another process rendered the same sequence first: keep its copy.
-                            Err(_) if dir.exists() => {
-                                let _ = std::fs::remove_dir_all(&partial);
-                                Ok(())
-                            }
-                            other => other.map_err(|e| e.to_string()),
-                        });
-                    if let Err(e) = result {
-                        if let Ok(mut v) = errors.lock() {
-                            v.push(format!("rendering {}: {e}", s.name));
-                        }
+        in_parallel(jobs, &todo, |s| {
+            let dir = self.out.join("sequences").join(&s.name);
+            // Per process: `--cell` runs started by GNU parallel may render at once.
+            let partial = partial_name(&dir);
+            let _ = std::fs::remove_dir_all(&partial);
+            self.log(&format!("render {}", s.name));
+            let mut args = vec![
+                "synth".to_owned(),
+                "--preset".into(),
+                s.preset.clone().unwrap_or_default(),
+            ];
+            args.extend(s.synth_arguments());
+            args.extend(["--out".into(), partial.display().to_string()]);
+            let result = self
+                .call(
+                    &args,
+                    &self.out.join("sequences").join(format!("{}.log", s.name)),
+                )
+                .and_then(|()| match std::fs::rename(&partial, &dir) {
+                    // Another process rendered the same sequence first: keep its copy.
+                    Err(_) if dir.exists() => {
+                        let _ = std::fs::remove_dir_all(&partial);
+                        Ok(())
                     }
+                    other => other.map_err(|e| e.to_string()),
                 });
+            if let Err(e) = result {
+                if let Ok(mut v) = errors.lock() {
+                    v.push(format!("rendering {}: {e}", s.name));
+                }
             }
-        });
+        })?;
         let errors = errors.into_inner().unwrap_or_default();
         if errors.is_empty() {
             Ok(())
@@ -322,21 +317,16 @@ impl<'a> Bench<'a> {
             return Ok(());
         }
         let text = std::fs::read_to_string(log).unwrap_or_default();
-        let tail: Vec<&str> = text.lines().rev().take(3).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        let lines: Vec<&str> = text.lines().collect();
         Err(format!(
             "`cnnslam {}` failed ({status}): {}",
             args[0],
-            tail.join(" / ")
+            lines[lines.len().saturating_sub(3)..].join(" / ")
         ))
     }
 
-    fn cell_dir(&self, cell: &Cell) -> PathBuf {
-        self.out.join("cells").join(&cell.id)
-    }
-
     fn run_cell(&self, cell: &Cell) {
-        let dir = self.cell_dir(cell);
+        let dir = cell_dir(self.out, cell);
         if dir.join("cell.json").exists() {
             self.log(&format!("skip {} (finished)", cell.id));
             return;
@@ -374,7 +364,15 @@ impl<'a> Bench<'a> {
         if let Err(e) = std::fs::create_dir_all(dir) {
             return Outcome::Failed(format!("cannot create {}: {e}", dir.display()));
         }
-        let sequence = match self.sequence_dir(&cell.sequence) {
+        let Some(spec) = self
+            .suite
+            .sequences
+            .iter()
+            .find(|s| s.name == cell.sequence)
+        else {
+            return Outcome::Failed(format!("no sequence {:?} in the suite", cell.sequence));
+        };
+        let sequence = match self.sequence_dir(spec) {
             Ok(s) => s,
             Err(why) => return Outcome::Missing(why),
         };
@@ -395,14 +393,7 @@ impl<'a> Bench<'a> {
             "--out".into(),
             path_text(&run_dir),
         ];
-        let inputs = self
-            .suite
-            .sequences
-            .iter()
-            .find(|s| s.name == cell.sequence)
-            .map(|s| s.arguments.clone())
-            .unwrap_or_default();
-        args.extend(inputs.iter().cloned());
+        args.extend(spec.arguments.iter().cloned());
         args.extend([
             "--config".into(),
             path_text(&settings),
@@ -422,7 +413,7 @@ impl<'a> Bench<'a> {
             "--json".into(),
             path_text(&eval_json),
         ];
-        eval_args.extend(inputs);
+        eval_args.extend(spec.arguments.iter().cloned());
         if let Err(e) = self.call(&eval_args, &dir.join("eval.log")) {
             return Outcome::Failed(e);
         }
@@ -456,7 +447,7 @@ fn path_text(p: &Path) -> String {
 fn write_report(out: &Path, suite: &Suite) -> Result<Report> {
     let (mut results, mut missing, mut failed) = (Vec::new(), Vec::new(), Vec::new());
     for cell in suite.cells() {
-        let dir = out.join("cells").join(&cell.id);
+        let dir = cell_dir(out, &cell);
         let read = |name: &str| std::fs::read_to_string(dir.join(name)).ok();
         if let Some(text) = read("cell.json") {
             let result: CellResult = serde_json::from_str(&text).with_context(|| {
@@ -504,23 +495,19 @@ fn merge(out: &Path, dirs: &[PathBuf]) -> Result<()> {
     let suite = Suite::from_toml(&text, &first.join("suite.toml").display().to_string())?;
     claim(out, &text, &first.join("suite.toml"))?;
     for cell in suite.cells() {
-        let target = out.join("cells").join(&cell.id);
+        let target = cell_dir(out, &cell);
         if target.join("cell.json").exists() {
             continue;
         }
         // A finished copy wins over a missing or failed one.
-        let source = dirs
+        let copies: Vec<PathBuf> = dirs.iter().map(|d| cell_dir(d, &cell)).collect();
+        let source = copies
             .iter()
-            .map(|d| d.join("cells").join(&cell.id))
             .find(|s| s.join("cell.json").exists())
-            .or_else(|| {
-                dirs.iter()
-                    .map(|d| d.join("cells").join(&cell.id))
-                    .find(|s| s.exists())
-            });
+            .or_else(|| copies.iter().find(|s| s.exists()));
         if let Some(source) = source {
             let _ = std::fs::remove_dir_all(&target);
-            copy_dir(&source, &target)?;
+            copy_dir(source, &target)?;
         }
     }
     let report = write_report(out, &suite)?;

@@ -11,16 +11,7 @@ use plotters::prelude::*;
 pub fn write(report: &Report, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     register_font()?;
-    let mut sequences: Vec<&str> = Vec::new();
-    let mut series: Vec<(&str, &str)> = Vec::new();
-    for r in &report.rows {
-        if !sequences.contains(&r.sequence.as_str()) {
-            sequences.push(&r.sequence);
-        }
-        if !series.contains(&(r.method.as_str(), r.predictor.as_str())) {
-            series.push((&r.method, &r.predictor));
-        }
-    }
+    let (sequences, series) = (report.sequences(), report.columns());
     for m in &METRICS {
         let values: Vec<(usize, usize, f64, f64)> = report
             .rows

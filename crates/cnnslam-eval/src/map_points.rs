@@ -26,9 +26,8 @@ pub struct MapSample {
 /// Accumulates map samples over keyframes.
 #[derive(Clone, Debug, Default)]
 pub struct MapAccumulator {
-    errors: Vec<f64>,
-    /// Per scored point: its depth, the true depth and the ray factor, for the figures after
-    /// one global scale.
+    /// Per scored point (a map point on a pixel with a true depth): its depth, the true depth
+    /// and the ray factor.
     scored: Vec<(f32, f32, f32)>,
     labelled: u64,
     correct: u64,
@@ -69,6 +68,12 @@ pub struct MapMetrics {
     pub truth_pixels: u64,
 }
 
+/// The distance between a point at `depth` and the true surface at `truth` on a pixel's ray
+/// (`ray`: the length of `K⁻¹ (u, v, 1)ᵀ`).
+fn distance(depth: f32, truth: f32, ray: f32) -> f64 {
+    f64::from((depth - truth).abs() * ray)
+}
+
 impl MapAccumulator {
     /// Adds one keyframe's samples.
     pub fn add(&mut self, samples: &[MapSample]) {
@@ -78,18 +83,15 @@ impl MapAccumulator {
             let error = s
                 .point_depth
                 .filter(|_| has_truth)
-                .map(|d| f64::from((d - s.truth_depth).abs() * s.ray));
+                .map(|d| distance(d, s.truth_depth, s.ray));
             if has_truth {
                 self.truth_pixels += 1;
                 if error.is_some_and(|e| e <= MAP_TOLERANCE_M) {
                     self.covered += 1;
                 }
             }
-            if let Some(e) = error {
-                self.errors.push(e);
-                if let Some(d) = s.point_depth {
-                    self.scored.push((d, s.truth_depth, s.ray));
-                }
+            if let (Some(_), Some(d)) = (error, s.point_depth) {
+                self.scored.push((d, s.truth_depth, s.ray));
             }
             if let (Some(_), Some(label), Some(truth)) = (
                 s.point_depth,
@@ -107,6 +109,14 @@ impl MapAccumulator {
     pub fn add_other_view(&mut self, checked: u64, right: u64) {
         self.other_view_labels += checked;
         self.other_view_correct += right.min(checked);
+    }
+
+    /// Each scored point's distance to the true surface on its ray.
+    fn distances(&self) -> Vec<f64> {
+        self.scored
+            .iter()
+            .map(|&(d, t, ray)| distance(d, t, ray))
+            .collect()
     }
 
     /// The median depth ratio of the scored points and each point's distance to the truth
@@ -130,10 +140,10 @@ impl MapAccumulator {
     /// The figures so far; `None` before any map point met a true depth.
     #[must_use]
     pub fn metrics(&self) -> Option<MapMetrics> {
-        if self.errors.is_empty() {
+        if self.scored.is_empty() {
             return None;
         }
-        let mut sorted = self.errors.clone();
+        let mut sorted = self.distances();
         sorted.sort_by(f64::total_cmp);
         #[allow(
             clippy::cast_precision_loss,
