@@ -74,6 +74,21 @@ fn distance(depth: f32, truth: f32, ray: f32) -> f64 {
     f64::from((depth - truth).abs() * ray)
 }
 
+/// The value at share `q` of the sorted, non-empty `sorted` (the nearest rank).
+#[allow(
+    clippy::cast_precision_loss,
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss
+)]
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// How many of `errors` are within [`MAP_TOLERANCE_M`].
+fn within_tolerance(errors: &[f64]) -> u64 {
+    errors.iter().filter(|&&e| e <= MAP_TOLERANCE_M).count() as u64
+}
+
 impl MapAccumulator {
     /// Adds one keyframe's samples.
     pub fn add(&mut self, samples: &[MapSample]) {
@@ -145,12 +160,8 @@ impl MapAccumulator {
         }
         let mut sorted = self.distances();
         sorted.sort_by(f64::total_cmp);
-        #[allow(
-            clippy::cast_precision_loss,
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss
-        )]
-        let quantile = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+        let (median_scale, mut scaled) = self.scaled_errors();
+        scaled.sort_by(f64::total_cmp);
         #[allow(clippy::cast_precision_loss)]
         let percent = |a: u64, b: u64| {
             if b == 0 {
@@ -159,25 +170,15 @@ impl MapAccumulator {
                 100.0 * a as f64 / b as f64
             }
         };
-        let within = sorted.iter().filter(|&&e| e <= MAP_TOLERANCE_M).count() as u64;
-        let (median_scale, mut scaled) = self.scaled_errors();
-        scaled.sort_by(f64::total_cmp);
-        #[allow(
-            clippy::cast_precision_loss,
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss
-        )]
-        let scaled_median = scaled[((scaled.len() - 1) as f64 * 0.5).round() as usize];
-        let scaled_within = scaled.iter().filter(|&&e| e <= MAP_TOLERANCE_M).count() as u64;
         Some(MapMetrics {
             keyframes: self.keyframes,
             points: sorted.len(),
-            median_error_m: quantile(0.5),
-            p90_error_m: quantile(0.9),
-            within_5cm_percent: percent(within, sorted.len() as u64),
+            median_error_m: quantile(&sorted, 0.5),
+            p90_error_m: quantile(&sorted, 0.9),
+            within_5cm_percent: percent(within_tolerance(&sorted), sorted.len() as u64),
             median_scale,
-            median_error_scaled_m: scaled_median,
-            within_5cm_scaled_percent: percent(scaled_within, scaled.len() as u64),
+            median_error_scaled_m: quantile(&scaled, 0.5),
+            within_5cm_scaled_percent: percent(within_tolerance(&scaled), scaled.len() as u64),
             labelled_points: self.labelled,
             label_accuracy_percent: (self.labelled > 0)
                 .then(|| percent(self.correct, self.labelled)),
