@@ -11,14 +11,7 @@ use serde_json::Value;
 
 const FRAMES: usize = 40;
 
-fn python() -> PathBuf {
-    common::python_with(
-        "mcap-venv",
-        &["mcap==1.6.0", "mcap-ros2-support==0.6.0", "pillow", "numpy"],
-        "mcap_ros2.writer, PIL, numpy",
-        "CNNSLAM_MCAP_PYTHON",
-    )
-}
+use common::mcap_python as python;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -426,6 +419,72 @@ fn mcap_output_is_foxglove_ready() {
         s(&file),
     ]);
     assert!(!ok);
-    assert!(err.contains("exists already"), "{err}");
+    assert!(err.contains("exists") && err.contains("--force"), "{err}");
     assert!(std::fs::read(&file).expect("mcap") == before);
+}
+
+/// Rewrites BAG into OUT message for message, the `k`-th message of `topic` cut to its first
+/// 40 bytes (a CDR payload whose lengths point past its end).
+const CUT_ONE_MESSAGE: &str = r"
+import sys
+from mcap.reader import make_reader
+from mcap.writer import Writer
+src, dst, topic, k = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+with open(src, 'rb') as f, open(dst, 'wb') as g:
+    w = Writer(g)
+    w.start()
+    schemas, channels, n = {}, {}, 0
+    for schema, channel, m in make_reader(f).iter_messages(log_time_order=True):
+        if schema.id not in schemas:
+            schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+        if channel.id not in channels:
+            channels[channel.id] = w.register_channel(
+                channel.topic, channel.message_encoding, schemas[schema.id], channel.metadata)
+        data = m.data
+        if channel.topic == topic:
+            data = data[:40] if n == k else data
+            n += 1
+        w.add_message(channels[channel.id], m.log_time, data, m.publish_time, m.sequence)
+    w.finish()
+";
+
+/// A corrupt image message stops the run there, naming topic and message, with the frames
+/// before it kept; `--skip-bad-frames` loses that frame only.
+#[test]
+fn a_corrupt_image_message_costs_its_frame() {
+    let python = python();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let seq = tmp.path().join("seq");
+    synth("office0", "16", &seq);
+    let (bag, bad) = (tmp.path().join("ok.mcap"), tmp.path().join("bad.mcap"));
+    make_bag(&python, &seq, &bag, &["--poses"]);
+    py(
+        &python,
+        &[
+            "-c",
+            CUT_ONE_MESSAGE,
+            s(&bag),
+            s(&bad),
+            "/camera/color/image_raw",
+            "7",
+        ],
+    );
+    let stopped = tmp.path().join("stopped");
+    let (ok, _, err) = run_bag(&bad, &stopped, &["--depth", "cnn"]);
+    assert!(!ok);
+    assert!(
+        err.contains("frame 7") && err.contains("topic /camera/color/image_raw, message 7"),
+        "{err}"
+    );
+    let report = json(&stopped.join("run.json"));
+    assert_eq!(report["last_frame"], 6);
+    assert_eq!(report["frames"], 7);
+
+    let skipped = tmp.path().join("skipped");
+    let (ok, _, err) = run_bag(&bad, &skipped, &["--depth", "cnn", "--skip-bad-frames"]);
+    assert!(ok, "{err}");
+    let report = json(&skipped.join("run.json"));
+    assert_eq!(report["frames"], 15);
+    assert_eq!(report["skipped_frames"][0]["index"], 7);
+    assert_eq!(report["last_frame"], 15);
 }

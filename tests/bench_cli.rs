@@ -230,3 +230,52 @@ fn the_shipped_suites_list_their_cells() {
         assert_eq!(out.lines().count(), cells, "{name}");
     }
 }
+
+/// SIGTERM to the bench alone (as a batch scheduler sends it): the running cell is stopped,
+/// not counted as failed, the report has the finished cells, the exit status is 130; the same
+/// command then goes on with the rest and skips what was finished.
+#[test]
+fn an_interrupted_bench_goes_on_where_it_stopped() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let suite = tmp.path().join("tiny.toml");
+    let three_seeds = SUITE
+        .replace("seeds = [7, 8]", "seeds = [7, 8, 9]")
+        .replace("frames = 12", "frames = 30");
+    fs::write(&suite, three_seeds).expect("suite");
+    let out = tmp.path().join("bench");
+    let args = [
+        "bench",
+        s(&suite),
+        "--out",
+        s(&out),
+        "--data",
+        s(tmp.path()),
+        "--jobs",
+        "1",
+    ];
+    let child = common::spawn(&args);
+    common::wait_until("the first finished cell", || {
+        fs::read_to_string(out.join("bench.log")).is_ok_and(|l| l.contains("\ndone "))
+    });
+    common::signal(&child, "TERM");
+    let o = child.wait_with_output().expect("wait");
+    let (stdout, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert_eq!(o.status.code(), Some(130), "{stdout}\n{err}");
+    assert!(err.contains("the same command goes on"), "{err}");
+    let finished = figures(&out).len();
+    assert!((1..6).contains(&finished), "{finished} cells finished");
+    assert!(
+        json(&out.join("report.json"))["failed"]
+            .as_array()
+            .is_some_and(Vec::is_empty),
+        "an interrupted cell is not a failed one"
+    );
+
+    let (ok, stdout, err) = cnnslam(&args);
+    assert!(ok, "{stdout}\n{err}");
+    assert_eq!(stdout.matches("(finished)").count(), finished, "{stdout}");
+    assert_eq!(figures(&out).len(), 6);
+}

@@ -16,21 +16,11 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const EVO_VERSION: &str = "1.38.1";
-
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// A Python with evo.
-fn evo_python() -> PathBuf {
-    common::python_with(
-        "evo-venv",
-        &[&format!("evo=={EVO_VERSION}")],
-        "evo.core.metrics",
-        "CNNSLAM_EVO_PYTHON",
-    )
-}
+use common::evo_python;
 
 fn json_number(text: &str, key: &str) -> f64 {
     let v: serde_json::Value = serde_json::from_str(text).expect("json");

@@ -12,17 +12,9 @@ use std::time::{Duration, Instant};
 use common::{cnnslam, json, s, synth_small as synth};
 use serde_json::Value;
 
-const RERUN_SDK: &str = "rerun-sdk==0.36.3";
 const FRAMES: usize = 40;
 
-fn python() -> PathBuf {
-    common::python_with(
-        "rerun-venv",
-        &[RERUN_SDK],
-        "rerun.experimental",
-        "CNNSLAM_RERUN_PYTHON",
-    )
-}
+use common::rerun_python as python;
 
 /// The viewer / server executable that comes with rerun-sdk (the real one, not the Python
 /// wrapper in `bin/`, which would leave its child running when killed).
@@ -186,7 +178,7 @@ fn rrd_recording_holds_the_run() {
         a
     });
     assert!(!ok);
-    assert!(err.contains("exists already"), "{err}");
+    assert!(err.contains("exists") && err.contains("--force"), "{err}");
     assert!(std::fs::read(&rrd).expect("rrd") == before);
     let (ok, _, err) = cnnslam(&{
         let mut a = run_args(&seq, &run3);

@@ -22,6 +22,38 @@ pub fn cnnslam(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// Starts the `cnnslam` binary, its output piped.
+pub fn spawn(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_cnnslam"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs cnnslam")
+}
+
+/// Sends `child` a signal by name (`INT`, as Ctrl-C in a terminal does; `TERM`).
+pub fn signal(child: &std::process::Child, name: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .expect("kill")
+        .success();
+    assert!(ok, "kill -{name} {}", child.id());
+}
+
+/// Waits until `ready()` (at most 120 s: the machine may be busy with other tests).
+pub fn wait_until(what: &str, mut ready: impl FnMut() -> bool) {
+    let start = std::time::Instant::now();
+    while !ready() {
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(120),
+            "waited for {what}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
 /// A path as a `&str` argument.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
@@ -128,6 +160,42 @@ pub fn python_with(name: &str, requirements: &[&str], check: &str, override_var:
         venv::shared_venv(dir, name, requirements, check).unwrap_or_else(|e| panic!("{e}"));
     ready.insert(name.to_owned(), python.clone());
     python
+}
+
+/// The rerun-sdk release the `.rrd` checks read recordings with.
+pub const RERUN_SDK: &str = "rerun-sdk==0.36.3";
+/// The evo release the trajectory checks agree with.
+pub const EVO_VERSION: &str = "1.38.1";
+
+/// A Python with rerun-sdk (`CNNSLAM_RERUN_PYTHON` overrides).
+pub fn rerun_python() -> PathBuf {
+    python_with(
+        "rerun-venv",
+        &[RERUN_SDK],
+        "rerun.experimental",
+        "CNNSLAM_RERUN_PYTHON",
+    )
+}
+
+/// A Python with the `mcap` reader and ROS 2 writer, Pillow and NumPy
+/// (`CNNSLAM_MCAP_PYTHON` overrides).
+pub fn mcap_python() -> PathBuf {
+    python_with(
+        "mcap-venv",
+        &["mcap==1.6.0", "mcap-ros2-support==0.6.0", "pillow", "numpy"],
+        "mcap_ros2.writer, PIL, numpy",
+        "CNNSLAM_MCAP_PYTHON",
+    )
+}
+
+/// A Python with evo (`CNNSLAM_EVO_PYTHON` overrides).
+pub fn evo_python() -> PathBuf {
+    python_with(
+        "evo-venv",
+        &[&format!("evo=={EVO_VERSION}")],
+        "evo.core.metrics",
+        "CNNSLAM_EVO_PYTHON",
+    )
 }
 
 /// Runs `python ARGS…`, which must succeed; its stdout.

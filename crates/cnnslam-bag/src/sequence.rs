@@ -106,6 +106,8 @@ pub struct BagSequence {
     next: usize,
     /// Images read but waiting for their depth, and depth read before its image.
     waiting: VecDeque<(usize, Frame)>,
+    /// The last error was one image message's payload (its frame is lost, the stream goes on).
+    bad_image: bool,
     depth_read: HashMap<usize, cnnslam_core::DepthImage>,
     /// The depth messages some frame is matched to.
     depth_used: HashSet<usize>,
@@ -288,6 +290,7 @@ impl BagSequence {
             stream: None,
             next: 0,
             waiting: VecDeque::new(),
+            bad_image: false,
             depth_read: HashMap::new(),
             depth_used,
         })
@@ -330,7 +333,10 @@ impl BagSequence {
             let m = m?;
             if m.topic == self.options.image_topic {
                 let index = m.index;
-                let rgb = self.decode_colour(&m)?;
+                let rgb = self.decode_colour(&m).inspect_err(|_| {
+                    self.bad_image = true;
+                    self.next = self.next.max(index + 1);
+                })?;
                 let f = &self.frames[index];
                 let frame = Frame {
                     index,
@@ -423,9 +429,12 @@ impl Sequence for BagSequence {
         match self.read_frame() {
             Ok(f) => f.map(Ok),
             Err(e) => {
-                // Nothing more after an error.
-                self.next = self.frames.len();
-                self.waiting.clear();
+                // A corrupt image payload costs its frame (the reader may skip it); anything
+                // else (a corrupt record, a bad depth image) ends the stream.
+                if !std::mem::take(&mut self.bad_image) {
+                    self.next = self.frames.len();
+                    self.waiting.clear();
+                }
                 Some(Err(DatasetError::from(e)))
             }
         }

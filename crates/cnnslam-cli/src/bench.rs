@@ -17,6 +17,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use cnnslam_bench::{shard, Cell, CellResult, Report, Sequence, SequenceSource, Shard, Suite};
+use cnnslam_dataset::{partial_name, write_atomic};
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -99,9 +100,29 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         cells.len(),
         args.jobs
     ));
-    bench.render(&chosen, args.jobs)?;
+    let rendered = bench.render(&chosen, args.jobs);
+    if cnnslam_interrupt::requested() {
+        return Err(cnnslam_interrupt::Interrupted {
+            kept: format!(
+                "{}: the sequences rendered so far are kept; the same command goes on",
+                out.display()
+            ),
+        }
+        .into());
+    }
+    rendered?;
     in_parallel(args.jobs, &chosen, |cell| bench.run_cell(cell))?;
     let report = write_report(out, &suite)?;
+    if cnnslam_interrupt::requested() {
+        return Err(cnnslam_interrupt::Interrupted {
+            kept: format!(
+                "{} has {} finished cells (report.md written); the same command goes on with the rest",
+                out.display(),
+                report.results.len()
+            ),
+        }
+        .into());
+    }
     say!(
         "{} cells finished, {} missing, {} failed; report in {}",
         report.results.len(),
@@ -163,23 +184,7 @@ fn claim(out: &Path, text: &str, path: &Path) -> Result<()> {
         );
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    write_atomically(&copy, text.as_bytes())
-}
-
-/// A temporary name beside `path`, its own for this process (`--cell` runs of one bench may
-/// write at once).
-fn partial_name(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map_or_else(Default::default, |n| n.to_string_lossy().into_owned());
-    path.with_file_name(format!("{name}.partial-{}", std::process::id()))
-}
-
-/// Writes `bytes` to a temporary name beside `path`, then renames it: never a half file.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = partial_name(path);
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+    Ok(write_atomic(&copy, text.as_bytes())?)
 }
 
 struct Bench<'a> {
@@ -259,6 +264,9 @@ impl<'a> Bench<'a> {
             .collect();
         let errors = Mutex::new(Vec::new());
         in_parallel(jobs, &todo, |s| {
+            if cnnslam_interrupt::requested() {
+                return;
+            }
             let dir = self.out.join("sequences").join(&s.name);
             // Per process: `--cell` runs started by GNU parallel may render at once.
             let partial = partial_name(&dir);
@@ -307,12 +315,26 @@ impl<'a> Bench<'a> {
         let file = std::fs::File::create(log)
             .map_err(|e| format!("cannot write {}: {e}", log.display()))?;
         let err = file.try_clone().map_err(|e| e.to_string())?;
-        let status = Command::new(&self.exe)
+        let mut child = Command::new(&self.exe)
             .args(args)
             .stdout(file)
             .stderr(err)
-            .status()
+            .spawn()
             .map_err(|e| format!("cannot start {}: {e}", self.exe.display()))?;
+        // An interrupted bench stops its cells too (a Ctrl-C in the terminal reaches them
+        // anyway; a SIGTERM to the bench alone does not): their folders are removed and run
+        // again when the bench goes on.
+        let status = loop {
+            if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
+                break status;
+            }
+            if cnnslam_interrupt::requested() {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err("interrupted".into());
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        };
         if status.success() {
             return Ok(());
         }
@@ -331,12 +353,19 @@ impl<'a> Bench<'a> {
             self.log(&format!("skip {} (finished)", cell.id));
             return;
         }
+        if cnnslam_interrupt::requested() {
+            return;
+        }
         let started = Instant::now();
         let outcome = self.compute(cell, &dir, started);
         match outcome {
+            // Not a failure: the cell is run again when the bench goes on.
+            Outcome::Failed(_) if cnnslam_interrupt::requested() => {
+                self.log(&format!("interrupted {}", cell.id));
+            }
             Outcome::Done(result) => {
                 let text = serde_json::to_string_pretty(&result).unwrap_or_default();
-                match write_atomically(&dir.join("cell.json"), text.as_bytes()) {
+                match write_atomic(&dir.join("cell.json"), text.as_bytes()) {
                     Ok(()) => self.log(&format!(
                         "done {} ({:.1} s)",
                         cell.id,
@@ -346,7 +375,7 @@ impl<'a> Bench<'a> {
                 }
             }
             Outcome::Missing(why) => {
-                let _ = write_atomically(&dir.join("missing.txt"), why.as_bytes());
+                let _ = write_atomic(&dir.join("missing.txt"), why.as_bytes());
                 self.log(&format!("missing {}: {why}", cell.id));
             }
             Outcome::Failed(why) => self.fail(&dir, cell, &why),
@@ -354,7 +383,7 @@ impl<'a> Bench<'a> {
     }
 
     fn fail(&self, dir: &Path, cell: &Cell, why: &str) {
-        let _ = write_atomically(&dir.join("failed.txt"), why.as_bytes());
+        let _ = write_atomic(&dir.join("failed.txt"), why.as_bytes());
         self.log(&format!("failed {}: {why}", cell.id));
     }
 
@@ -464,12 +493,12 @@ fn write_report(out: &Path, suite: &Suite) -> Result<Report> {
         }
     }
     let report = Report::new(suite, results, missing, failed);
-    write_atomically(&out.join("report.md"), report.markdown().as_bytes())?;
-    write_atomically(
+    write_atomic(&out.join("report.md"), report.markdown().as_bytes())?;
+    write_atomic(
         &out.join("report.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
-    write_atomically(&out.join("cells.csv"), report.csv().as_bytes())?;
+    write_atomic(&out.join("cells.csv"), report.csv().as_bytes())?;
     crate::bench_charts::write(&report, &out.join("charts"))?;
     Ok(report)
 }

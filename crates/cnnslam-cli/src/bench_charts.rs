@@ -37,7 +37,8 @@ pub fn write(report: &Report, dir: &Path) -> Result<()> {
         let path = dir.join(format!("{}.png", m.key));
         let width = (160 + 70 * sequences.len() * series.len().max(1)).clamp(640, 2400);
         #[allow(clippy::cast_possible_truncation)]
-        let root = BitMapBackend::new(&path, (width as u32, 480)).into_drawing_area();
+        let drawing = cnnslam_plot::drawing_file(&path);
+        let root = BitMapBackend::new(&drawing, (width as u32, 480)).into_drawing_area();
         root.fill(&WHITE)?;
         #[allow(clippy::cast_precision_loss)]
         let mut chart = ChartBuilder::on(&root)

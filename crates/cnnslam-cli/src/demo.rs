@@ -65,7 +65,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         args.preset,
         sequence.display()
     );
-    crate::synth::write_sequence(&synth, &sequence, Layout::Tum, false)?;
+    let _ = crate::synth::write_sequence(&synth, &sequence, Layout::Tum, false)?;
     let live = viewer_listening();
     let run = RunArgs {
         dataset: Some(sequence.clone()),
@@ -87,6 +87,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         free_running: false,
         affine_brightness: false,
         max_frames: None,
+        skip_bad_frames: false,
+        force: false,
         quiet: false,
         map_voxel: crate::map::DEFAULT_VOXEL,
         viz: crate::visualise::VizArgs {

@@ -16,8 +16,9 @@ use cnnslam_eval::{
 };
 use cnnslam_map::{PointMap, RevisitOptions};
 
-use crate::eval_report::{ate_report, table, write_new, Report, SegmentationReport};
+use crate::eval_report::{ate_report, table, Report, SegmentationReport};
 use crate::truth::Truth;
+use cnnslam_dataset::write_atomic;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum AlignArg {
@@ -94,6 +95,9 @@ pub struct EvalArgs {
     /// error) and ate_error.png (error over time).
     #[arg(long)]
     pub plots: Option<PathBuf>,
+    /// Replace the --json, --markdown and plot files if they exist.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Reads a TUM trajectory for evaluation: at least one pose; quaternion warnings collected.
@@ -440,6 +444,7 @@ pub fn score_run(dataset: &Path, run: &Path) -> Result<Report> {
         json: None,
         markdown: None,
         plots: None,
+        force: false,
     };
     let mut report = Report::default();
     run_scores(&args, run, &mut report)?;
@@ -456,12 +461,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .flatten()
         .chain(plot_files)
     {
-        if path.exists() {
-            bail!(
-                "{} exists; choose another file (nothing was overwritten)",
-                path.display()
-            );
-        }
+        crate::outputs::prepare_file(&path, args.force)?;
     }
     let positive = |v: f64| v.is_finite() && v > 0.0;
     if !(positive(args.max_dt) && positive(args.rpe_delta) && args.offset.is_finite()) {
@@ -492,10 +492,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     }
     crate::say!("{}", table(&report, false).trim_end());
     if let Some(path) = &args.json {
-        write_new(path, &serde_json::to_string_pretty(&report)?)?;
+        write_atomic(path, serde_json::to_string_pretty(&report)?.as_bytes())?;
     }
     if let Some(path) = &args.markdown {
-        write_new(path, &table(&report, true))?;
+        write_atomic(path, table(&report, true).as_bytes())?;
     }
     Ok(())
 }

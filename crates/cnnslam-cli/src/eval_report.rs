@@ -2,9 +2,7 @@
 //! stdout or as Markdown.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
-use anyhow::{bail, Context, Result};
 use cnnslam_core::SemanticClass;
 use cnnslam_eval::{
     Alignment, Association, AteOptions, AteResult, ConfusionMatrix, DepthMetrics, MapMetrics,
@@ -257,15 +255,4 @@ pub fn table(report: &Report, markdown: bool) -> String {
         }
     }
     s
-}
-
-/// Refuses to overwrite a report file the user already has.
-pub fn write_new(path: &Path, text: &str) -> Result<()> {
-    if path.exists() {
-        bail!(
-            "{} exists; choose another file (nothing was overwritten)",
-            path.display()
-        );
-    }
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }

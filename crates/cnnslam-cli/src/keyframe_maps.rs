@@ -63,9 +63,7 @@ pub fn write(dir: &Path, d: &KeyframeDepth) -> Result<()> {
         &dir.join(format!("{stem}_pred.png")),
     )?;
     let rgb = dir.join(format!("{stem}_rgb.jpg"));
-    image::DynamicImage::ImageRgb8((*d.rgb).clone())
-        .save_with_format(&rgb, image::ImageFormat::Jpeg)
-        .with_context(|| format!("cannot write {}", rgb.display()))?;
+    save(d.rgb.as_ref(), &rgb)?;
     for (labels, suffix) in [(&d.labels, "labels"), (&d.predicted_labels, "labels_pred")] {
         if let Some(labels) = labels {
             let path = dir.join(format!("{stem}_{suffix}.png"));

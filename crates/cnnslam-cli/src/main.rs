@@ -21,9 +21,11 @@ mod demo;
 mod eval;
 mod eval_map;
 mod eval_report;
+mod feed;
 mod info;
 mod keyframe_maps;
 mod map;
+mod outputs;
 mod plots;
 mod predict;
 mod predictors;
@@ -72,6 +74,19 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The long commands stop at their next frame and keep what they have; the others have
+    // nothing half done worth keeping and end at once.
+    let stop = match cli.command {
+        Command::Run(_) | Command::Synth(_) | Command::Predict(_) | Command::Bench(_) => {
+            cnnslam_interrupt::Stop::Graceful
+        }
+        Command::Info(_) | Command::Demo(_) | Command::Eval(_) | Command::Map(_) => {
+            cnnslam_interrupt::Stop::Immediate
+        }
+    };
+    if let Err(e) = cnnslam_interrupt::install(stop) {
+        eprintln!("warning: {e}");
+    }
     let result = match cli.command {
         Command::Synth(args) => synth::run(&args),
         Command::Info(args) => info::run(&args),
@@ -84,6 +99,10 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<cnnslam_interrupt::Interrupted>().is_some() => {
+            eprintln!("{e:#}");
+            ExitCode::from(cnnslam_interrupt::EXIT_CODE)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE

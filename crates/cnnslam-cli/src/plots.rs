@@ -54,7 +54,8 @@ pub fn trajectory(r: &AteResult, gt_path: &[Vector3<f64>], path: &Path) -> Resul
     let half = 0.55 * (x1 - x0).max(y1 - y0).max(1e-3);
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
     (x0, x1, y0, y1) = (cx - half, cx + half, cy - half, cy + half);
-    let root = BitMapBackend::new(path, (800, 760)).into_drawing_area();
+    let drawing = cnnslam_plot::drawing_file(path);
+    let root = BitMapBackend::new(&drawing, (800, 760)).into_drawing_area();
     root.fill(&WHITE)?;
     let (lo, hi) = error_range(r);
     let caption = format!(
@@ -99,7 +100,8 @@ pub fn error_over_time(r: &AteResult, path: &Path) -> Result<()> {
     register_font()?;
     let t0 = r.stamps.first().copied().unwrap_or(0.0);
     let t1 = r.stamps.last().copied().unwrap_or(1.0).max(t0 + 1e-6);
-    let root = BitMapBackend::new(path, (900, 420)).into_drawing_area();
+    let drawing = cnnslam_plot::drawing_file(path);
+    let root = BitMapBackend::new(&drawing, (900, 420)).into_drawing_area();
     root.fill(&WHITE)?;
     let top = r.stats.max * 1.1 + 1e-9;
     let mut chart = ChartBuilder::on(&root)

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use cnnslam_core::{Frame, Intrinsics};
 use cnnslam_dataset::{
@@ -32,9 +32,13 @@ pub struct PredictArgs {
     /// The dataset's layout (detected when omitted).
     #[arg(long, value_enum, requires = "dataset")]
     pub format: Option<FormatArg>,
-    /// Output folder (created; must be empty if it exists).
+    /// Output folder (created; must be empty if it exists, unless --force).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace the maps of an earlier `predict` in --out (a folder holding other files is
+    /// refused).
+    #[arg(long)]
+    pub force: bool,
     /// The depth predictor (as `cnnslam run --depth`); gt and degraded-gt need --dataset.
     #[arg(long, default_value = "cnn", value_parser = parse_source)]
     pub depth: Source,
@@ -100,7 +104,9 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         );
     }
     let predictor = crate::predictors::open(&args.depth, &args.labels, &SlamConfig::defaults()?)?;
-    crate::run::check_out(&args.out)?;
+    crate::outputs::prepare_folder(&args.out, args.force, |name| {
+        name.ends_with(".png") || name == "prediction.toml" || crate::outputs::is_partial(name)
+    })?;
 
     let mut images = args.images.as_deref().map(ImageFolder::open).transpose()?;
     let mut sequence = match &args.dataset {
@@ -138,7 +144,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     );
     let (mut written, mut with_labels, mut seconds, mut f_train) = (0usize, 0usize, 0.0f64, None);
     let mut position = 0u64;
-    while written < wanted {
+    while written < wanted && !cnnslam_interrupt::requested() {
         let frame = match (&mut images, &mut sequence) {
             (Some(i), _) => i.next_frame(),
             (_, Some(s)) => s.next_frame().map(|f| f.map_err(anyhow::Error::from)),
@@ -203,12 +209,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         f_train.unwrap_or(0.0)
     );
     if f_train.is_some() {
-        std::fs::write(args.out.join("prediction.toml"), settings).with_context(|| {
-            format!(
-                "cannot write {}",
-                args.out.join("prediction.toml").display()
-            )
-        })?;
+        cnnslam_dataset::write_atomic(&args.out.join("prediction.toml"), settings.as_bytes())?;
     }
     #[allow(clippy::cast_precision_loss)]
     let per_image = 1000.0 * seconds / written.max(1) as f64;
@@ -217,5 +218,14 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         args.out.display(),
         predictor.name()
     );
+    if written < wanted && cnnslam_interrupt::requested() {
+        return Err(cnnslam_interrupt::Interrupted {
+            kept: format!(
+                "{} has the first {written} of {wanted} predictions",
+                args.out.display()
+            ),
+        }
+        .into());
+    }
     Ok(())
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use cnnslam_core::Pose;
-use cnnslam_dataset::{open, write_trajectory, Format, Load, OpenOptions, Sequence};
+use cnnslam_dataset::{open, write_atomic, write_trajectory, Format, Load, OpenOptions, Sequence};
 use cnnslam_eval::{ate, rotation_ate, Alignment, AteOptions};
 use cnnslam_system::{Event, Mode, RunOptions, RunOutput, SlamConfig};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -36,9 +36,13 @@ pub struct RunArgs {
     /// Calibration file (YAML or TOML).
     #[arg(long)]
     pub calib: Option<PathBuf>,
-    /// Output folder (created; must be empty if it exists).
+    /// Output folder (created; must be empty if it exists, unless --force).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an earlier run in --out (only what `run` writes; a folder holding other files
+    /// is refused) and the --rerun save= / --mcap files if they exist.
+    #[arg(long)]
+    pub force: bool,
     /// Where keyframe depth comes from: `gt` (ground truth as it is), `degraded-gt` (ground
     /// truth with a CNN's errors), `cnn` (the network shipped with cnnslam),
     /// `onnx:MODEL.onnx` (your network, its model card `MODEL.toml` beside it) or `files:DIR`
@@ -83,6 +87,11 @@ pub struct RunArgs {
     /// Stop after this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
+    /// Go on past frames that cannot be read (a missing or truncated image, a depth image of
+    /// the wrong size), listing them in `run.json`; without it the run stops at the first
+    /// such frame and keeps what it did before it.
+    #[arg(long)]
+    pub skip_bad_frames: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -137,6 +146,14 @@ struct RunReport<'a> {
     ate_rotation_rmse_deg: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     timings: Option<&'a cnnslam_system::Timings>,
+    /// An interrupt (Ctrl-C, SIGTERM) ended the run at `last_frame`.
+    interrupted: bool,
+    /// The error that ended the run at `last_frame` (none when it read the whole sequence).
+    stopped_by: Option<String>,
+    /// The index of the last frame tracked.
+    last_frame: Option<usize>,
+    /// Frames that could not be read, skipped with `--skip-bad-frames`.
+    skipped_frames: &'a [crate::feed::SkippedFrame],
 }
 
 /// `run.json`'s `graph`: sizes, edges by kind, the loop closures with both keyframes' stamps.
@@ -207,19 +224,19 @@ pub fn load_config(args: &RunArgs) -> Result<SlamConfig> {
     Ok(config)
 }
 
-pub(crate) fn check_out(out: &Path) -> Result<()> {
-    if out.exists()
-        && std::fs::read_dir(out)
-            .with_context(|| format!("cannot read {}", out.display()))?
-            .next()
-            .is_some()
-    {
-        bail!(
-            "{}: the output folder is not empty; choose a new folder (nothing was overwritten)",
-            out.display()
-        );
-    }
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))
+/// What `run` writes in its folder (what `--force` may replace).
+fn is_run_output(name: &str) -> bool {
+    matches!(
+        name,
+        "trajectory.txt"
+            | "trajectory_odometry.txt"
+            | "keyframes.txt"
+            | "tracking.txt"
+            | "run.json"
+            | "timings.json"
+            | "map.ply"
+            | "keyframes"
+    ) || crate::outputs::is_partial(name)
 }
 
 /// The dataset folder or the bag, and its path.
@@ -234,6 +251,7 @@ fn open_input(args: &RunArgs) -> Result<(Box<dyn Sequence>, PathBuf)> {
     let options = OpenOptions {
         format: args.format.map(Format::from),
         calibration: args.calib.clone(),
+        allow_missing: args.skip_bad_frames,
         ..OpenOptions::default()
     };
     Ok((Box::new(open(dataset, &options)?), dataset.clone()))
@@ -243,7 +261,10 @@ fn open_input(args: &RunArgs) -> Result<(Box<dyn Sequence>, PathBuf)> {
 pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     let config = load_config(args)?;
     let predictor = crate::predictors::open(&args.depth, &args.labels, &config)?;
-    check_out(&args.out)?;
+    crate::outputs::prepare_folder(&args.out, args.force, is_run_output)?;
+    for recording in crate::visualise::files(&args.viz) {
+        crate::outputs::prepare_file(recording, args.force)?;
+    }
     let (mut sequence, input) = open_input(args)?;
     if sequence.info().calibration_source == cnnslam_dataset::UNKNOWN_TUM_CAMERA {
         eprintln!(
@@ -300,11 +321,8 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         options.keyframe_updates = crate::visualise::KEYFRAME_UPDATES;
     }
     let (tap, sink) = viz.unzip();
-    let feed = crate::visualise::Feed {
-        inner: sequence,
-        left: total,
-        tap: tap.clone(),
-    };
+    let (feed, feed_end) =
+        crate::feed::Feed::new(sequence, total, tap.clone(), args.skip_bad_frames);
     let output = cnnslam_system::run(Box::new(feed), predictor, &config, options, |e| {
         if let Some(v) = &tap {
             v.event(e);
@@ -342,6 +360,17 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     let sink_report = sink.map(cnnslam_viz::SinkThread::finish).transpose();
     let output = output?;
     bar.finish_and_clear();
+    let end = std::mem::take(
+        &mut *feed_end
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner),
+    );
+    // Why the run ended before the sequence did: a thread's error, else a frame not read.
+    let stopped_by = match (&output.stopped_by, &end.error) {
+        (Some(e), _) => Some(e.to_string()),
+        (None, Some((index, e))) => Some(format!("frame {index}: {e}")),
+        (None, None) => None,
+    };
     if let Some(e) = write_error {
         return Err(e);
     }
@@ -407,7 +436,7 @@ as first estimated, before the pose graph moved any keyframe"
             u8::from(f.lost)
         ));
     }
-    std::fs::write(args.out.join("tracking.txt"), csv).context("cannot write tracking.txt")?;
+    write_atomic(&args.out.join("tracking.txt"), csv.as_bytes())?;
     let (mut se3, mut sim3) = (None, None);
     if ground_truth.len() >= 3 {
         se3 = ate(&ground_truth, &trajectory, &AteOptions::default()).ok();
@@ -449,18 +478,20 @@ as first estimated, before the pose graph moved any keyframe"
         ate_sim3_scale: sim3.as_ref().map(|r| r.transform.scale),
         ate_rotation_rmse_deg: rotation.map(|r| r.rmse),
         timings: (!deterministic).then_some(&output.timings),
+        interrupted: end.interrupted,
+        stopped_by: stopped_by.clone(),
+        last_frame: output.frames.last().map(|f| f.index),
+        skipped_frames: &end.skipped,
     };
-    std::fs::write(
-        args.out.join("run.json"),
-        serde_json::to_string_pretty(&report)?,
-    )
-    .context("cannot write run.json")?;
+    write_atomic(
+        &args.out.join("run.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
     if deterministic {
-        std::fs::write(
-            args.out.join("timings.json"),
-            serde_json::to_string_pretty(&output.timings)?,
-        )
-        .context("cannot write timings.json")?;
+        write_atomic(
+            &args.out.join("timings.json"),
+            serde_json::to_string_pretty(&output.timings)?.as_bytes(),
+        )?;
     }
     crate::say!(
         "tracked {} frames, {} keyframes, {} tracking failures, mean quality {:.3}; {:.1} frames/s (tracking {:.2} ms/frame)",
@@ -489,6 +520,29 @@ as first estimated, before the pose graph moved any keyframe"
         args.out.join("map.ply").display()
     );
     crate::say!("wrote {}", args.out.display());
+    for w in crate::visualise::written(&args.viz) {
+        crate::say!("wrote {w}");
+    }
+    let kept = match output.frames.last() {
+        Some(f) => format!(
+            "{} has what was done up to frame {} ({} frames tracked)",
+            args.out.display(),
+            f.index,
+            output.frames.len()
+        ),
+        None => format!("{} has no tracked frame", args.out.display()),
+    };
+    if let Some(cause) = stopped_by {
+        let hint = if output.stopped_by.is_none() {
+            "; --skip-bad-frames goes on past frames that cannot be read"
+        } else {
+            ""
+        };
+        bail!("{cause}\nthe run stopped there: {kept}{hint}");
+    }
+    if end.interrupted {
+        return Err(cnnslam_interrupt::Interrupted { kept }.into());
+    }
     // The run folder is complete whatever happened to the recordings; a failed one fails the
     // command after it.
     match sink_report {
@@ -501,9 +555,6 @@ as first estimated, before the pose graph moved any keyframe"
         ),
         Ok(None) => {}
         Err(e) => bail!("{e} (the run folder {} is complete)", args.out.display()),
-    }
-    for w in crate::visualise::written(&args.viz) {
-        crate::say!("wrote {w}");
     }
     Ok((output, se3.map(|r| r.stats.rmse)))
 }
@@ -551,8 +602,10 @@ fn write_keyframe_index(
             .collect(),
     };
     let path = dir.join("index.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&index)?)
-        .with_context(|| format!("cannot write {}", path.display()))
+    Ok(write_atomic(
+        &path,
+        serde_json::to_string_pretty(&index)?.as_bytes(),
+    )?)
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {

@@ -27,9 +27,13 @@ pub struct SynthArgs {
     /// A sequence config file in the presets' TOML format.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Output folder (created; must be empty if it exists).
+    /// Output folder (created; must be empty if it exists, unless --force).
     #[arg(long, required_unless_present = "list")]
     pub out: Option<PathBuf>,
+    /// Replace an earlier sequence in --out (only what `synth` writes; a folder holding other
+    /// files is refused) and the --preview file.
+    #[arg(long)]
+    pub force: bool,
     /// Render a new room and path of the same kind.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -136,9 +140,15 @@ pub fn replay_source(
     Ok(Some(poses))
 }
 
-/// Renders every frame of `synth` into `out`; frames are encoded on a writer thread while the
-/// next one renders. Returns frames per second of the whole run.
-pub fn write_sequence(synth: &Synthesizer, out: &Path, layout: Layout, quiet: bool) -> Result<f64> {
+/// Renders every frame of `synth` into `out`, or the frames before an interrupt (then a
+/// complete, shorter sequence); frames are encoded on a writer thread while the next one
+/// renders. Returns the frames written and the frames per second of the whole run.
+pub fn write_sequence(
+    synth: &Synthesizer,
+    out: &Path,
+    layout: Layout,
+    quiet: bool,
+) -> Result<(usize, f64)> {
     let config = synth.config();
     let header = format!(
         "cnnslam synthetic sequence `{}` (seed {}): {}\nframes {} at {} Hz, {}x{}",
@@ -166,7 +176,12 @@ pub fn write_sequence(synth: &Synthesizer, out: &Path, layout: Layout, quiet: bo
         })?;
     let start = Instant::now();
     let n = synth.poses().len();
+    let mut written = 0;
     for i in 0..n {
+        if cnnslam_interrupt::requested() {
+            break;
+        }
+        written += 1;
         if tx.send((i, synth.render_frame(i))).is_err() {
             break; // the writer failed; its error is reported below
         }
@@ -181,7 +196,24 @@ pub fn write_sequence(synth: &Synthesizer, out: &Path, layout: Layout, quiet: bo
         .join()
         .map_err(|_| anyhow::anyhow!("the writer thread panicked"))??;
     #[allow(clippy::cast_precision_loss)]
-    Ok(n as f64 / start.elapsed().as_secs_f64())
+    Ok((written, written as f64 / start.elapsed().as_secs_f64()))
+}
+
+/// What `synth` writes in a sequence folder (what `--force` may replace).
+fn is_sequence_output(name: &str) -> bool {
+    matches!(
+        name,
+        "rgb"
+            | "depth"
+            | "labels"
+            | "rgb.txt"
+            | "depth.txt"
+            | "labels.txt"
+            | "groundtruth.txt"
+            | "calibration.yaml"
+            | "associations.txt"
+    ) || name.ends_with(".gt.freiburg")
+        || crate::outputs::is_partial(name)
 }
 
 pub fn run(args: &SynthArgs) -> Result<()> {
@@ -203,13 +235,14 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         LayoutArg::Icl => Layout::Icl,
     };
     if let Some(path) = &args.preview {
-        if path.exists() {
-            bail!(
-                "{} exists; choose another --preview file (nothing was overwritten)",
-                path.display()
-            );
-        }
+        crate::outputs::prepare_file(path, args.force)?;
     }
+    let ours: fn(&str) -> bool = if args.rooms == 1 {
+        is_sequence_output
+    } else {
+        |name| name.starts_with("room-")
+    };
+    crate::outputs::prepare_folder(out, args.force, ours)?;
     for room in 0..args.rooms {
         let mut room_config = config.clone();
         room_config.seed = config.seed + room as u64;
@@ -246,17 +279,25 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         );
         if room == 0 {
             if let Some(path) = &args.preview {
-                crate::preview::side_by_side(&synth.render_frame(0))
-                    .save(path)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
+                cnnslam_dataset::save(&crate::preview::side_by_side(&synth.render_frame(0)), path)?;
             }
         }
-        let fps = write_sequence(&synth, &dir, layout, false)?;
+        let (written, fps) = write_sequence(&synth, &dir, layout, false)?;
         eprintln!(
-            "wrote {} frames to {} ({fps:.1} frames/s including PNG encoding)",
-            c.frames,
+            "wrote {written} frames to {} ({fps:.1} frames/s including PNG encoding)",
             dir.display()
         );
+        if written < c.frames {
+            return Err(cnnslam_interrupt::Interrupted {
+                kept: format!(
+                    "{} has frames 0–{} of {}, a complete sequence of its own",
+                    dir.display(),
+                    written.saturating_sub(1),
+                    c.frames
+                ),
+            }
+            .into());
+        }
     }
     Ok(())
 }

@@ -2,12 +2,10 @@
 //! sink thread (`cnnslam_viz`).
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use anyhow::Result;
 use clap::Args;
-use cnnslam_core::Frame;
-use cnnslam_dataset::{Sequence, SequenceInfo};
+use cnnslam_dataset::SequenceInfo;
 use cnnslam_viz::{
     Backend, MapPoints, McapLog, PointOptions, RerunLog, RerunTarget, RunStart, SinkThread,
     Visualiser,
@@ -64,31 +62,6 @@ pub fn start(
     Ok(Some(Visualiser::start(backends, &run, wait)?))
 }
 
-/// A sequence that stops after `left` frames and shows each frame's image as it is read.
-pub struct Feed {
-    pub inner: Box<dyn Sequence>,
-    pub left: usize,
-    pub tap: Option<Visualiser>,
-}
-
-impl Sequence for Feed {
-    fn info(&self) -> &SequenceInfo {
-        self.inner.info()
-    }
-
-    fn next_frame(&mut self) -> Option<cnnslam_dataset::Result<Frame>> {
-        if self.left == 0 {
-            return None;
-        }
-        self.left -= 1;
-        let frame = self.inner.next_frame();
-        if let (Some(tap), Some(Ok(f))) = (&self.tap, &frame) {
-            tap.image(f.index, f.timestamp, Arc::new(f.rgb.clone()));
-        }
-        frame
-    }
-}
-
 /// The run's map as the viewers draw it: the image colours, and the classes when labelled.
 pub fn map_points(points: &[cnnslam_map::MapPoint]) -> MapPoints {
     let labelled = points.iter().any(|p| p.label != cnnslam_core::LABEL_NONE);
@@ -97,6 +70,18 @@ pub fn map_points(points: &[cnnslam_map::MapPoint]) -> MapPoints {
         colors: points.iter().map(|p| p.colour).collect(),
         classes: labelled.then(|| points.iter().map(|p| p.label).collect()),
     }
+}
+
+/// The files the flags ask to write.
+pub fn files(args: &VizArgs) -> Vec<&std::path::Path> {
+    args.rerun
+        .iter()
+        .filter_map(|t| match t {
+            RerunTarget::Save(p) => Some(p.as_path()),
+            RerunTarget::Connect(_) | RerunTarget::Spawn => None,
+        })
+        .chain(args.mcap.as_deref())
+        .collect()
 }
 
 /// The recordings written, for the run's last lines.

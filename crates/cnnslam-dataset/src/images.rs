@@ -99,8 +99,15 @@ where
     P: image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,
 {
-    image.save(path).map_err(|e| DatasetError::Image {
+    let image_error = |message: String| DatasetError::Image {
         path: path.to_owned(),
-        message: format!("cannot write: {e}"),
-    })
+        message,
+    };
+    let format = image::ImageFormat::from_path(path)
+        .map_err(|e| image_error(format!("cannot write: {e}")))?;
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    image
+        .write_to(&mut bytes, format)
+        .map_err(|e| image_error(format!("cannot write: {e}")))?;
+    crate::files::write_atomic(path, bytes.get_ref())
 }

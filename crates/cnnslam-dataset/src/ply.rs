@@ -2,7 +2,7 @@
 //! Blender open): `x y z` (float), `red green blue` (uchar) and, for a labelled map, `label`
 //! (uchar, class id 0–3, 255 none) and `confidence` (float).
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 use crate::error::{DatasetError, Result};
@@ -68,11 +68,7 @@ pub fn write_ply(path: &Path, cloud: &PlyCloud, comments: &[String]) -> Result<(
             bytes.extend_from_slice(&labels[i].1.to_le_bytes());
         }
     }
-    let partial = path.with_extension("ply.partial");
-    std::fs::File::create(&partial)
-        .and_then(|mut f| f.write_all(&bytes))
-        .and_then(|()| std::fs::rename(&partial, path))
-        .map_err(|e| DatasetError::io(path, e))
+    crate::files::write_atomic(path, &bytes)
 }
 
 /// Reads a PLY file written by [`write_ply`] (binary little-endian with exactly those

@@ -23,6 +23,9 @@ pub struct OpenOptions {
     pub max_dt: f64,
     /// Frame rate assumed for image folders whose file names are not timestamps.
     pub folder_fps: f64,
+    /// Image files that the index names and that do not exist are errors of their frames
+    /// (when they are read) instead of the whole sequence's (when it is opened).
+    pub allow_missing: bool,
 }
 
 impl Default for OpenOptions {
@@ -32,6 +35,7 @@ impl Default for OpenOptions {
             calibration: None,
             max_dt: 0.02,
             folder_fps: 30.0,
+            allow_missing: false,
         }
     }
 }
@@ -105,13 +109,18 @@ fn info(format: Format, root: &Path, calibration: Calibration, source: String) -
     }
 }
 
-/// Resolves list entries to paths, checking that each file exists.
-fn entry_paths(root: &Path, list: &Path, entries: &[ListEntry]) -> Result<Vec<PathBuf>> {
+/// Resolves list entries to paths, checking that each file exists unless `allow_missing`.
+fn entry_paths(
+    root: &Path,
+    list: &Path,
+    entries: &[ListEntry],
+    allow_missing: bool,
+) -> Result<Vec<PathBuf>> {
     entries
         .iter()
         .map(|e| {
             let p = root.join(&e.path);
-            if p.is_file() {
+            if allow_missing || p.is_file() {
                 Ok(p)
             } else {
                 Err(DatasetError::line(
@@ -169,7 +178,7 @@ fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         .unwrap_or_else(|| (UNKNOWN_TUM_CAMERA.into(), TUM_DEFAULT));
     let (raw, source) = resolve_calibration(root, options, Some(fallback))?;
     let rgb = read_list(&rgb_list)?;
-    let rgb_paths = entry_paths(root, &rgb_list, &rgb)?;
+    let rgb_paths = entry_paths(root, &rgb_list, &rgb, options.allow_missing)?;
     let stamps: Vec<f64> = rgb.iter().map(|e| e.timestamp).collect();
 
     let optional_list = |name: &str| -> Result<Option<(Vec<f64>, Vec<PathBuf>)>> {
@@ -178,7 +187,7 @@ fn open_tum(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
             return Ok(None);
         }
         let entries = read_list(&list)?;
-        let paths = entry_paths(root, &list, &entries)?;
+        let paths = entry_paths(root, &list, &entries, options.allow_missing)?;
         let matched = associated_or_nearest(
             &stamps,
             &entries.iter().map(|e| e.timestamp).collect::<Vec<_>>(),
@@ -292,7 +301,7 @@ fn open_icl(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         previous = Some(t);
         for (at, out) in [(rgb_at, &mut rgb), (depth_at, &mut depth)] {
             let p = root.join(tokens[at]);
-            if !p.is_file() {
+            if !options.allow_missing && !p.is_file() {
                 return Err(DatasetError::line(
                     &list,
                     n,

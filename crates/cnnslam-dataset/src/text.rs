@@ -2,7 +2,6 @@
 //! trajectories, with `#` comments.
 
 use std::fs;
-use std::io::Write;
 use std::path::Path;
 
 use cnnslam_core::Pose;
@@ -196,9 +195,7 @@ pub fn write_trajectory(path: &Path, poses: &[(f64, Pose)], header: &str) -> Res
         out.push_str(&trajectory_line(*t, p));
         out.push('\n');
     }
-    let mut file = fs::File::create(path).map_err(|e| DatasetError::io(path, e))?;
-    file.write_all(out.as_bytes())
-        .map_err(|e| DatasetError::io(path, e))
+    crate::files::write_atomic(path, out.as_bytes())
 }
 
 #[cfg(test)]

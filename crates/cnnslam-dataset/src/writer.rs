@@ -44,7 +44,7 @@ fn create_dir(p: &Path) -> Result<()> {
 }
 
 fn write_text(p: &Path, text: &str) -> Result<()> {
-    fs::write(p, text).map_err(|e| DatasetError::io(p, e))
+    crate::files::write_atomic(p, text.as_bytes())
 }
 
 impl SequenceWriter {

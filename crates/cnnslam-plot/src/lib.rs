@@ -1,7 +1,7 @@
 //! What cnnslam's PNG plots share (the ATE plots of `cnnslam eval`, the loss curves of
 //! `cnnslam-train`): an embedded font, the chart type, and the legend drawn before saving.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context, Result};
 use plotters::prelude::*;
@@ -35,12 +35,22 @@ pub fn legend(chart: &mut Chart<'_>) -> Result<()> {
     Ok(())
 }
 
-/// Writes the picture of `root` to `path`.
+/// The file a plot of `path` is drawn into: a temporary name that [`save`] renames to `path`
+/// when the picture is complete (as every file cnnslam writes; the extension stays, since the
+/// encoder goes by it).
+#[must_use]
+pub fn drawing_file(path: &Path) -> PathBuf {
+    cnnslam_dataset::partial_name_keeping_extension(path)
+}
+
+/// Writes the picture of `root`, drawn into [`drawing_file`]`(path)`, to `path`.
 pub fn save(
     root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
     path: &Path,
 ) -> Result<()> {
     root.present()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::rename(drawing_file(path), path)
         .with_context(|| format!("cannot write {}", path.display()))
 }
 

@@ -212,3 +212,21 @@ fn clear_errors_for_missing_and_mismatched_files() {
     let e = error(&d.join("nope"), "1");
     assert!(e.contains("nope") && e.contains("cannot read"), "{e}");
 }
+
+/// NaN, infinite, zero and negative depths are pixels without a prediction (ROS's REP 118
+/// marks missing readings with NaN), not errors and not depths.
+#[test]
+fn non_finite_and_non_positive_depths_are_pixels_without_a_prediction() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path();
+    let mut metres: Vec<f32> = (0..H * W).map(|i| truth(i % W, i / W)).collect();
+    metres[3] = f32::NAN;
+    metres[4] = f32::INFINITY;
+    metres[5] = 0.0;
+    metres[6] = -2.0;
+    write_npy(&d.join("7.npy"), &[H as u64, W as u64], &metres);
+    let p = FilePredictor::open(d).expect("open");
+    let depth = p.predict(&frame("7", 7.0), &k()).expect("npy").depth;
+    assert_eq!(depth[3..=6], [0.0; 4], "{:?}", &depth[..8]);
+    assert!((depth[7] - truth(7, 0)).abs() < 1e-6);
+}

@@ -14,7 +14,7 @@ use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::events::{Event, FrameResult, KeyframeDepthRecord, KeyframeRecord};
 use crate::graph::{GraphChannels, GraphSummary};
-use crate::mapping::MappingChannels;
+use crate::mapping::{MappingChannels, MappingTimes};
 use crate::tracking::{self, TrackingChannels, TrackingCounts};
 
 /// How [`run`] schedules its threads and what it reports beyond the results.
@@ -73,7 +73,7 @@ pub struct Timings {
 }
 
 /// Everything a run produced.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct RunOutput {
     pub frames: Vec<FrameResult>,
     pub keyframes: Vec<KeyframeRecord>,
@@ -82,6 +82,10 @@ pub struct RunOutput {
     /// The pose graph at the end (none with it off).
     pub graph: Option<GraphSummary>,
     pub timings: Timings,
+    /// Why the run ended before the sequence did (a frame that could not be read, a keyframe
+    /// the depth source could not predict, a thread that failed); everything above is what
+    /// was done until then.
+    pub stopped_by: Option<SystemError>,
 }
 
 fn spawn<T: Send + 'static>(
@@ -97,7 +101,11 @@ fn spawn<T: Send + 'static>(
 /// Runs the system over `sequence`, keyframe depth from `predictor`, scheduled by
 /// `options.mode` ([`Mode::Deterministic`]: the tracker waits for each keyframe it asks for and
 /// for each refinement). `on_event` sees every frame and keyframe as it is reported (progress display,
-/// writing keyframe depth maps).
+/// writing keyframe depth maps). A run that fails part-way returns what it did until then,
+/// with the cause in [`RunOutput::stopped_by`].
+///
+/// # Errors
+/// When a thread cannot be started.
 #[allow(clippy::too_many_lines)]
 pub fn run(
     mut sequence: Box<dyn Sequence>,
@@ -206,21 +214,31 @@ pub fn run(
             | Event::Graph(_) => {}
         }
     }
+    // A thread that stopped with an error (or panicked) ends the run early; what was reported
+    // up to then is kept. The mapping error is the cause when both fail (the tracker only saw
+    // its message), and a panic outranks the errors it caused downstream.
     let tracked = tracker
         .join()
-        .map_err(|_| SystemError::Thread("tracking"))?;
-    let mapped = mapper.join().map_err(|_| SystemError::Thread("mapping"))?;
-    let graph = grapher
-        .map(|g| g.join().map_err(|_| SystemError::Thread("graph")))
-        .transpose()?;
-    predicting
-        .join()
-        .map_err(|_| SystemError::Thread("predictor"))?;
-    reader.join().map_err(|_| SystemError::Thread("reader"))?;
-    // The mapping error is the cause when both fail (the tracker only saw its message).
-    let times = mapped?;
-    let tracking = tracked?;
-    let graph = graph.transpose()?;
+        .unwrap_or(Err(SystemError::Thread("tracking")));
+    let mapped = mapper.join().unwrap_or(Err(SystemError::Thread("mapping")));
+    let graph = grapher.map(|g| g.join().unwrap_or(Err(SystemError::Thread("graph"))));
+    let mut errors = Vec::new();
+    if predicting.join().is_err() {
+        errors.push(SystemError::Thread("predictor"));
+    }
+    if reader.join().is_err() {
+        errors.push(SystemError::Thread("reader"));
+    }
+    let times = mapped.unwrap_or_else(|e| {
+        errors.push(e);
+        MappingTimes::default()
+    });
+    let tracking = tracked.unwrap_or_else(|e| {
+        errors.push(e);
+        TrackingCounts::default()
+    });
+    let graph = graph.and_then(|g| g.map_err(|e| errors.push(e)).ok());
+    let stopped_by = errors.into_iter().next();
     if let Some(g) = &graph {
         place_finally(&mut frames, &mut keyframes, &g.poses);
     }
@@ -255,6 +273,7 @@ pub fn run(
         tracking,
         graph,
         timings,
+        stopped_by,
     })
 }
 

@@ -72,14 +72,18 @@ impl Sequence for Rendered {
 
 /// A lock-step run of `seq` with ground-truth depth.
 fn lock_step(seq: Rendered, config: &SlamConfig) -> cnnslam_system::RunOutput {
-    run(
+    let out = run(
         Box::new(seq),
         depth(),
         config,
         RunOptions::new(Mode::Deterministic),
         |_| {},
     )
-    .expect("run")
+    .expect("run");
+    if let Some(e) = &out.stopped_by {
+        panic!("the run stopped early: {e}");
+    }
+    out
 }
 
 /// `seq` made to deliver `frames`, numbered and stamped afresh at 30 frames/s (a sequence
@@ -136,6 +140,66 @@ fn a_keyframe_pending_at_the_end_does_not_fail_the_run() {
             assert_eq!(k.id, i);
             assert_eq!(k.parent, i.checked_sub(1));
         }
+    }
+}
+
+/// Ground truth for the first `good` keyframes, then a file it cannot read.
+struct FailsAfter {
+    good: usize,
+    calls: std::sync::atomic::AtomicUsize,
+}
+
+impl cnnslam_predict::DepthPredictor for FailsAfter {
+    fn name(&self) -> &str {
+        "fails-after"
+    }
+
+    fn predict(
+        &self,
+        frame: &Frame,
+        k: &cnnslam_core::Intrinsics,
+    ) -> Result<cnnslam_predict::Prediction, cnnslam_predict::PredictError> {
+        if self.calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst) < self.good {
+            return depth().predict(frame, k);
+        }
+        Err(cnnslam_predict::PredictError::File {
+            path: format!("{}.npy", frame.index).into(),
+            message: "a NaN at pixel (3, 4)".into(),
+        })
+    }
+
+    fn needs_depth(&self) -> bool {
+        true
+    }
+}
+
+/// A keyframe that cannot be predicted ends the run with the cause, and what was done before
+/// it is kept: the frames tracked, the keyframes made.
+#[test]
+fn a_failed_prediction_keeps_the_frames_before_it() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.exact_depth_threshold = 0.02;
+    let out = run(
+        Box::new(rendered(30)),
+        Box::new(FailsAfter {
+            good: 2,
+            calls: 0.into(),
+        }),
+        &config,
+        RunOptions::new(Mode::Deterministic),
+        |_| {},
+    )
+    .expect("the threads started");
+    let cause = out.stopped_by.as_ref().expect("stopped early").to_string();
+    assert!(cause.contains("a NaN at pixel (3, 4)"), "{cause}");
+    assert_eq!(out.keyframes.len(), 2, "the keyframes before the failure");
+    assert!(
+        (2..30).contains(&out.frames.len()),
+        "{} frames kept",
+        out.frames.len()
+    );
+    for (i, f) in out.frames.iter().enumerate() {
+        assert_eq!(f.index, i, "every frame up to the failure");
     }
 }
 

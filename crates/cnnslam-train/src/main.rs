@@ -116,7 +116,16 @@ enum Task {
 }
 
 fn main() {
-    if let Err(e) = run(&Args::parse()) {
+    let args = Args::parse();
+    // An interrupt stops training at the next batch; the finished epochs are on disk.
+    if let Err(e) = cnnslam_interrupt::install(cnnslam_interrupt::Stop::Graceful) {
+        eprintln!("warning: {e}");
+    }
+    if let Err(e) = run(&args) {
+        if e.downcast_ref::<cnnslam_interrupt::Interrupted>().is_some() {
+            eprintln!("{e:#}");
+            std::process::exit(i32::from(cnnslam_interrupt::EXIT_CODE));
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
@@ -303,6 +312,18 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         );
         bar.set_prefix(epoch.to_string());
         for chunk in order.chunks(args.batch) {
+            if cnnslam_interrupt::requested() {
+                bar.abandon();
+                return Err(cnnslam_interrupt::Interrupted {
+                    kept: format!(
+                        "{} has epochs 1–{} (epoch {epoch} was cut short); `cnnslam-train --continue {}` goes on from there",
+                        out.display(),
+                        epoch - 1,
+                        out.display()
+                    ),
+                }
+                .into());
+            }
             let members: Vec<&View> = chunk.iter().map(|&i| &views[i]).collect();
             let b = batch(&members, &aug, &mut rng, &device);
             let l = trainer.step(&b, lr);

@@ -99,7 +99,8 @@ pub fn loss_curves(
     path: &Path,
 ) -> Result<()> {
     register_font()?;
-    let root = BitMapBackend::new(path, (900, 720)).into_drawing_area();
+    let drawing = cnnslam_plot::drawing_file(path);
+    let root = BitMapBackend::new(&drawing, (900, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(360);
     #[allow(clippy::cast_precision_loss)]

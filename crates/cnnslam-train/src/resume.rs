@@ -38,13 +38,29 @@ pub fn state_path(run: &Path, epoch: usize) -> PathBuf {
     run.join(format!("state-epoch-{epoch:03}.json"))
 }
 
-/// Writes the weights, the optimiser and `state` of the epoch just finished.
+/// Writes the weights, the optimiser and `state` of the epoch just finished, each under a
+/// temporary name first: a run killed while saving leaves no half file under a final name
+/// (and nothing that a `--continue` would refuse to overwrite).
 pub fn save_epoch(run: &Path, trainer: &Trainer, state: &EpochState) -> Result<(), String> {
-    checkpoint::save(&trainer.model, &model_path(run, state.epoch))?;
-    trainer.save_optimizer(&optimizer_path(run, state.epoch))?;
+    save_whole(&model_path(run, state.epoch), |p| {
+        checkpoint::save(&trainer.model, p)
+    })?;
+    save_whole(&optimizer_path(run, state.epoch), |p| {
+        trainer.save_optimizer(p)
+    })?;
     let path = state_path(run, state.epoch);
     let json = serde_json::to_string(state).map_err(|e| format!("{}: {e}", path.display()))?;
-    fs::write(&path, json).map_err(|e| format!("{}: {e}", path.display()))
+    // Written last and whole: an epoch counts as saved only when its state file exists.
+    cnnslam_dataset::write_atomic(&path, json.as_bytes()).map_err(|e| e.to_string())
+}
+
+/// Calls `save` on a temporary name beside `path` that keeps its extension (burn's stores
+/// add theirs to a name without it), then renames it to `path`.
+fn save_whole(path: &Path, save: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), String> {
+    let partial = cnnslam_dataset::partial_name_keeping_extension(path);
+    let _ = fs::remove_file(&partial);
+    save(&partial)?;
+    fs::rename(&partial, path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The last epoch of `run` with all three files (a later one may have been cut short).

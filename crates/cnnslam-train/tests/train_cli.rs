@@ -204,3 +204,46 @@ fn a_continued_run_is_the_run_that_did_not_stop() {
     let (ok, err) = run(&["--continue".to_owned(), s(&empty)]);
     assert!(!ok && err.contains("args.json"), "{err}");
 }
+
+/// Ctrl-C stops training at the next batch with exit status 130, the finished epochs on disk
+/// whole, and `--continue` goes on from the last of them.
+#[test]
+fn an_interrupt_keeps_the_finished_epochs() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let data = tmp.path().join("data");
+    render("living0", 4, &data.join("room-000"));
+    let out = tmp.path().join("run");
+    let s = |p: &Path| p.to_str().expect("utf-8").to_owned();
+    let child = Command::new(env!("CARGO_BIN_EXE_cnnslam-train"))
+        .args(["--data", &s(&data), "--out", &s(&out), "--epochs", "500"])
+        .args(["--batch", "2", "--base-channels", "8"])
+        .args(["--crop-width", "64", "--crop-height", "32"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs cnnslam-train");
+    let started = std::time::Instant::now();
+    while !out.join("state-epoch-001.json").exists() {
+        assert!(started.elapsed().as_secs() < 300, "no epoch finished");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let o = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("--continue"), "{err}");
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .expect("ls")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!names.iter().any(|n| n.contains(".partial-")), "{names:?}");
+    let last = (1..500)
+        .take_while(|e| out.join(format!("state-epoch-{e:03}.json")).exists())
+        .last()
+        .expect("an epoch");
+    let (ok, err) = train(&["--continue", &s(&out), "--epochs", &(last + 1).to_string()]);
+    assert!(ok && err.contains(&format!("after epoch {last}")), "{err}");
+}

@@ -56,16 +56,17 @@ pub struct McapLog {
 }
 
 impl McapLog {
-    /// Creates `path` (never overwriting a file that exists).
+    /// Creates `path` (never overwriting a file that exists), written under a temporary name
+    /// until [`Backend::finish`].
     pub fn create(path: &Path, points: PointOptions) -> Result<Self, VizError> {
-        let file = File::create_new(path).map_err(|e| VizError::File {
-            path: path.display().to_string(),
-            message: if e.kind() == std::io::ErrorKind::AlreadyExists {
-                "exists already; choose a new file (nothing was overwritten)".into()
-            } else {
-                e.to_string()
-            },
-        })?;
+        if path.exists() {
+            return Err(VizError::File {
+                path: path.display().to_string(),
+                message: "exists already; choose a new file (nothing was overwritten)".into(),
+            });
+        }
+        let file = File::create_new(cnnslam_dataset::partial_name(path))
+            .map_err(|e| file_error(path, &e))?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Lz4))
             .profile("")
@@ -209,6 +210,10 @@ impl Backend for McapLog {
     fn finish(&mut self) -> Result<(), VizError> {
         if let Some(mut writer) = self.writer.take() {
             writer.finish().map_err(|e| file_error(&self.path, &e))?;
+            // The buffered file is flushed and closed with the writer.
+            drop(writer);
+            std::fs::rename(cnnslam_dataset::partial_name(&self.path), &self.path)
+                .map_err(|e| file_error(&self.path, &e))?;
         }
         Ok(())
     }

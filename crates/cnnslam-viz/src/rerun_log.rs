@@ -100,8 +100,9 @@ pub struct RerunLog {
     loops: Vec<(usize, usize)>,
     /// The keyframe whose image and classes `world/keyframe` shows.
     shown_keyframe: Option<usize>,
-    /// Whether a target is an `.rrd` file (then a failed flush is an error, not a warning).
-    saving: bool,
+    /// The `.rrd` files (then a failed flush is an error, not a warning), written under
+    /// temporary names until `finish`.
+    saves: Vec<std::path::PathBuf>,
     points: PointOptions,
 }
 
@@ -127,7 +128,13 @@ impl RerunLog {
             keyframe_poses: BTreeMap::new(),
             loops: Vec::new(),
             shown_keyframe: None,
-            saving: targets.iter().any(|t| matches!(t, RerunTarget::Save(_))),
+            saves: targets
+                .iter()
+                .filter_map(|t| match t {
+                    RerunTarget::Save(path) => Some(path.clone()),
+                    RerunTarget::Connect(_) | RerunTarget::Spawn => None,
+                })
+                .collect(),
             points,
         })
     }
@@ -438,12 +445,21 @@ impl Backend for RerunLog {
             }
         }
         let flushed = self.rec.flush_with_timeout(FLUSH_TIMEOUT);
-        // Closing the stream writes the recording's footer (file sinks finish on shutdown).
+        // Closing the stream writes the recording's footer (file sinks finish on shutdown);
+        // then the complete files get their names.
         self.rec.disconnect();
+        for path in &self.saves {
+            std::fs::rename(cnnslam_dataset::partial_name(path), path).map_err(|e| {
+                VizError::File {
+                    path: path.display().to_string(),
+                    message: e.to_string(),
+                }
+            })?;
+        }
         match flushed {
             Ok(()) => Ok(()),
             // An absent or unreachable viewer loses the live view only, not the run.
-            Err(e) if !self.saving => {
+            Err(e) if self.saves.is_empty() => {
                 eprintln!("warning: Rerun: {e}; the live stream is incomplete");
                 Ok(())
             }
@@ -467,7 +483,10 @@ fn open_sink(target: &RerunTarget) -> Result<Box<dyn LogSink>, VizError> {
         Ok(Box::new(re_sdk::sink::GrpcSink::new(uri)))
     };
     match target {
-        RerunTarget::Connect(url) => grpc(url),
+        RerunTarget::Connect(url) => {
+            warn_if_nobody_listens(url);
+            grpc(url)
+        }
         RerunTarget::Spawn => {
             let spawned = re_sdk::spawn(&re_sdk::SpawnOptions::default())
                 .map_err(|e| VizError::rerun("spawn", e))?;
@@ -480,12 +499,37 @@ fn open_sink(target: &RerunTarget) -> Result<Box<dyn LogSink>, VizError> {
                     message: "exists already; choose a new file (nothing was overwritten)".into(),
                 });
             }
-            let sink = re_sdk::sink::FileSink::new(path).map_err(|e| VizError::File {
+            // Written under a temporary name, renamed by `finish` when complete.
+            let partial = cnnslam_dataset::partial_name(path);
+            let sink = re_sdk::sink::FileSink::new(&partial).map_err(|e| VizError::File {
                 path: path.display().to_string(),
                 message: e.to_string(),
             })?;
             Ok(Box::new(sink))
         }
+    }
+}
+
+/// Says at once when nothing accepts connections at a viewer's address: the stream would
+/// only give up at the end of the run. The run goes on either way (a viewer started later is
+/// still connected to).
+fn warn_if_nobody_listens(url: &str) {
+    let Some(address) = url
+        .split_once("://")
+        .and_then(|(_, rest)| rest.split('/').next())
+    else {
+        return;
+    };
+    let reachable = std::net::ToSocketAddrs::to_socket_addrs(address).is_ok_and(|mut addrs| {
+        addrs.any(|a| {
+            std::net::TcpStream::connect_timeout(&a, std::time::Duration::from_secs(1)).is_ok()
+        })
+    });
+    if !reachable {
+        eprintln!(
+            "warning: Rerun: nothing listens at {url}; the run goes on, streaming if a viewer \
+             starts there (start `rerun` first, or use --rerun spawn)"
+        );
     }
 }
 
