@@ -3,10 +3,12 @@
 //! (plumb_bob) and ground-truth `geometry_msgs/msg/PoseStamped`, CDR-decoded into small serde
 //! structs. The bag is streamed, never loaded whole.
 
+mod contained;
 mod decode;
 mod error;
 mod messages;
 mod reader;
+mod record_check;
 mod sequence;
 mod summary;
 

@@ -7,7 +7,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use crate::error::{BagError, BagProblem};
 
@@ -42,38 +42,76 @@ pub struct BagReader {
     counts: HashMap<u16, usize>,
     /// Messages read so far (for errors).
     read: usize,
+    /// Bytes of the file not read yet.
+    left: u64,
+    /// The `mcap` crate's reader panicked on a malformed record: nothing more is read.
+    broken: bool,
 }
 
 impl BagReader {
     pub fn open(path: &Path) -> Result<Self, BagError> {
         let file = File::open(path).map_err(|e| BagError::file(path, &e))?;
+        let left = file.metadata().map_err(|e| BagError::file(path, &e))?.len();
         Ok(Self {
             path: path.to_owned(),
             file,
-            reader: LinearReader::new(),
+            reader: LinearReader::new_with_options(
+                LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT),
+            ),
             schemas: HashMap::new(),
             channels: HashMap::new(),
             counts: HashMap::new(),
             read: 0,
+            left,
+            broken: false,
         })
     }
 
     /// The next message, `None` at the end of the file.
     pub fn next_message(&mut self) -> Option<Result<BagMessage, BagError>> {
         loop {
-            let event = match self.reader.next_event()? {
-                Ok(e) => e,
-                Err(e) => return Some(Err(self.corrupt(&e))),
+            if self.broken {
+                return None;
+            }
+            // mcap 0.25's reader can panic on a malformed chunk (an index past a short
+            // slice): that is a corrupt file, not a crash of cnnslam.
+            let reader = &mut self.reader;
+            let event = match crate::contained::contained(move || {
+                // Moved in, so that the event may borrow from the reader past the closure.
+                let reader = reader;
+                reader.next_event()
+            }) {
+                Some(None) => return None,
+                Some(Some(Ok(e))) => e,
+                Some(Some(Err(e))) => return Some(Err(self.corrupt(&e))),
+                None => {
+                    self.broken = true;
+                    return Some(Err(
+                        self.corrupt(&"a malformed record the MCAP reader cannot parse")
+                    ));
+                }
             };
             match event {
                 LinearReadEvent::ReadRequest(need) => {
-                    let buffer = self.reader.insert(need);
+                    // The reader asks for what a record's length field says; never more than
+                    // the file holds (a corrupt length of 2^60 must not be allocated: the
+                    // short read then ends the file as truncated).
+                    let buffer = self.reader.insert(need.min(clamp(self.left)));
                     match self.file.read(buffer) {
-                        Ok(n) => self.reader.notify_read(n),
+                        Ok(n) => {
+                            self.left = self.left.saturating_sub(n as u64);
+                            self.reader.notify_read(n);
+                        }
                         Err(e) => return Some(Err(BagError::file(&self.path, &e))),
                     }
                 }
                 LinearReadEvent::Record { opcode, data } => {
+                    if !crate::record_check::wanted(opcode) {
+                        continue;
+                    }
+                    if let Err(e) = crate::record_check::check(opcode, data) {
+                        return Some(Err(self.corrupt(&e)));
+                    }
                     let record = match mcap::parse_record(opcode, data) {
                         Ok(r) => r,
                         Err(e) => {
@@ -193,4 +231,14 @@ pub fn scan(path: &Path, mut visit: impl FnMut(&BagMessage)) -> Result<Vec<Topic
         }
     }
     Ok(topics)
+}
+
+/// The largest record, or chunk once decompressed, that a bag may hold (1 GiB): what a
+/// corrupt length field can make the `mcap` crate reserve. Real ones are far smaller (a 4K
+/// float depth image is 32 MiB; rosbag2 writes chunks of a few MiB).
+pub(crate) const RECORD_LIMIT: usize = 1 << 30;
+
+/// `bytes` as a buffer length (a file larger than memory can address is read in parts).
+pub(crate) fn clamp(bytes: u64) -> usize {
+    usize::try_from(bytes).unwrap_or(usize::MAX)
 }

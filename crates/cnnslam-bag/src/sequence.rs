@@ -337,7 +337,17 @@ impl BagSequence {
                     self.bad_image = true;
                     self.next = self.next.max(index + 1);
                 })?;
-                let f = &self.frames[index];
+                // A message the first pass did not index (its stamp could not be read) has
+                // no frame: a bad image, like one that does not decode.
+                let Some(f) = self.frames.get(index) else {
+                    self.bad_image = true;
+                    self.next = self.next.max(index + 1);
+                    return Err(message_error(
+                        &self.path,
+                        &m,
+                        "not indexed when the bag was opened (no readable stamp)",
+                    ));
+                };
                 let frame = Frame {
                     index,
                     timestamp: f.timestamp,

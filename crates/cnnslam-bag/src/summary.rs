@@ -19,16 +19,32 @@ use crate::reader::TopicInfo;
 pub fn topics_from_summary(path: &Path) -> Option<Vec<TopicInfo>> {
     let mut file = File::open(path).ok()?;
     let size = file.metadata().ok()?.len();
-    let mut reader =
-        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
-    while let Some(event) = reader.next_event() {
+    // A summary whose length fields do not fit is not used: the file is read whole instead.
+    if !crate::record_check::summary_is_sound(&mut file, size) {
+        return None;
+    }
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(size)
+            .with_record_length_limit(crate::reader::RECORD_LIMIT),
+    );
+    let mut at = 0u64;
+    loop {
+        // The `mcap` crate's reader may panic on malformed input: then there is no summary
+        // to use (the file is read whole instead, which reports what is wrong).
+        let Some(event) = crate::contained::contained(|| reader.next_event())? else {
+            break;
+        };
         match event.ok()? {
             SummaryReadEvent::ReadRequest(n) => {
-                let read = file.read(reader.insert(n)).ok()?;
+                // Never more than the file holds past here, whatever a length field says.
+                let left = crate::reader::clamp(size.saturating_sub(at));
+                let read = file.read(reader.insert(n.min(left))).ok()?;
+                at += read as u64;
                 reader.notify_read(read);
             }
             SummaryReadEvent::SeekRequest(to) => {
-                let at = file.seek(to).ok()?;
+                at = file.seek(to).ok()?;
                 reader.notify_seeked(at);
             }
         }
@@ -84,8 +100,9 @@ fn read_message_index(
     let mut head = [0u8; 9];
     file.read_exact(&mut head).ok()?;
     let length = u64::from_le_bytes(head[1..9].try_into().ok()?);
-    // A message index holds 16 bytes an entry; refuse a length the file cannot hold.
-    if length > file_size {
+    // A message index holds 16 bytes an entry; refuse a length the file cannot hold, and
+    // any other record the offset may point at (a corrupt index).
+    if length > file_size || head[0] != mcap::records::op::MESSAGE_INDEX {
         return None;
     }
     let mut body = vec![0u8; usize::try_from(length).ok()?];
