@@ -7,8 +7,9 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 
 /// Makes `out` an empty folder for a command whose outputs `ours` recognises by name.
-/// Without `force` a folder with anything in it is refused; with it, the earlier outputs are
-/// removed first, and a folder holding anything else is refused, naming it.
+/// Without `force` a folder with anything in it is refused; with it, the earlier outputs (and
+/// the temporary files of interrupted writes) are removed first, and a folder holding
+/// anything else is refused, naming it.
 pub fn prepare_folder(out: &Path, force: bool, ours: fn(&str) -> bool) -> Result<()> {
     if out.exists() && !out.is_dir() {
         bail!("{}: exists and is not a folder", out.display());
@@ -17,7 +18,8 @@ pub fn prepare_folder(out: &Path, force: bool, ours: fn(&str) -> bool) -> Result
         Ok(list) => list
             .collect::<std::io::Result<_>>()
             .with_context(|| format!("cannot read {}", out.display()))?,
-        Err(_) => Vec::new(),
+        Err(_) if !out.exists() => Vec::new(),
+        Err(e) => bail!("cannot read {}: {e}", out.display()),
     };
     if !entries.is_empty() && !force {
         bail!(
@@ -26,10 +28,10 @@ pub fn prepare_folder(out: &Path, force: bool, ours: fn(&str) -> bool) -> Result
             out.display()
         );
     }
-    if let Some(other) = entries
-        .iter()
-        .find(|e| !ours(&e.file_name().to_string_lossy()))
-    {
+    if let Some(other) = entries.iter().find(|e| {
+        let name = e.file_name().to_string_lossy().into_owned();
+        !ours(&name) && !cnnslam_dataset::is_partial_name(&name)
+    }) {
         bail!(
             "{}: not replaced with --force: it holds {}, which this command does not write \
              (nothing was removed)",
@@ -63,11 +65,6 @@ pub fn prepare_file(path: &Path, force: bool) -> Result<()> {
     std::fs::remove_file(path).with_context(|| format!("cannot remove {}", path.display()))
 }
 
-/// A temporary file left by an interrupted write (`NAME.partial-PID`).
-pub fn is_partial(name: &str) -> bool {
-    name.contains(".partial-")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -82,6 +79,7 @@ mod tests {
         let out = tmp.path().join("out");
         prepare_folder(&out, false, txt).expect("created");
         std::fs::write(out.join("a.txt"), "old").expect("write");
+        std::fs::write(out.join("b.json.partial-77"), "half").expect("write");
         let e = prepare_folder(&out, false, txt).expect_err("not empty");
         assert!(e.to_string().contains("--force"), "{e}");
         prepare_folder(&out, true, txt).expect("replaced");

@@ -105,7 +105,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     }
     let predictor = crate::predictors::open(&args.depth, &args.labels, &SlamConfig::defaults()?)?;
     crate::outputs::prepare_folder(&args.out, args.force, |name| {
-        name.ends_with(".png") || name == "prediction.toml" || crate::outputs::is_partial(name)
+        name.ends_with(".png") || name == "prediction.toml"
     })?;
 
     let mut images = args.images.as_deref().map(ImageFolder::open).transpose()?;

@@ -236,7 +236,7 @@ fn is_run_output(name: &str) -> bool {
             | "timings.json"
             | "map.ply"
             | "keyframes"
-    ) || crate::outputs::is_partial(name)
+    )
 }
 
 /// The dataset folder or the bag, and its path.

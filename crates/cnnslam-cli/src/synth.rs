@@ -213,7 +213,6 @@ fn is_sequence_output(name: &str) -> bool {
             | "calibration.yaml"
             | "associations.txt"
     ) || name.ends_with(".gt.freiburg")
-        || crate::outputs::is_partial(name)
 }
 
 pub fn run(args: &SynthArgs) -> Result<()> {

@@ -17,6 +17,13 @@ pub fn partial_name(path: &Path) -> PathBuf {
     path.with_file_name(format!("{name}.partial-{}", std::process::id()))
 }
 
+/// Whether a file name is one of [`partial_name`]'s or [`partial_name_keeping_extension`]'s:
+/// a temporary file an interrupted write left behind.
+#[must_use]
+pub fn is_partial_name(name: &str) -> bool {
+    name.contains(".partial-")
+}
+
 /// A temporary name beside `path` that keeps its extension (`NAME.partial-PID.EXT`), for
 /// writers that choose the format by the extension (image encoders, burn's stores).
 #[must_use]

@@ -19,7 +19,7 @@ pub use calibration::{
 };
 pub use cnnslam_core::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use error::{DatasetError, Result};
-pub use files::{partial_name, partial_name_keeping_extension, write_atomic};
+pub use files::{is_partial_name, partial_name, partial_name_keeping_extension, write_atomic};
 pub use images::{depth_from_metres, depth_to_metres, load_depth_raw, load_labels, load_rgb, save};
 pub use ply::{read_ply, write_ply, PlyCloud};
 pub use readers::{
