@@ -5,7 +5,7 @@
 #
 #   datasets-scripts/download_icl.sh [DEST]        (default DEST: ./datasets/icl)
 #
-# Then: cnnslam info DEST/living_room_traj0_frei_png
+# Then: cnnslam info --dataset DEST/living_room_traj0_frei_png
 # The reader uses ICL's intrinsics (481.20, -480.0, 319.5, 239.5) and converts the negative-fy
 # convention (see docs/datasets.md). Never overwrites: existing folders are skipped.
 set -euo pipefail

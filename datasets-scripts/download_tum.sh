@@ -4,7 +4,7 @@
 #
 #   datasets-scripts/download_tum.sh [DEST]        (default DEST: ./datasets/tum)
 #
-# Then: cnnslam info DEST/rgbd_dataset_freiburg3_long_office_household
+# Then: cnnslam info --dataset DEST/rgbd_dataset_freiburg3_long_office_household
 # The fr1/fr2/fr3 intrinsics are chosen from the folder name; fr1 and fr2 images are undistorted
 # by the reader. Never overwrites: a sequence folder that already exists is skipped.
 set -euo pipefail

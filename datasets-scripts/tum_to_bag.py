@@ -16,7 +16,7 @@ Needs `pip install mcap-ros2-support pillow numpy`. Usage:
       [--encoding rgb8|bgr8|mono8] [--compressed jpeg|png] [--depth 16UC1|32FC1] [--poses]
       [--depth-scale 5000] [--max-frames N]
 
-The intrinsics are those of the sequence (`cnnslam info SEQUENCE_DIR` prints them).
+The intrinsics are those of the sequence (`cnnslam info --dataset SEQUENCE_DIR` prints them).
 """
 
 import argparse

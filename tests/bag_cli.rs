@@ -21,7 +21,7 @@ use common::run_python as py;
 
 /// The intrinsics `cnnslam info` reports, as the script's flags.
 fn intrinsics(seq: &Path) -> Vec<String> {
-    let (ok, out, err) = cnnslam(&["info", s(seq)]);
+    let (ok, out, err) = cnnslam(&["info", "--dataset", s(seq)]);
     assert!(ok, "{err}");
     let line = out
         .lines()
@@ -63,7 +63,8 @@ fn run_bag_topic<'a>(
         image_topic,
         "--out",
         s(out),
-        "--deterministic",
+        "--mode",
+        "lock-step",
         "--quiet",
     ];
     args.extend(extra);
@@ -85,7 +86,7 @@ fn runs_on_converted_bags_as_on_the_folder() {
     let bag = tmp.path().join("desk.mcap");
     make_bag(&python, &seq, &bag, &["--depth", "32FC1", "--poses"]);
 
-    let (ok, out, err) = cnnslam(&["info", s(&bag)]);
+    let (ok, out, err) = cnnslam(&["info", "--mcap-in", s(&bag)]);
     assert!(ok, "{err}");
     for line in [
         "/camera/color/image_raw  sensor_msgs/msg/Image  40 messages",
@@ -105,7 +106,8 @@ fn runs_on_converted_bags_as_on_the_folder() {
         s(&folder),
         "--depth",
         "gt",
-        "--deterministic",
+        "--mode",
+        "lock-step",
         "--quiet",
     ]);
     assert!(ok, "{err}");
@@ -131,7 +133,7 @@ fn runs_on_converted_bags_as_on_the_folder() {
     // `cnnslam eval` scores the bag's run against the bag as against the folder it came from.
     let eval = |truth: &[&str], name: &str| {
         let report = tmp.path().join(name);
-        let mut args = vec!["eval", "--run", s(&from_bag), "--json", s(&report)];
+        let mut args = vec!["eval", "run", "--run", s(&from_bag), "--json", s(&report)];
         args.extend(truth);
         let (ok, _, err) = cnnslam(&args);
         assert!(ok, "{err}");
@@ -193,7 +195,8 @@ fn runs_on_converted_bags_as_on_the_folder() {
             "/ground_truth/pose",
             "--out",
             s(&out),
-            "--deterministic",
+            "--mode",
+            "lock-step",
             "--quiet",
             "--depth",
             "cnn",
@@ -319,7 +322,8 @@ fn mcap_output_is_foxglove_ready() {
         s(&run),
         "--depth",
         "degraded-gt",
-        "--deterministic",
+        "--mode",
+        "lock-step",
         "--quiet",
         "--mcap",
         s(&file),

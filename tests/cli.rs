@@ -25,7 +25,7 @@ fn info_describes_a_synthetic_sequence() {
         out.to_str().expect("utf-8"),
     ]);
     assert!(ok, "{err}");
-    let (ok, stdout, err) = cnnslam(&["info", out.to_str().expect("utf-8")]);
+    let (ok, stdout, err) = cnnslam(&["info", "--dataset", out.to_str().expect("utf-8")]);
     assert!(ok, "{err}");
     for want in [
         "format       TUM RGB-D",
@@ -65,7 +65,7 @@ fn bad_input_exits_non_zero_with_file_and_line() {
         "# TUM\n1.0 rgb/1.png\nnot-a-stamp rgb/2.png\n",
     )
     .expect("w");
-    let (ok, _, err) = cnnslam(&["info", d.to_str().expect("utf-8")]);
+    let (ok, _, err) = cnnslam(&["info", "--dataset", d.to_str().expect("utf-8")]);
     assert!(!ok);
     assert!(
         err.contains("rgb.txt:3: expected a timestamp in seconds, found `not-a-stamp`"),
@@ -76,6 +76,7 @@ fn bad_input_exits_non_zero_with_file_and_line() {
     fs::write(&calib, "fx: 500\n").expect("w");
     let (ok, _, err) = cnnslam(&[
         "info",
+        "--dataset",
         d.to_str().expect("utf-8"),
         "--calib",
         calib.to_str().expect("utf-8"),
@@ -163,7 +164,8 @@ fn synth_random_views_of_several_rooms() {
     ]);
     assert!(ok, "{err}");
     for room in ["room-000", "room-001"] {
-        let (ok, stdout, err) = cnnslam(&["info", out.join(room).to_str().expect("utf-8")]);
+        let (ok, stdout, err) =
+            cnnslam(&["info", "--dataset", out.join(room).to_str().expect("utf-8")]);
         assert!(
             ok && stdout.contains("frames       3")
                 && stdout.contains("GT labels    yes (3 of 3 frames)"),

@@ -81,6 +81,7 @@ fn scores_a_run_against_its_dataset() {
     let md = tmp.path().join("report.md");
     let (ok, stdout, err) = cnnslam(&[
         "eval",
+        "run",
         "--dataset",
         s(&data),
         "--run",
@@ -122,6 +123,7 @@ fn scores_a_run_against_its_dataset() {
     // Reports are never overwritten.
     let (ok, _, err) = cnnslam(&[
         "eval",
+        "run",
         "--dataset",
         s(&data),
         "--run",
@@ -152,7 +154,7 @@ fn bad_trajectories_get_clear_errors() {
             })
             .collect::<String>(),
     );
-    let eval = |est: &Path| cnnslam(&["eval", "--gt", s(&gt), "--est", s(est)]);
+    let eval = |est: &Path| cnnslam(&["eval", "trajectory", "--gt", s(&gt), "--est", s(est)]);
 
     let (ok, _, err) = eval(&write("empty.txt", "# nothing\n"));
     assert!(!ok && err.contains("empty.txt: no poses"), "{err}");
@@ -198,7 +200,7 @@ fn bad_trajectories_get_clear_errors() {
         "{err}"
     );
     assert!(stdout.contains("ATE"), "{stdout}");
-    let (ok, _, err) = cnnslam(&["eval", "--gt", s(&gt)]);
+    let (ok, _, err) = cnnslam(&["eval", "trajectory", "--gt", s(&gt)]);
     assert!(!ok && err.contains("--est"), "{err}");
 }
 
@@ -212,6 +214,7 @@ fn plots_are_written_and_never_overwrite() {
     let plots = tmp.path().join("plots");
     let (ok, _, err) = cnnslam(&[
         "eval",
+        "trajectory",
         "--gt",
         s(&gt),
         "--est",
@@ -236,6 +239,7 @@ fn plots_are_written_and_never_overwrite() {
     }
     let (ok, _, err) = cnnslam(&[
         "eval",
+        "trajectory",
         "--gt",
         s(&gt),
         "--est",

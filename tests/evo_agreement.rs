@@ -71,7 +71,7 @@ fn ate_agrees_with_evo() {
             for association in ["evo", "tum"] {
                 let json = tmp.path().join(format!("{compared}-{association}.json"));
                 let ours = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
-                    .args(["eval", "--gt"])
+                    .args(["eval", "trajectory", "--gt"])
                     .arg(gt)
                     .arg("--est")
                     .arg(est)

@@ -18,7 +18,8 @@ fn run(data: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
         s(data),
         "--out",
         s(out),
-        "--deterministic",
+        "--mode",
+        "lock-step",
         "--quiet",
     ];
     args.extend_from_slice(extra);
@@ -132,7 +133,7 @@ fn baselines_and_the_focal_ablation() {
         .map(|(r, s)| f64::from(*r) / f64::from(*s))
         .sum::<f64>()
         / raw.len() as f64;
-    let (ok, info, err) = cnnslam(&["info", s(&data)]);
+    let (ok, info, err) = cnnslam(&["info", "--dataset", s(&data)]);
     assert!(ok, "{err}");
     let fx: f64 = info
         .split("fx ")
@@ -147,9 +148,36 @@ fn baselines_and_the_focal_ablation() {
     );
     // Stereo only, from a random start.
     let lsd = tmp.path().join("lsd");
-    let report = run(&data, &lsd, &["--depth", "degraded-gt", "--no-cnn"]);
+    let report = run(&data, &lsd, &["--no-cnn"]);
     assert_eq!(report["config"]["mapping"]["cnn"].as_bool(), Some(false));
+    assert_eq!(report["depth_source"], "none");
     assert!(!files(&lsd.join("keyframes"), "_depth.png").is_empty());
+    // No predictor ran: no prediction, no labels, and the depth is not the ground truth.
+    assert!(files(&lsd.join("keyframes"), "_pred.png").is_empty());
+    assert!(files(&lsd.join("keyframes"), "_labels.png").is_empty());
+    let scores = common::eval_json(&data, &lsd);
+    let depth_error = scores["depth"]["rel"].as_f64().expect("rel");
+    assert!(
+        depth_error > 0.01,
+        "stereo from a random start: {depth_error}"
+    );
+    assert!(scores["prediction_depth"].is_null(), "{scores}");
+    // A depth source with no predictor to use it is refused, naming what conflicts.
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&tmp.path().join("x")),
+        "--no-cnn",
+        "--depth",
+        "gt",
+    ]);
+    assert!(
+        !ok && err.contains("--no-cnn") && err.contains("--depth"),
+        "{err}"
+    );
+    assert!(!tmp.path().join("x").exists());
 }
 
 #[test]

@@ -134,7 +134,8 @@ fn run_takes_an_onnx_network_and_its_labels_or_none() {
         s(&out),
         "--depth",
         &spec,
-        "--deterministic",
+        "--mode",
+        "lock-step",
         "--quiet",
     ]);
     assert!(ok, "{err}");
@@ -159,7 +160,8 @@ fn run_takes_an_onnx_network_and_its_labels_or_none() {
         "cnn",
         "--labels",
         "none",
-        "--deterministic",
+        "--mode",
+        "lock-step",
         "--quiet",
         "--max-frames",
         "4",

@@ -61,7 +61,8 @@ fn started_run(seq: &Path, run: &Path, extra: &[&str]) -> Child {
         s(run),
         "--depth",
         "degraded-gt",
-        "--realtime",
+        "--mode",
+        "realtime",
         "--quiet",
     ];
     args.extend_from_slice(extra);
@@ -268,7 +269,7 @@ fn an_interrupted_synth_leaves_a_shorter_sequence_that_reads_back() {
     assert_eq!(data_lines(&seq.join("depth.txt")).len(), frames);
     assert_eq!(data_lines(&seq.join("groundtruth.txt")).len(), frames);
     assert_eq!(common::files(&seq.join("rgb"), ".png").len(), frames);
-    let (ok, out, err) = cnnslam(&["info", s(&seq)]);
+    let (ok, out, err) = cnnslam(&["info", "--dataset", s(&seq)]);
     assert!(ok, "{err}");
     assert!(
         out.lines()
@@ -398,4 +399,40 @@ fn force_replaces_what_the_command_wrote_and_nothing_else() {
     assert!(!ok && err.contains("--force"), "{err}");
     let (ok, _, err) = predict(true);
     assert!(ok, "{err}");
+}
+
+/// `--mode realtime` with both cores busy with another process: the run ends (no deadlock
+/// between its threads) and every frame has a pose or is counted lost. (The ATE against
+/// lock-step on the ICL-like presets: `tests/long_run.rs`.)
+#[test]
+fn realtime_under_load_ends_with_every_frame_accounted_for() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (seq, run) = (tmp.path().join("seq"), tmp.path().join("run"));
+    synth("office0", "60", &seq);
+    let _load = common::Load::start();
+    let mut child = spawn(&[
+        "run",
+        "--dataset",
+        s(&seq),
+        "--out",
+        s(&run),
+        "--mode",
+        "realtime",
+        "--quiet",
+    ]);
+    let started = Instant::now();
+    // Two seconds of camera: a run that has not ended in two minutes is stuck.
+    wait_until("the realtime run to end", || {
+        child.try_wait().expect("wait").is_some()
+    });
+    let (code, err) = finish(child);
+    assert_eq!(code, Some(0), "{err}");
+    eprintln!(
+        "60 frames under load in {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    let report = json(&run.join("run.json"));
+    assert_eq!(report["frames"].as_u64(), Some(60));
+    let lost = report["tracking"]["lost_frames"].as_u64().expect("lost");
+    assert_eq!(common::trajectory_poses(&run) as u64 + lost, 60, "{report}");
 }

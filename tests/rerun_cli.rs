@@ -51,7 +51,8 @@ fn run_args<'a>(seq: &'a Path, out: &'a Path) -> Vec<&'a str> {
         s(out),
         "--depth",
         "degraded-gt",
-        "--deterministic",
+        "--mode",
+        "lock-step",
         "--quiet",
     ]
 }

@@ -14,7 +14,16 @@ fn tracks_a_synthetic_sequence_within_a_centimetre() {
     let data = tmp.path().join("seq");
     synth("office1", "90", &data);
     let out = tmp.path().join("run");
-    let (ok, stdout, err) = cnnslam(&["run", "--dataset", s(&data), "--out", s(&out), "--quiet"]);
+    let (ok, stdout, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&out),
+        "--depth",
+        "gt",
+        "--quiet",
+    ]);
     assert!(ok, "{err}");
     let report = json(&out.join("run.json"));
     let ate = report["ate_se3_rmse_m"].as_f64().expect("ate");
@@ -51,7 +60,7 @@ fn tracks_a_synthetic_sequence_within_a_centimetre() {
     let odometry = fs::read_to_string(out.join("trajectory_odometry.txt")).expect("odometry");
     assert_eq!(odometry.lines().filter(|l| !l.starts_with('#')).count(), 90);
     // Evaluating the run folder gives the same ATE.
-    let (ok, stdout, err) = cnnslam(&["eval", "--dataset", s(&data), "--run", s(&out)]);
+    let (ok, stdout, err) = cnnslam(&["eval", "run", "--dataset", s(&data), "--run", s(&out)]);
     assert!(ok, "{err}");
     assert!(stdout.contains(&format!("rmse      {ate:.6}")), "{stdout}");
     // Without the graph: no graph in run.json, no second trajectory.
@@ -62,6 +71,8 @@ fn tracks_a_synthetic_sequence_within_a_centimetre() {
         s(&data),
         "--out",
         s(&plain),
+        "--depth",
+        "gt",
         "--quiet",
         "--no-graph",
     ]);
@@ -83,12 +94,15 @@ fn deterministic_runs_are_byte_identical() {
         tmp.path().join("c"),
     );
     for (out, mode) in [
-        (&a, Some("--deterministic")),
+        (&a, Some("lock-step")),
         (&b, None),
-        (&c, Some("--free-running")),
+        (&c, Some("free-running")),
     ] {
         let mut args = vec!["run", "--dataset", s(&data), "--out", s(out), "--quiet"];
-        args.extend(mode);
+        args.extend(["--depth", "gt"]);
+        if let Some(mode) = mode {
+            args.extend(["--mode", mode]);
+        }
         let (ok, _, err) = cnnslam(&args);
         assert!(ok, "{err}");
     }
@@ -99,8 +113,8 @@ fn deterministic_runs_are_byte_identical() {
     );
     assert!(json(&a.join("run.json")).get("timings").is_none());
     let free = json(&c.join("run.json"));
-    assert_eq!(free["free_running"].as_bool(), Some(true));
-    assert_eq!(free["deterministic"].as_bool(), Some(false));
+    assert_eq!(free["mode"], "free-running");
+    assert_eq!(json(&a.join("run.json"))["mode"], "lock-step");
     assert!(free["timings"]["refinements"].is_u64(), "{free}");
     assert!(!c.join("timings.json").exists());
 }
@@ -125,6 +139,8 @@ fn bad_input_is_refused_clearly() {
         s(&folder),
         "--out",
         s(&tmp.path().join("r1")),
+        "--depth",
+        "gt",
         "--quiet",
     ]);
     assert!(

@@ -83,11 +83,12 @@ pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("json")
 }
 
-/// `cnnslam eval --dataset DATA --run RUN --json RUN.eval.json`, read back.
+/// `cnnslam eval run --dataset DATA --run RUN --json RUN.eval.json`, read back.
 pub fn eval_json(data: &Path, run: &Path) -> serde_json::Value {
     let report = run.with_extension("eval.json");
     let (ok, _, err) = cnnslam(&[
         "eval",
+        "run",
         "--dataset",
         s(data),
         "--run",
@@ -219,4 +220,40 @@ pub fn python_summary(python: &Path, script: &str, file: &Path) -> serde_json::V
         .join(script);
     let out = run_python(python, &[s(&script), s(file)]);
     serde_json::from_str(&out).expect("summary json")
+}
+
+/// Two busy processes, one per core of the 2-core CI machine, until dropped.
+pub struct Load(Vec<std::process::Child>);
+
+impl Load {
+    pub fn start() -> Self {
+        Self(
+            (0..2)
+                .map(|_| {
+                    std::process::Command::new("sh")
+                        .args(["-c", "while :; do :; done"])
+                        .spawn()
+                        .expect("sh")
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// The trajectory's poses, without comments.
+pub fn trajectory_poses(run: &Path) -> usize {
+    std::fs::read_to_string(run.join("trajectory.txt"))
+        .expect("trajectory")
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .count()
 }

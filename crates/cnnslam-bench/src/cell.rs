@@ -53,7 +53,13 @@ impl Suite {
                         if let Some(s) = seed {
                             id.push_str(&format!("/s{s}"));
                         }
-                        let mut run_arguments = vec!["--depth".to_owned(), predictor.depth.clone()];
+                        // The stereo-only baseline takes no depth source (`run` refuses
+                        // --depth with --no-cnn).
+                        let mut run_arguments = if method.uses_predictor() {
+                            vec!["--depth".to_owned(), predictor.depth.clone()]
+                        } else {
+                            Vec::new()
+                        };
                         run_arguments.extend(method.flags.iter().cloned());
                         let settings = settings_text(&self.settings, seed);
                         let settings_hash = hash(sequence, &run_arguments, &settings);
@@ -190,10 +196,7 @@ mod tests {
         assert_eq!(cells[0].id, "office0/cnn-slam/degraded-gt/s7");
         assert_eq!(cells[2].id, "office0/cnn-slam/cnn");
         assert_eq!(cells[3].id, "office0/lsd-bs/degraded-gt/s7");
-        assert_eq!(
-            cells[3].run_arguments,
-            ["--depth", "degraded-gt", "--no-cnn"]
-        );
+        assert_eq!(cells[3].run_arguments, ["--no-cnn"]);
         assert!(
             cells[1].settings.contains("seed = 8"),
             "{}",

@@ -109,6 +109,14 @@ pub struct Method {
     pub predictors: Option<Vec<String>>,
 }
 
+impl Method {
+    /// Whether its runs take keyframe depth from the cell's predictor (all but `--no-cnn`).
+    #[must_use]
+    pub fn uses_predictor(&self) -> bool {
+        !self.flags.iter().any(|f| f == "--no-cnn")
+    }
+}
+
 /// One depth and label source (`cnnslam run --depth`), with the seeds of its error model.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

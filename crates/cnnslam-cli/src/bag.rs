@@ -1,5 +1,5 @@
 //! ROS 2 bags on the command line: `cnnslam run --mcap-in BAG --image-topic T …`,
-//! `cnnslam eval --mcap-in BAG --image-topic T --run RUN …` and `cnnslam info BAG.mcap`.
+//! `cnnslam eval run --mcap-in BAG --image-topic T --run RUN …` and `cnnslam info --mcap-in BAG.mcap`.
 
 use std::path::Path;
 
@@ -38,7 +38,7 @@ pub fn open(bag: &Path, topics: &TopicArgs, calib: Option<&Path>) -> Result<BagS
     Ok(BagSequence::open(bag, options)?)
 }
 
-/// What `cnnslam info BAG.mcap` prints: every topic with its type, count and time span.
+/// What `cnnslam info --mcap-in BAG.mcap` prints: every topic with its type, count and time span.
 pub fn describe(bag: &Path) -> Result<String> {
     let topics = list_topics(bag)?;
     let mut s = format!(

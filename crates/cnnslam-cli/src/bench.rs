@@ -426,7 +426,8 @@ impl<'a> Bench<'a> {
         args.extend([
             "--config".into(),
             path_text(&settings),
-            "--deterministic".into(),
+            "--mode".into(),
+            "lock-step".into(),
             "--quiet".into(),
         ]);
         args.extend(cell.run_arguments.iter().cloned());
@@ -435,6 +436,7 @@ impl<'a> Bench<'a> {
         }
         let mut eval_args: Vec<String> = vec![
             "eval".into(),
+            "run".into(),
             input.into(),
             path_text(&sequence),
             "--run".into(),

@@ -82,14 +82,13 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         no_graph: false,
         config: None,
         // Lock-step, so that every frame refines its keyframe and the figures repeat.
-        deterministic: true,
-        realtime: false,
-        free_running: false,
+        mode: crate::run::ModeArg::LockStep,
         affine_brightness: false,
         max_frames: None,
         skip_bad_frames: false,
         force: false,
         quiet: false,
+        progress_every: 10.0,
         map_voxel: crate::map::DEFAULT_VOXEL,
         viz: crate::visualise::VizArgs {
             rerun: std::iter::once(RerunTarget::Save(out.join("run.rrd")))
@@ -120,7 +119,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         );
     }
     crate::say!(
-        "demo: watch it with `rerun {}`; score it again or plot it with `cnnslam eval --dataset {} --run {} --plots {}`",
+        "demo: watch it with `rerun {}`; score it again or plot it with `cnnslam eval run --dataset {} --run {} --plots {}`",
         out.join("run.rrd").display(),
         sequence.display(),
         run.out.display(),

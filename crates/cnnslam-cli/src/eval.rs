@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
+use clap::{Args, Subcommand, ValueEnum};
 use cnnslam_core::{associate, Pose};
 use cnnslam_dataset::{
     depth_to_metres, load_depth_raw, load_labels, open, read_trajectory, Load, OpenOptions,
@@ -38,22 +38,67 @@ pub enum AssociationArg {
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// Ground-truth trajectory (TUM format).
-    #[arg(long, requires = "est", conflicts_with_all = ["dataset", "run", "mcap_in"])]
-    pub gt: Option<PathBuf>,
-    /// Estimated trajectory (TUM format).
-    #[arg(long)]
-    pub est: Option<PathBuf>,
-    /// A dataset folder whose ground truth to score a run (or predictions) against.
-    #[arg(long)]
+    #[command(subcommand)]
+    pub what: EvalCommand,
+}
+
+/// What is scored, against what.
+#[derive(Subcommand, Debug)]
+pub enum EvalCommand {
+    /// ATE and RPE of a trajectory file against a ground-truth trajectory (both TUM format).
+    Trajectory {
+        /// Ground-truth trajectory (TUM format).
+        #[arg(long)]
+        gt: PathBuf,
+        /// Estimated trajectory (TUM format).
+        #[arg(long)]
+        est: PathBuf,
+        #[command(flatten)]
+        scoring: Scoring,
+        #[command(flatten)]
+        files: ReportFiles,
+    },
+    /// Every score of a finished run folder: trajectory, keyframe depth and predictions,
+    /// labels, the point map, against its dataset folder or bag.
+    Run {
+        /// The run folder (trajectory.txt, keyframes/<t>_depth.png, <t>_pred.png,
+        /// <t>_labels.png, …).
+        #[arg(long)]
+        run: PathBuf,
+        #[command(flatten)]
+        truth: TruthArgs,
+        #[command(flatten)]
+        scoring: Scoring,
+        #[command(flatten)]
+        files: ReportFiles,
+    },
+    /// Depth and label scores of a predictor's maps against a dataset's ground truth.
+    Predictions {
+        /// The predictions as `cnnslam predict` writes them (`<name>.png` depth in the TUM
+        /// convention, `<name>_labels.png`, named like the dataset's colour images).
+        #[arg(long)]
+        predictions: PathBuf,
+        /// The dataset folder they were made from.
+        #[arg(long)]
+        dataset: PathBuf,
+        #[command(flatten)]
+        files: ReportFiles,
+    },
+}
+
+/// The ground truth of a run: a dataset folder or a bag.
+#[derive(Args, Debug, Clone)]
+pub struct TruthArgs {
+    /// The dataset folder the run was made from.
+    #[arg(long, required_unless_present = "mcap_in")]
     pub dataset: Option<PathBuf>,
-    /// A ROS 2 bag (MCAP) whose ground truth (--pose-topic, --depth-topic) to score a run
-    /// against, with the topics the run was given; needs --image-topic.
+    /// The ROS 2 bag (MCAP) the run was made from, with the topics the run was given; its
+    /// ground truth from --pose-topic and --depth-topic. Needs --image-topic.
     #[arg(
         long,
         value_name = "BAG.mcap",
-        conflicts_with_all = ["dataset", "gt"],
-        requires_all = ["image_topic", "run"]
+        conflicts_with = "dataset",
+        requires = "image_topic"
     )]
     pub mcap_in: Option<PathBuf>,
     #[command(flatten)]
@@ -62,13 +107,11 @@ pub struct EvalArgs {
     /// a bag without CameraInfo.
     #[arg(long)]
     pub calib: Option<PathBuf>,
-    /// A folder of predictions as `cnnslam predict` writes them (`<name>.png` depth in the TUM
-    /// convention, `<name>_labels.png`, named like the dataset's colour images), scored alone.
-    #[arg(long, requires = "dataset", conflicts_with = "run")]
-    pub predictions: Option<PathBuf>,
-    /// A finished run folder (trajectory.txt, keyframes/<t>_depth.png, <t>_pred.png, <t>_labels.png).
-    #[arg(long)]
-    pub run: Option<PathBuf>,
+}
+
+/// How a trajectory is scored.
+#[derive(Args, Debug, Clone)]
+pub struct Scoring {
     /// Alignment of the estimate before the ATE.
     #[arg(long, value_enum, default_value = "se3")]
     pub align: AlignArg,
@@ -85,16 +128,50 @@ pub struct EvalArgs {
     /// Interval of the relative pose error, seconds (a per-frame RPE is always reported too).
     #[arg(long, default_value_t = 1.0)]
     pub rpe_delta: f64,
+    /// Write plots into this folder (created): ate_trajectory.png (top view, coloured by
+    /// error) and ate_error.png (error over time).
+    #[arg(long)]
+    pub plots: Option<PathBuf>,
+}
+
+impl Default for Scoring {
+    fn default() -> Self {
+        Self {
+            align: AlignArg::Se3,
+            association: AssociationArg::Tum,
+            max_dt: 0.02,
+            offset: 0.0,
+            rpe_delta: 1.0,
+            plots: None,
+        }
+    }
+}
+
+impl Scoring {
+    fn check(&self) -> Result<()> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !(positive(self.max_dt) && positive(self.rpe_delta) && self.offset.is_finite()) {
+            bail!("--max-dt and --rpe-delta must be positive and --offset finite");
+        }
+        Ok(())
+    }
+
+    fn plot_files(&self) -> impl Iterator<Item = PathBuf> + '_ {
+        self.plots
+            .iter()
+            .flat_map(|d| [d.join("ate_trajectory.png"), d.join("ate_error.png")])
+    }
+}
+
+/// Where the report is written besides stdout.
+#[derive(Args, Debug, Clone)]
+pub struct ReportFiles {
     /// Write every figure as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Write the report as Markdown here.
     #[arg(long)]
     pub markdown: Option<PathBuf>,
-    /// Write plots into this folder (created): ate_trajectory.png (top view, coloured by
-    /// error) and ate_error.png (error over time).
-    #[arg(long)]
-    pub plots: Option<PathBuf>,
     /// Replace the --json, --markdown and plot files if they exist.
     #[arg(long)]
     pub force: bool,
@@ -115,7 +192,7 @@ fn read_poses(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<(f64, Pose)
 fn trajectory_scores(
     gt: &[(f64, Pose)],
     est: &[(f64, Pose)],
-    args: &EvalArgs,
+    args: &Scoring,
     report: &mut Report,
 ) -> Result<AteResult> {
     let result = ate_and_rpe(gt, est, args, report)?;
@@ -131,7 +208,7 @@ fn trajectory_scores(
 fn ate_and_rpe(
     gt: &[(f64, Pose)],
     est: &[(f64, Pose)],
-    args: &EvalArgs,
+    args: &Scoring,
     report: &mut Report,
 ) -> Result<AteResult> {
     let alignment = match args.align {
@@ -192,7 +269,7 @@ fn keyframe_files(run: &Path, suffix: &str) -> Result<Vec<(f64, PathBuf)>> {
 }
 
 /// The ground truth of `--dataset DIR` or `--mcap-in BAG`, and its name for the report.
-fn open_truth(args: &EvalArgs) -> Result<(Truth, PathBuf)> {
+fn open_truth(args: &TruthArgs, max_dt: f64) -> Result<(Truth, PathBuf)> {
     if let Some(bag) = &args.mcap_in {
         let sequence = crate::bag::open(bag, &args.topics, args.calib.as_deref())?;
         return Ok((Truth::Bag(Box::new(sequence)), bag.clone()));
@@ -201,7 +278,7 @@ fn open_truth(args: &EvalArgs) -> Result<(Truth, PathBuf)> {
         bail!("give --dataset DIR or --mcap-in BAG.mcap");
     };
     let options = OpenOptions {
-        max_dt: args.max_dt,
+        max_dt,
         calibration: args.calib.clone(),
         ..OpenOptions::default()
     };
@@ -220,8 +297,13 @@ enum KeyframeMap {
     PredictedLabels,
 }
 
-fn run_scores(args: &EvalArgs, run: &Path, report: &mut Report) -> Result<()> {
-    let (mut truth, source) = open_truth(args)?;
+fn run_scores(
+    truth_args: &TruthArgs,
+    args: &Scoring,
+    run: &Path,
+    report: &mut Report,
+) -> Result<()> {
+    let (mut truth, source) = open_truth(truth_args, args.max_dt)?;
     let trajectory = run.join("trajectory.txt");
     report.ground_truth = source.display().to_string();
     report.estimate = run.display().to_string();
@@ -427,74 +509,65 @@ fn prediction_scores(dataset: &Path, dir: &Path, report: &mut Report) -> Result<
 /// The scores of a run folder against its dataset with the default options (the demo's
 /// summary).
 pub fn score_run(dataset: &Path, run: &Path) -> Result<Report> {
-    let args = EvalArgs {
-        gt: None,
-        est: None,
+    let truth = TruthArgs {
         dataset: Some(dataset.to_owned()),
         mcap_in: None,
         topics: crate::bag::TopicArgs::default(),
         calib: None,
-        predictions: None,
-        run: Some(run.to_owned()),
-        align: AlignArg::Se3,
-        association: AssociationArg::Tum,
-        max_dt: 0.02,
-        offset: 0.0,
-        rpe_delta: 1.0,
-        json: None,
-        markdown: None,
-        plots: None,
-        force: false,
     };
     let mut report = Report::default();
-    run_scores(&args, run, &mut report)?;
+    run_scores(&truth, &Scoring::default(), run, &mut report)?;
     Ok(report)
 }
 
 pub fn run(args: &EvalArgs) -> Result<()> {
-    let plot_files = args
-        .plots
-        .iter()
-        .flat_map(|d| [d.join("ate_trajectory.png"), d.join("ate_error.png")]);
-    for path in [args.json.clone(), args.markdown.clone()]
+    let (files, scoring) = match &args.what {
+        EvalCommand::Trajectory { files, scoring, .. }
+        | EvalCommand::Run { files, scoring, .. } => (files, Some(scoring)),
+        EvalCommand::Predictions { files, .. } => (files, None),
+    };
+    if let Some(scoring) = scoring {
+        scoring.check()?;
+    }
+    let plot_files = scoring.into_iter().flat_map(Scoring::plot_files);
+    for path in [files.json.clone(), files.markdown.clone()]
         .into_iter()
         .flatten()
         .chain(plot_files)
     {
-        crate::outputs::prepare_file(&path, args.force)?;
-    }
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !(positive(args.max_dt) && positive(args.rpe_delta) && args.offset.is_finite()) {
-        bail!("--max-dt and --rpe-delta must be positive and --offset finite");
+        crate::outputs::prepare_file(&path, files.force)?;
     }
     let mut report = Report::default();
-    match (&args.gt, &args.est, &args.dataset, &args.run) {
-        (Some(gt), Some(est), None, None) => {
+    match &args.what {
+        EvalCommand::Trajectory {
+            gt, est, scoring, ..
+        } => {
             report.ground_truth = gt.display().to_string();
             report.estimate = est.display().to_string();
             let g = read_poses(gt, &mut report.warnings)?;
             let e = read_poses(est, &mut report.warnings)?;
-            trajectory_scores(&g, &e, args, &mut report)?;
+            trajectory_scores(&g, &e, scoring, &mut report)?;
         }
-        (None, None, dataset, Some(run)) if dataset.is_some() || args.mcap_in.is_some() => {
-            run_scores(args, run, &mut report)?;
-        }
-        (None, None, Some(dataset), None) if args.predictions.is_some() => {
-            let dir = args.predictions.as_deref().unwrap_or(Path::new("."));
-            prediction_scores(dataset, dir, &mut report)?;
-        }
-        _ => bail!(
-            "give --gt GT.txt --est EST.txt, --dataset DIR --run RUN_DIR, --mcap-in BAG.mcap --image-topic T --run RUN_DIR or --dataset DIR --predictions DIR"
-        ),
+        EvalCommand::Run {
+            run,
+            truth,
+            scoring,
+            ..
+        } => run_scores(truth, scoring, run, &mut report)?,
+        EvalCommand::Predictions {
+            predictions,
+            dataset,
+            ..
+        } => prediction_scores(dataset, predictions, &mut report)?,
     }
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
     crate::say!("{}", table(&report, false).trim_end());
-    if let Some(path) = &args.json {
+    if let Some(path) = &files.json {
         write_atomic(path, serde_json::to_string_pretty(&report)?.as_bytes())?;
     }
-    if let Some(path) = &args.markdown {
+    if let Some(path) = &files.markdown {
         write_atomic(path, table(&report, true).as_bytes())?;
     }
     Ok(())

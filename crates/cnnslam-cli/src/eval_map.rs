@@ -1,4 +1,4 @@
-//! `cnnslam eval --run`: the run's semantic point map against the truth — each keyframe's map
+//! `cnnslam eval run --run`: the run's semantic point map against the truth — each keyframe's map
 //! points (before the voxel filter of `map.ply`) against the true depth and labels of their
 //! own pixels, and their labels against the true labels of the other keyframes that see them.
 

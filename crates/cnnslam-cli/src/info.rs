@@ -25,8 +25,12 @@ impl From<FormatArg> for Format {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// The dataset folder, or a ROS 2 bag (`.mcap`).
-    pub dataset: PathBuf,
+    /// The dataset folder (TUM RGB-D, ICL-NUIM, images).
+    #[arg(long, required_unless_present = "mcap_in")]
+    pub dataset: Option<PathBuf>,
+    /// A ROS 2 bag (MCAP) instead: its topics with their types, counts and time spans.
+    #[arg(long, value_name = "BAG.mcap", conflicts_with_all = ["dataset", "format", "calib"])]
+    pub mcap_in: Option<PathBuf>,
     /// The layout (detected when omitted).
     #[arg(long, value_enum)]
     pub format: Option<FormatArg>,
@@ -79,21 +83,19 @@ pub fn describe(info: &SequenceInfo) -> String {
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {
-    if args.dataset.is_file()
-        && args
-            .dataset
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
-    {
-        crate::say!("{}", crate::bag::describe(&args.dataset)?.trim_end());
+    if let Some(bag) = &args.mcap_in {
+        crate::say!("{}", crate::bag::describe(bag)?.trim_end());
         return Ok(());
     }
+    let Some(dataset) = &args.dataset else {
+        anyhow::bail!("give --dataset DIR or --mcap-in BAG.mcap");
+    };
     let options = OpenOptions {
         format: args.format.map(Format::from),
         calibration: args.calib.clone(),
         ..OpenOptions::default()
     };
-    let sequence = open(&args.dataset, &options)?;
+    let sequence = open(dataset, &options)?;
     crate::say!("{}", describe(sequence.info()).trim_end());
     Ok(())
 }

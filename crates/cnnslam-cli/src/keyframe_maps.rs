@@ -1,7 +1,7 @@
 //! `RUN_DIR/keyframes/`: each keyframe's final depth, its uncertainty, the raw prediction, its
 //! colour image and its labels (fused and predicted) with their class evidence, named by the
 //! keyframe's timestamp; depth in the TUM convention (16-bit PNG, 5000 = 1 m, 0 = none) so that
-//! any tool can score them (`cnnslam eval --dataset --run`). `index.json` lists the keyframes
+//! any tool can score them (`cnnslam eval run --dataset --run`). `index.json` lists the keyframes
 //! with their final poses and the camera, so that the map can be made again from the folder
 //! (`cnnslam map`).
 
@@ -37,7 +37,7 @@ pub fn stem(timestamp: f64) -> String {
 }
 
 /// Writes `<t>_depth.png` (final depth), `<t>_uncertainty.png` (its standard deviation),
-/// `<t>_pred.png` (the prediction, after eq. 5.5), `<t>_rgb.jpg` (its image) and, when the
+/// `<t>_pred.png` (the prediction, after eq. 5.5; none with `--no-cnn`), `<t>_rgb.jpg` (its image) and, when the
 /// prediction had labels, `<t>_labels.png` (the fused labels: most probable class under the
 /// accumulated evidence), `<t>_labels_pred.png` (the prediction's own most probable class),
 /// `<t>_evidence.png` (the evidence, 16-bit RGBA) and `<t>_oldest.png` (the oldest keyframe id
@@ -56,12 +56,15 @@ pub fn write(dir: &Path, d: &KeyframeDepth) -> Result<()> {
         d.height,
         &dir.join(format!("{stem}_uncertainty.png")),
     )?;
-    depth_png(
-        &d.prediction,
-        d.width,
-        d.height,
-        &dir.join(format!("{stem}_pred.png")),
-    )?;
+    // None without a predictor (`--no-cnn`).
+    if !d.prediction.is_empty() {
+        depth_png(
+            &d.prediction,
+            d.width,
+            d.height,
+            &dir.join(format!("{stem}_pred.png")),
+        )?;
+    }
     let rgb = dir.join(format!("{stem}_rgb.jpg"));
     save(d.rgb.as_ref(), &rgb)?;
     for (labels, suffix) in [(&d.labels, "labels"), (&d.predicted_labels, "labels_pred")] {

@@ -24,12 +24,14 @@ mod eval_report;
 mod feed;
 mod info;
 mod keyframe_maps;
+mod legacy;
 mod map;
 mod outputs;
 mod plots;
 mod predict;
 mod predictors;
 mod preview;
+mod progress;
 mod run;
 mod synth;
 mod truth;
@@ -54,26 +56,35 @@ struct Cli {
 enum Command {
     /// Render a synthetic indoor sequence with exact depth, labels and poses.
     Synth(synth::SynthArgs),
-    /// Describe a dataset folder: format, frames, duration, intrinsics, ground truth.
+    /// Describe a dataset folder or a ROS 2 bag: format, frames, duration, intrinsics,
+    /// ground truth (a bag: its topics).
     Info(info::InfoArgs),
-    /// Run SLAM on a dataset: track every frame, make keyframes, write the trajectory.
+    /// Run SLAM on a dataset folder or a bag: track every frame, make keyframes with the
+    /// network's depth, write the trajectory, the keyframe maps, the semantic point map and
+    /// `run.json` (the ATE too where there is ground truth).
     Run(run::RunArgs),
     /// Run a depth/label predictor (the shipped network, an ONNX model, …) on images or a
     /// dataset and write its depth and label maps.
     Predict(predict::PredictArgs),
-    /// Score a trajectory (ATE, RPE), depth maps and labels against ground truth.
+    /// Score a trajectory, a run folder or a predictor's maps against ground truth (ATE,
+    /// RPE, depth, labels, the point map).
     Eval(eval::EvalArgs),
     /// Write the semantic point map of a finished run again (PLY) with other settings.
     Map(map::MapArgs),
     /// Run a benchmark suite (sequences × methods × predictors × seeds) and write its
     /// Table-5.1 report; resumable, shardable (`bench merge` combines shards).
     Bench(bench::BenchArgs),
-    /// The main job on an embedded default: generate a synthetic sequence and read it back.
+    /// Try cnnslam in one command: render a synthetic room, run SLAM on it with the shipped
+    /// network, record it for Rerun (streamed live when a viewer listens) and score it.
     Demo(demo::DemoArgs),
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let (args, deprecated) = legacy::rewrite(std::env::args_os().collect());
+    for warning in deprecated {
+        eprintln!("warning: {warning}");
+    }
+    let cli = Cli::parse_from(args);
     // The long commands stop at their next frame and keep what they have; the others have
     // nothing half done worth keeping and end at once.
     let stop = match cli.command {

@@ -1,6 +1,6 @@
 //! `cnnslam predict`: a predictor on images or a dataset, writing what it predicts — depth as
 //! TUM 16-bit PNGs (5000 = 1 m) and labels as 8-bit PNGs, named like the input — so that a
-//! network can be scored alone (`cnnslam eval --dataset D --predictions OUT`) or replayed
+//! network can be scored alone (`cnnslam eval predictions --dataset D --predictions OUT`) or replayed
 //! (`cnnslam run --depth files:OUT`).
 
 use std::path::{Path, PathBuf};

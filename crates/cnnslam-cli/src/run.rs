@@ -9,11 +9,11 @@ use cnnslam_core::Pose;
 use cnnslam_dataset::{open, write_atomic, write_trajectory, Format, Load, OpenOptions, Sequence};
 use cnnslam_eval::{ate, rotation_ate, Alignment, AteOptions};
 use cnnslam_system::{Event, Mode, RunOptions, RunOutput, SlamConfig};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::info::FormatArg;
 use crate::predictors::{parse_labels, parse_source, Labels, Source};
+use cnnslam_predict::DepthPredictor;
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -24,7 +24,7 @@ pub struct RunArgs {
     #[arg(
         long,
         value_name = "BAG.mcap",
-        conflicts_with = "dataset",
+        conflicts_with_all = ["dataset", "format"],
         requires = "image_topic"
     )]
     pub mcap_in: Option<PathBuf>,
@@ -43,22 +43,23 @@ pub struct RunArgs {
     /// is refused) and the --rerun save= / --mcap files if they exist.
     #[arg(long)]
     pub force: bool,
-    /// Where keyframe depth comes from: `gt` (ground truth as it is), `degraded-gt` (ground
-    /// truth with a CNN's errors), `cnn` (the network shipped with cnnslam),
-    /// `onnx:MODEL.onnx` (your network, its model card `MODEL.toml` beside it) or `files:DIR`
-    /// (precomputed predictions).
-    #[arg(long, default_value = "gt", value_parser = parse_source)]
+    /// Where keyframe depth comes from: `cnn` (the network shipped with cnnslam: monocular
+    /// SLAM), `onnx:MODEL.onnx` (your network, its model card `MODEL.toml` beside it),
+    /// `files:DIR` (precomputed predictions), `gt` (the dataset's ground-truth depth as it is:
+    /// an RGB-D upper bound, not monocular SLAM) or `degraded-gt` (ground truth with a CNN's
+    /// errors).
+    #[arg(long, default_value = "cnn", value_parser = parse_source)]
     pub depth: Source,
-    /// Where keyframe labels come from: `auto` (from the depth predictor, if it gives them),
-    /// `none`, or any of the `--depth` sources.
+    /// Where keyframe labels come from: `auto` (from the depth predictor, if it gives them;
+    /// none with --no-cnn), `none`, or any of the `--depth` sources.
     #[arg(long, default_value = "auto", value_parser = parse_labels)]
     pub labels: Labels,
     /// The raw prediction per keyframe: no fusion, no stereo (the "FCRN" baseline).
     #[arg(long)]
     pub no_refine: bool,
-    /// Stereo only from a random initial depth, scale fixed from the first keyframe's ground
-    /// truth (the "LSD-BS" baseline).
-    #[arg(long)]
+    /// No depth predictor: stereo alone from a random initial depth, its scale fixed from the
+    /// first keyframe's ground-truth depth (the "LSD-BS" baseline).
+    #[arg(long, conflicts_with_all = ["depth", "no_refine", "no_focal_rescale"])]
     pub no_cnn: bool,
     /// No focal-length rescale of predictions (ablation of eq. 5.5).
     #[arg(long)]
@@ -69,18 +70,13 @@ pub struct RunArgs {
     /// A TOML file overriding any settings of configs/slam.toml.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Run tracking and mapping in lock-step (the default): every frame refines the keyframe
-    /// and identical input gives byte-identical output.
-    #[arg(long, conflicts_with_all = ["realtime", "free_running"])]
-    pub deterministic: bool,
-    /// Release frames at their timestamps, as a live camera would; mapping skips the frames it
-    /// has no time for and tracking never waits for a prediction.
-    #[arg(long, conflicts_with = "free_running")]
-    pub realtime: bool,
-    /// Frames as fast as they can be read, tracking never waiting for mapping (which then
-    /// skips most frames: measures throughput, not accuracy).
-    #[arg(long)]
-    pub free_running: bool,
+    /// How tracking and mapping share the frames: `lock-step` (every frame refines the
+    /// keyframe; identical input gives byte-identical output), `realtime` (frames at their
+    /// timestamps, as a live camera gives them: mapping skips the frames it has no time for,
+    /// tracking never waits for a prediction) or `free-running` (frames as fast as they can
+    /// be read, tracking never waiting for mapping: measures throughput, not accuracy).
+    #[arg(long, value_enum, default_value = "lock-step")]
+    pub mode: ModeArg,
     /// Estimate affine brightness changes (overrides the config).
     #[arg(long)]
     pub affine_brightness: bool,
@@ -92,9 +88,13 @@ pub struct RunArgs {
     /// such frame and keeps what it did before it.
     #[arg(long)]
     pub skip_bad_frames: bool,
-    /// No progress bar.
+    /// No progress bar or progress lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Seconds between the progress lines written when stderr is not a terminal (a batch
+    /// job's log, a pipe), where no bar is drawn; 0: none.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS", value_parser = crate::progress::parse_seconds)]
+    pub progress_every: f64,
     /// Voxel filter edge (m) of `map.ply`, the semantic point map (0: every point;
     /// `cnnslam map` writes it again with other settings).
     #[arg(long, default_value_t = crate::map::DEFAULT_VOXEL, value_parser = crate::map::parse_voxel, allow_hyphen_values = true)]
@@ -103,31 +103,55 @@ pub struct RunArgs {
     pub viz: crate::visualise::VizArgs,
 }
 
-impl RunArgs {
-    /// How the threads are scheduled. Lock-step unless asked otherwise, as LSD-SLAM and DSO
-    /// block until a frame is mapped when not paced by a camera: a recorded sequence then gives
-    /// the same result on any machine.
-    pub fn mode(&self) -> Mode {
-        if self.realtime {
-            Mode::Realtime
-        } else if self.free_running {
-            Mode::FreeRunning
-        } else {
-            Mode::Deterministic
+/// `--mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModeArg {
+    LockStep,
+    Realtime,
+    FreeRunning,
+}
+
+impl ModeArg {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::LockStep => "lock-step",
+            Self::Realtime => "realtime",
+            Self::FreeRunning => "free-running",
         }
     }
 }
 
-/// `run.json`: settings and results; timings unless deterministic (then in `timings.json`).
+impl RunArgs {
+    /// The keyframe depth source for reports: `none` for the stereo-only baseline.
+    pub fn depth_name(&self) -> &'static str {
+        if self.no_cnn {
+            "none"
+        } else {
+            self.depth.name()
+        }
+    }
+
+    /// How the threads are scheduled. Lock-step unless asked otherwise, as LSD-SLAM and DSO
+    /// block until a frame is mapped when not paced by a camera: a recorded sequence then gives
+    /// the same result on any machine.
+    pub fn mode(&self) -> Mode {
+        match self.mode {
+            ModeArg::LockStep => Mode::Deterministic,
+            ModeArg::Realtime => Mode::Realtime,
+            ModeArg::FreeRunning => Mode::FreeRunning,
+        }
+    }
+}
+
+/// `run.json`: settings and results; timings unless lock-step (then in `timings.json`).
 #[derive(Serialize)]
 struct RunReport<'a> {
     dataset: String,
     format: &'static str,
     frames: usize,
     depth_source: &'static str,
-    deterministic: bool,
-    realtime: bool,
-    free_running: bool,
+    /// `lock-step`, `realtime` or `free-running` (`--mode`).
+    mode: &'static str,
     config: &'a SlamConfig,
     keyframe_depths: &'a [cnnslam_system::KeyframeDepthRecord],
     tracking_failures: usize,
@@ -224,6 +248,20 @@ pub fn load_config(args: &RunArgs) -> Result<SlamConfig> {
     Ok(config)
 }
 
+/// The predictor the system asks for each keyframe. The stereo-only baseline (`--no-cnn`)
+/// takes no depth from one (its mapping reads the first keyframe's ground truth, for scale):
+/// the ground truth stands in, its depth unused, and labels come only when asked for.
+fn open_predictor(args: &RunArgs, config: &SlamConfig) -> Result<Box<dyn DepthPredictor>> {
+    if !args.no_cnn {
+        return crate::predictors::open(&args.depth, &args.labels, config);
+    }
+    let labels = match &args.labels {
+        Labels::Auto => Labels::None,
+        asked => asked.clone(),
+    };
+    crate::predictors::open(&Source::Gt, &labels, config)
+}
+
 /// What `run` writes in its folder (what `--force` may replace).
 fn is_run_output(name: &str) -> bool {
     matches!(
@@ -260,7 +298,7 @@ fn open_input(args: &RunArgs) -> Result<(Box<dyn Sequence>, PathBuf)> {
 /// Runs the system and writes the run folder; returns the output and the ATE (SE(3)) if known.
 pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     let config = load_config(args)?;
-    let predictor = crate::predictors::open(&args.depth, &args.labels, &config)?;
+    let predictor = open_predictor(args, &config)?;
     crate::outputs::prepare_folder(&args.out, args.force, is_run_output)?;
     for recording in crate::visualise::files(&args.viz) {
         crate::outputs::prepare_file(recording, args.force)?;
@@ -274,12 +312,13 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             input.display()
         );
     }
-    let needs_truth = args.no_cnn || args.depth.needs_truth() || args.labels.needs_truth();
+    let depth_needs_truth = !args.no_cnn && args.depth.needs_truth();
+    let needs_truth = args.no_cnn || depth_needs_truth || args.labels.needs_truth();
     if needs_truth && !sequence.info().has_depth {
-        let who = if args.depth.needs_truth() {
-            format!("--depth {}", args.depth.name())
-        } else if args.no_cnn {
+        let who = if args.no_cnn {
             "--no-cnn".to_owned()
+        } else if depth_needs_truth {
+            format!("--depth {}", args.depth.name())
         } else {
             "--labels gt/degraded-gt".to_owned()
         };
@@ -290,8 +329,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     }
     sequence.set_load(Load {
         depth: needs_truth,
-        labels: (args.depth.needs_truth() || args.labels.needs_truth())
-            && sequence.info().has_labels,
+        labels: (depth_needs_truth || args.labels.needs_truth()) && sequence.info().has_labels,
     });
     let keyframe_dir = args.out.join("keyframes");
     std::fs::create_dir_all(&keyframe_dir)
@@ -303,16 +341,8 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         .max_frames
         .unwrap_or(usize::MAX)
         .min(sequence.info().frame_count);
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(total as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let (mut keyframes, mut quality) = (0usize, 0.0f64);
+    let mut progress = crate::progress::Progress::new(total, args.quiet, args.progress_every);
+    let mut keyframes = 0usize;
     let mode = args.mode();
     let deterministic = mode == Mode::Deterministic;
     let viz = crate::visualise::start(&args.viz, &info, ground_truth.clone(), deterministic)?;
@@ -328,11 +358,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             v.event(e);
         }
         match e {
-            Event::Frame(f) => {
-                quality = f.good_ratio;
-                bar.inc(1);
-                bar.set_message(format!("{keyframes} keyframes, quality {quality:.2}"));
-            }
+            Event::Frame(f) => progress.frame(keyframes, f.good_ratio),
             Event::Keyframe(_) => keyframes += 1,
             Event::KeyframeDepth(d) => {
                 if write_error.is_none() {
@@ -359,7 +385,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
     drop(tap);
     let sink_report = sink.map(cnnslam_viz::SinkThread::finish).transpose();
     let output = output?;
-    bar.finish_and_clear();
+    progress.finish();
     let end = std::mem::take(
         &mut *feed_end
             .lock()
@@ -391,7 +417,7 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         "cnnslam run on {} ({} frames, depth {})\nestimated trajectory (camera-to-world)",
         info.root.display(),
         output.frames.len(),
-        args.depth.name()
+        args.depth_name()
     );
     write_trajectory(&args.out.join("trajectory.txt"), &trajectory, &header)?;
     if output.graph.is_some() {
@@ -461,10 +487,8 @@ as first estimated, before the pose graph moved any keyframe"
         dataset: info.root.display().to_string(),
         format: info.format.name(),
         frames: output.frames.len(),
-        depth_source: args.depth.name(),
-        deterministic,
-        realtime: args.realtime,
-        free_running: args.free_running,
+        depth_source: args.depth_name(),
+        mode: args.mode.name(),
         config: &config,
         keyframe_depths: &output.keyframe_depths,
         tracking_failures: failures,
@@ -547,11 +571,12 @@ as first estimated, before the pose graph moved any keyframe"
     // command after it.
     match sink_report {
         Ok(Some(r)) => crate::say!(
-            "visualisation: {} frame images, {} events; dropped {} images and {} live keyframe updates (the viewer was behind)",
+            "visualisation: {} frame images, {} events; dropped {} images and {} live keyframe updates, waited {} times (the viewer was behind)",
             r.images,
             r.events,
             r.dropped_images,
-            r.dropped_updates
+            r.dropped_updates,
+            r.waits
         ),
         Ok(None) => {}
         Err(e) => bail!("{e} (the run folder {} is complete)", args.out.display()),

@@ -10,7 +10,9 @@
 //!
 //! The ordinary tests run [`SHORT_CASES`] cases per parser from a fixed seed (reproducible).
 //! `CNNSLAM_FUZZ_SECONDS=600 cargo test --release -p CRATE --test fuzz -- --ignored` runs each
-//! parser for that long from a random seed (printed) and prints how many cases it ran.
+//! parser for that long from a random seed (printed) and prints how many cases it ran;
+//! `CNNSLAM_FUZZ_ONLY="TUM trajectory,PLY"` runs only the parsers of those names (as the
+//! reports print them), to split a long run between cores or to rerun one parser.
 
 use std::time::{Duration, Instant};
 
@@ -155,6 +157,10 @@ where
     S: Strategy,
     S::Value: std::fmt::Debug,
 {
+    if !chosen(name) {
+        eprintln!("fuzz {name}: not in CNNSLAM_FUZZ_ONLY, skipped");
+        return 0;
+    }
     let deadline = std::env::var("CNNSLAM_FUZZ_SECONDS")
         .ok()
         .and_then(|s| s.parse::<u64>().ok())
@@ -200,6 +206,12 @@ where
         started.elapsed().as_secs_f64()
     );
     cases
+}
+
+/// Whether `CNNSLAM_FUZZ_ONLY` (parser names, comma-separated) is unset or names `name`.
+fn chosen(name: &str) -> bool {
+    std::env::var("CNNSLAM_FUZZ_ONLY")
+        .map_or(true, |only| only.split(',').any(|n| n.trim() == name))
 }
 
 /// For the long, `#[ignore]`d test: fails unless `CNNSLAM_FUZZ_SECONDS` says how long.

@@ -119,6 +119,14 @@ impl SynthConfig {
                 "room sizes must be at least 1.5 m and size_max ≥ size_min".into(),
             ));
         }
+        if self.trajectory.laps == 0
+            || (self.trajectory.laps > 1 && self.trajectory.kind != PathKind::Loop)
+        {
+            return Err(fail(format!(
+                "laps = {}: a `loop` path takes 1 or more laps, other paths 1",
+                self.trajectory.laps
+            )));
+        }
         if self.trajectory.kind == PathKind::Replay && self.trajectory.file.is_none() {
             return Err(fail("a replay trajectory needs `file`".into()));
         }
@@ -390,7 +398,7 @@ impl Synthesizer {
 }
 
 /// The named suite shipped in `configs/synth/`, embedded so the binary works anywhere.
-pub const PRESETS: [(&str, &str); 13] = [
+pub const PRESETS: [(&str, &str); 14] = [
     (
         "office0",
         include_str!("../../../configs/synth/office0.toml"),
@@ -428,6 +436,10 @@ pub const PRESETS: [(&str, &str); 13] = [
         include_str!("../../../configs/synth/rotation.toml"),
     ),
     ("loop", include_str!("../../../configs/synth/loop.toml")),
+    (
+        "long-loop",
+        include_str!("../../../configs/synth/long-loop.toml"),
+    ),
     ("rpy", include_str!("../../../configs/synth/rpy.toml")),
     (
         "relocalise",

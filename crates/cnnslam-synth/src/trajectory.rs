@@ -40,6 +40,9 @@ pub struct TrajectoryConfig {
     pub start_secs: f64,
     /// Camera height above the floor, metres.
     pub height: f64,
+    /// For `loop`: how many times round the room (the frames are shared between the laps;
+    /// each lap ends where the path began).
+    pub laps: u32,
 }
 
 impl Default for TrajectoryConfig {
@@ -50,6 +53,7 @@ impl Default for TrajectoryConfig {
             file: None,
             start_secs: 0.0,
             height: 1.35,
+            laps: 1,
         }
     }
 }
@@ -252,7 +256,8 @@ pub fn closed_loop(
     let (centre, half) = free_region(room, 1.1);
     let phase0 = rng.random_range(0.0..TAU);
     let look_ahead = rng.random_range(0.4..0.9);
-    lap(frames, phase0, |a, f| {
+    let laps = f64::from(config.laps.max(1));
+    lap(frames, phase0, laps, |a, f| {
         // Height wobble that is periodic over the lap, so that the loop closes exactly.
         let z = config.height + 0.05 * (TAU * f * 2.0).sin();
         let eye = Vector3::new(
@@ -270,15 +275,19 @@ pub fn closed_loop(
     })
 }
 
-/// One lap of `frames` poses, `pose_at(angle, fraction)` at the angles `phase0 + 2π f` for
-/// fractions `f` from 0 to 1 (the last pose at the first's angle).
-fn lap(frames: usize, phase0: f64, pose_at: impl Fn(f64, f64) -> Pose) -> Vec<Pose> {
+/// `laps` laps in `frames` poses, `pose_at(angle, fraction)` at the angles
+/// `phase0 + 2π laps f` for fractions `f` from 0 to 1 of the whole path, `fraction` being the
+/// one of the lap (the last pose at the first's angle).
+fn lap(frames: usize, phase0: f64, laps: f64, pose_at: impl Fn(f64, f64) -> Pose) -> Vec<Pose> {
     let n = frames.max(2) - 1;
     (0..frames)
         .map(|i| {
             #[allow(clippy::cast_precision_loss)]
             let f = i as f64 / n as f64;
-            pose_at(phase0 + TAU * f, f)
+            let turns = laps * f;
+            // The path's last pose ends its lap (fraction 1), the others start theirs at 0.
+            let within = if i == n { 1.0 } else { turns.fract() };
+            pose_at(phase0 + TAU * turns, within)
         })
         .collect()
 }
@@ -296,7 +305,7 @@ pub fn revisit(
     // Facing a corner at the start: the outward direction 30° short of a diagonal.
     let corner = f64::from(rng.random_range(0u8..4));
     let phase0 = std::f64::consts::FRAC_PI_4 + corner * std::f64::consts::FRAC_PI_2 - 0.5;
-    lap(frames, phase0, |a, f| {
+    lap(frames, phase0, 1.0, |a, f| {
         let z = config.height + 0.05 * (TAU * f * 3.0).sin();
         let eye = Vector3::new(
             centre.x + half.x * 0.6 * a.cos(),
@@ -447,6 +456,33 @@ mod tests {
             angle > 0.5,
             "the rotation preset must actually rotate ({angle} rad)"
         );
+    }
+
+    #[test]
+    fn three_laps_pass_the_start_three_times_on_one_path() {
+        let room = Vector3::new(5.0, 4.0, 2.7);
+        let one = closed_loop(&room, 301, &TrajectoryConfig::default(), &mut rng_of(9));
+        let cfg = TrajectoryConfig {
+            laps: 3,
+            ..TrajectoryConfig::default()
+        };
+        let three = closed_loop(&room, 901, &cfg, &mut rng_of(9));
+        // Every lap is the single lap again: frame 300 k + j of three is frame j of one.
+        for lap in 0..3 {
+            for j in [0, 75, 150, 299] {
+                let (a, b) = (one[j], three[300 * lap + j]);
+                assert!(
+                    (a.translation.vector - b.translation.vector).norm() < 1e-9,
+                    "lap {lap} frame {j}"
+                );
+                assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
+            }
+        }
+        assert!((three[900].translation.vector - three[0].translation.vector).norm() < 1e-9);
+    }
+
+    fn rng_of(seed: u64) -> Pcg64Mcg {
+        Pcg64Mcg::seed_from_u64(seed)
     }
 
     #[test]

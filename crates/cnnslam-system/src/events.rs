@@ -155,7 +155,8 @@ pub struct KeyframeDepth {
     /// Final depth (m, 0 = none) and its standard deviation (m).
     pub depth: Vec<f32>,
     pub sigma: Vec<f32>,
-    /// The prediction as the keyframe got it (after eq. 5.5), m.
+    /// The prediction as the keyframe got it (after eq. 5.5), m; empty when the map was made
+    /// without one (`mapping.cnn` off: the stereo-only baseline).
     pub prediction: Vec<f32>,
     /// The fused labels: each pixel's most probable class under the class evidence of every
     /// keyframe so far that saw its point (§5.3.4), if the prediction gave labels.

@@ -216,14 +216,15 @@ impl Mapping<'_> {
                 rescale(p, offset / self.predictions_fused as f32);
             }
         }
-        let (map, refine) = if let Some(sigma) = prediction.exact_inverse_depth_sigma {
-            (exact(&d_init, w, h, sigma), false)
-        } else if !c.mapping.cnn {
+        // The stereo-only baseline takes no depth from the predictor, not even exact depth.
+        let (map, refine) = if !c.mapping.cnn {
             let map = match &previous {
                 Some(p) => p.to_inverse(c.mapping.initial_validity),
                 None => self.random_initial_depth(&request.frame, &request.pyramid)?,
             };
             (map, c.mapping.refine)
+        } else if let Some(sigma) = prediction.exact_inverse_depth_sigma {
+            (exact(&d_init, w, h, sigma), false)
         } else if !c.mapping.refine {
             let variance = d_init
                 .iter()
@@ -253,7 +254,7 @@ impl Mapping<'_> {
                 timestamp: request.frame.timestamp,
                 world_from_keyframe: request.world_from_frame,
                 parent: request.parent,
-                exact_depth: prediction.exact_inverse_depth_sigma.is_some(),
+                exact_depth: c.mapping.cnn && prediction.exact_inverse_depth_sigma.is_some(),
                 thumbnail: Thumbnail::of(&request.pyramid),
             },
             &request.pyramid,
@@ -275,7 +276,7 @@ impl Mapping<'_> {
             initial: map.clone(),
             map,
             smoothed,
-            prediction: d_init,
+            prediction: if c.mapping.cnn { d_init } else { Vec::new() },
             evidence,
             predicted_labels: prediction.classes.as_deref().map(most_probable),
             rgb: Arc::new(request.frame.rgb),

@@ -3,7 +3,9 @@
 //!
 //! Drop policy: frame images and live keyframe-depth updates go through a short bounded queue
 //! and are dropped (counted) when the sink is behind; poses, keyframes, final keyframe depth
-//! and every other event go through an unbounded queue and are never dropped. In lock-step
+//! and every other event go through a longer bounded queue and are never dropped: when that
+//! one is full the run waits for the sink (counted too), so that a viewer or disk that cannot
+//! keep up slows the run instead of filling the memory with keyframe maps. In lock-step
 //! (deterministic) runs nothing is dropped: the run waits for the sink instead, so that the
 //! recording's content repeats.
 
@@ -12,7 +14,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use cnnslam_system::Event;
-use crossbeam_channel::{bounded, never, select, unbounded, Receiver, Sender, TrySendError};
+use crossbeam_channel::{bounded, never, select, Receiver, Sender, TrySendError};
 use image::RgbImage;
 
 use crate::backend::{Backend, RunStart};
@@ -21,6 +23,10 @@ use crate::points::MapPoints;
 
 /// Frames and live updates the sink may fall behind by before it drops them.
 const LOSSY_CAPACITY: usize = 4;
+
+/// Events the sink may fall behind by before the run waits for it: about two seconds of a
+/// 30 Hz camera, with a few keyframe maps among them (a 640×480 keyframe's maps are ~10 MB).
+const LOSSLESS_CAPACITY: usize = 64;
 
 enum Message {
     Image {
@@ -40,6 +46,8 @@ pub struct SinkReport {
     pub dropped_images: usize,
     pub dropped_updates: usize,
     pub events: usize,
+    /// Events the run had to wait to hand over (the never-dropped queue was full).
+    pub waits: usize,
 }
 
 /// The caller's end of the sink: cheap to clone (the reader thread hands it frame images, the
@@ -52,6 +60,7 @@ pub struct Visualiser {
     wait: bool,
     dropped_images: Arc<AtomicUsize>,
     dropped_updates: Arc<AtomicUsize>,
+    waits: Arc<AtomicUsize>,
 }
 
 /// Owns the sink thread; [`SinkThread::finish`] waits for it to write everything.
@@ -59,6 +68,7 @@ pub struct SinkThread {
     handle: JoinHandle<Result<SinkReport, VizError>>,
     dropped_images: Arc<AtomicUsize>,
     dropped_updates: Arc<AtomicUsize>,
+    waits: Arc<AtomicUsize>,
 }
 
 impl Visualiser {
@@ -72,7 +82,7 @@ impl Visualiser {
         for b in &mut backends {
             b.start(run)?;
         }
-        let (lossless, lossless_rx) = unbounded();
+        let (lossless, lossless_rx) = bounded(LOSSLESS_CAPACITY);
         let (lossy, lossy_rx) = bounded(LOSSY_CAPACITY);
         let handle = std::thread::Builder::new()
             .name("visualisation".into())
@@ -80,6 +90,7 @@ impl Visualiser {
             .map_err(|_| VizError::Thread)?;
         let dropped_images = Arc::new(AtomicUsize::new(0));
         let dropped_updates = Arc::new(AtomicUsize::new(0));
+        let waits = Arc::new(AtomicUsize::new(0));
         Ok((
             Self {
                 lossless,
@@ -87,11 +98,13 @@ impl Visualiser {
                 wait,
                 dropped_images: Arc::clone(&dropped_images),
                 dropped_updates: Arc::clone(&dropped_updates),
+                waits: Arc::clone(&waits),
             },
             SinkThread {
                 handle,
                 dropped_images,
                 dropped_updates,
+                waits,
             },
         ))
     }
@@ -114,14 +127,22 @@ impl Visualiser {
                 &self.dropped_updates,
             );
         } else {
-            // Unbounded: never waits, never drops. A stopped sink has its error in finish().
-            let _ = self.lossless.send(Message::Event(Box::new(event.clone())));
+            self.send_lossless(Message::Event(Box::new(event.clone())));
         }
     }
 
     /// The run's fused map in the world frame (never dropped).
     pub fn map(&self, map: MapPoints) {
-        let _ = self.lossless.send(Message::Map(Arc::new(map)));
+        self.send_lossless(Message::Map(Arc::new(map)));
+    }
+
+    /// Never drops: waits (counted) while the queue is full. A stopped sink has its error in
+    /// finish().
+    fn send_lossless(&self, message: Message) {
+        if let Err(TrySendError::Full(message)) = self.lossless.try_send(message) {
+            self.waits.fetch_add(1, Ordering::Relaxed);
+            let _ = self.lossless.send(message);
+        }
     }
 
     fn send_lossy(&self, message: Message, dropped: &AtomicUsize) {
@@ -140,6 +161,7 @@ impl SinkThread {
         let mut report = self.handle.join().map_err(|_| VizError::Thread)??;
         report.dropped_images = self.dropped_images.load(Ordering::Relaxed);
         report.dropped_updates = self.dropped_updates.load(Ordering::Relaxed);
+        report.waits = self.waits.load(Ordering::Relaxed);
         Ok(report)
     }
 }
@@ -209,6 +231,7 @@ mod tests {
     struct Slow {
         seen: Arc<Mutex<Vec<String>>>,
         image_delay: Duration,
+        event_delay: Duration,
     }
 
     impl Backend for Slow {
@@ -224,6 +247,7 @@ mod tests {
             Ok(())
         }
         fn event(&mut self, event: &Event) -> Result<(), VizError> {
+            std::thread::sleep(self.event_delay);
             if let Event::Frame(f) = event {
                 self.seen
                     .lock()
@@ -247,10 +271,20 @@ mod tests {
     }
 
     fn run(wait: bool) -> (SinkReport, Vec<String>) {
+        run_slow(wait, Duration::from_millis(5), Duration::ZERO, 40)
+    }
+
+    fn run_slow(
+        wait: bool,
+        image_delay: Duration,
+        event_delay: Duration,
+        frames: usize,
+    ) -> (SinkReport, Vec<String>) {
         let seen = Arc::new(Mutex::new(Vec::new()));
         let backend = Slow {
             seen: Arc::clone(&seen),
-            image_delay: Duration::from_millis(5),
+            image_delay,
+            event_delay,
         };
         let start = RunStart {
             name: "test".into(),
@@ -266,7 +300,7 @@ mod tests {
         };
         let (viz, sink) = Visualiser::start(vec![Box::new(backend)], &start, wait).expect("start");
         let rgb = Arc::new(RgbImage::new(1, 1));
-        for i in 0..40 {
+        for i in 0..frames {
             viz.image(i, 0.0, Arc::clone(&rgb));
             viz.event(&frame(i));
         }
@@ -286,6 +320,21 @@ mod tests {
         assert!(report.dropped_images > 0, "{report:?}");
         assert_eq!(report.images + report.dropped_images, 40);
         assert_eq!(seen.last().map(String::as_str), Some("finished"));
+    }
+
+    #[test]
+    fn a_sink_slow_on_events_makes_the_run_wait_instead_of_queueing_without_bound() {
+        let frames = 3 * LOSSLESS_CAPACITY;
+        let (report, seen) = run_slow(false, Duration::ZERO, Duration::from_millis(1), frames);
+        assert_eq!(report.events, frames, "{report:?}");
+        assert_eq!(
+            seen.iter().filter(|s| s.starts_with("pose")).count(),
+            frames
+        );
+        assert!(
+            report.waits > 0,
+            "the full queue made the run wait: {report:?}"
+        );
     }
 
     #[test]
