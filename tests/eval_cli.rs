@@ -106,7 +106,7 @@ fn scores_a_run_against_its_dataset() {
         (number(&report, "/prediction_depth/delta1") - 1.0).abs() < 1e-9,
         "×1.2 is within 1.25"
     );
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let want = 1.0 - floor as f64 / total as f64;
     assert!(
         floor > 0 && (number(&report, "/segmentation/metrics/pixel_accuracy") - want).abs() < 1e-9

@@ -11,6 +11,14 @@
 //! runs); `CNNSLAM_EVO_PYTHON` may name an interpreter that already has it. If neither works
 //! the test fails with the reason — it is never skipped.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 mod common;
 
 use std::path::{Path, PathBuf};

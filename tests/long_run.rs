@@ -91,7 +91,7 @@ fn sample_process(pid: u32) -> Option<(f64, usize, usize)> {
     let rss_kib = field("VmRSS:")?;
     let threads = field("Threads:")?;
     let files = std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?.count();
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     Some((rss_kib / 1024.0, threads as usize, files))
 }
 
@@ -237,7 +237,7 @@ fn ten_thousand_frames_in_memory_that_levels_off() {
         "resident memory grows with the frames: {rss_first:.0} MiB after the first lap, \
          {rss_later:.0} MiB later"
     );
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (threads_first, threads_later) = (
         peak(&first, |x| x.threads as f64),
         peak(&later, |x| x.threads as f64),
@@ -246,7 +246,7 @@ fn ten_thousand_frames_in_memory_that_levels_off() {
         threads_later <= threads_first,
         "threads grow: {threads_first} → {threads_later}"
     );
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (files_first, files_later) = (
         peak(&first, |x| x.files as f64),
         peak(&later, |x| x.files as f64),

@@ -2,6 +2,14 @@
 //! the baselines and the ablation run, every keyframe's maps are written, deterministic runs
 //! are byte-identical, and precomputed predictions are read from files.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 mod common;
 
 use common::{

@@ -131,7 +131,7 @@ fn stamp(path: &Path, m: &BagMessage) -> Result<f64, BagError> {
 
 /// A message's time: its header stamp, or the bag's log time where the stamp was left unset.
 fn stamp_seconds(header: &Header, m: &BagMessage) -> f64 {
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     header.stamp.seconds().unwrap_or(m.log_time as f64 * 1e-9)
 }
 

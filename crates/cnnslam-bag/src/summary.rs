@@ -114,6 +114,13 @@ fn read_message_index(
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use std::collections::BTreeMap;
     use std::io::BufWriter;

@@ -90,7 +90,7 @@ fn settings_text(settings: &toml::Table, seed: Option<u64>) -> String {
             .entry("degraded_gt")
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         if let toml::Value::Table(t) = entry {
-            #[allow(clippy::cast_possible_wrap)]
+            #[expect(clippy::cast_possible_wrap)]
             t.insert("seed".into(), toml::Value::Integer(seed as i64));
         }
     }

@@ -87,7 +87,7 @@ pub struct Metric {
 }
 
 /// The report's metrics, in the order of its tables.
-#[allow(clippy::cast_precision_loss)]
+#[expect(clippy::cast_precision_loss)]
 pub const METRICS: [Metric; 7] = [
     Metric {
         key: "ate_se3_cm",
@@ -156,7 +156,7 @@ pub struct Summary {
     pub n: usize,
 }
 
-#[allow(clippy::cast_precision_loss)]
+#[expect(clippy::cast_precision_loss)]
 fn summarise(values: &[f64]) -> Option<Summary> {
     if values.is_empty() {
         return None;

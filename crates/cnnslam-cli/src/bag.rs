@@ -47,7 +47,7 @@ pub fn describe(bag: &Path) -> Result<String> {
         topics.len()
     );
     for t in &topics {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let span = t.last_ns.saturating_sub(t.first_ns) as f64 * 1e-9;
         s.push_str(&format!(
             "  {}  {}  {} messages  {span:.3} s  ({})\n",

@@ -36,11 +36,11 @@ pub fn write(report: &Report, dir: &Path) -> Result<()> {
             * 1.15;
         let path = dir.join(format!("{}.png", m.key));
         let width = (160 + 70 * sequences.len() * series.len().max(1)).clamp(640, 2400);
-        #[allow(clippy::cast_possible_truncation)]
         let drawing = cnnslam_plot::drawing_file(&path);
-        let root = BitMapBackend::new(&drawing, (width as u32, 480)).into_drawing_area();
+        let width = u32::try_from(width).unwrap_or(2400);
+        let root = BitMapBackend::new(&drawing, (width, 480)).into_drawing_area();
         root.fill(&WHITE)?;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mut chart = ChartBuilder::on(&root)
             .caption(
                 format!("{} — {}", report.suite, m.title),
@@ -51,7 +51,7 @@ pub fn write(report: &Report, dir: &Path) -> Result<()> {
             .y_label_area_size(70)
             .build_cartesian_2d(-0.5..(sequences.len() as f64 - 0.5), 0.0..top)?;
         let names = sequences.clone();
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         chart
             .configure_mesh()
             .x_labels(sequences.len())
@@ -69,11 +69,11 @@ pub fn write(report: &Report, dir: &Path) -> Result<()> {
             .label_style(("sans-serif", 13))
             .light_line_style(RGBColor(240, 240, 240))
             .draw()?;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let bar = 0.8 / series.len().max(1) as f64;
         for (k, (method, predictor)) in series.iter().enumerate() {
             let colour = Palette99::pick(k).to_rgba();
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let left = |x: usize| x as f64 - 0.4 + bar * k as f64;
             let mine: Vec<_> = values.iter().filter(|v| v.1 == k).collect();
             chart

@@ -33,9 +33,9 @@ pub fn samples(
             let i = y * w + x;
             let point_depth = surface.trusted_depth(i, trusted);
             let point_label = surface.label(i).map(|(c, _)| c);
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             let (u, v) = ((x * stride) as u32, (y * stride) as u32);
-            #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
             let ray = k.unproject(x as f64, y as f64, 1.0).norm() as f32;
             out.push(MapSample {
                 point_depth,

@@ -103,6 +103,13 @@ impl Sequence for Feed {
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 

@@ -49,7 +49,7 @@ pub fn describe(info: &SequenceInfo) -> String {
             "no".into()
         }
     };
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let rate = if info.duration_secs > 0.0 {
         (info.frame_count.saturating_sub(1)) as f64 / info.duration_secs
     } else {

@@ -93,7 +93,7 @@ fn evidence_png(e: &ClassEvidence, path: &Path) -> Result<()> {
         } else {
             1.0
         };
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         Rgba(sums.map(|v| (v * EVIDENCE_SCALE * shrink).round().clamp(0.0, limit) as u16))
     });
     save(&image, path)?;
@@ -106,7 +106,7 @@ fn oldest_png(e: &ClassEvidence, path: &Path) -> Result<()> {
     let (w32, h32) = (u32::try_from(e.width)?, u32::try_from(e.height)?);
     let image = ImageBuffer::from_fn(w32, h32, |x, y| {
         let id = e.oldest[y as usize * e.width + x as usize];
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let v = if id == NO_KEYFRAME {
             0
         } else {

@@ -175,7 +175,7 @@ pub fn load_point_map(run: &Path, stride: usize) -> Result<(PointMap, usize)> {
             .step_by(stride)
             .flat_map(|y| (0..w).step_by(stride).map(move |x| y * w + x))
             .collect();
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let scale = k.scale as f32;
         let pick =
             |values: &[f32]| -> Vec<f32> { samples.iter().map(|&i| values[i] * scale).collect() };
@@ -210,15 +210,15 @@ fn sampled_len(n: usize, stride: usize) -> usize {
 /// The camera of a `w`×`h` keyframe map sampled every `stride` pixels: sample `(x, y)` is
 /// pixel `(stride·x, stride·y)`, so the focal lengths and principal point divide by the stride.
 fn sampled(camera: &Intrinsics, w: usize, h: usize, stride: usize) -> Intrinsics {
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let k = if camera.width as usize == w && camera.height as usize == h {
         *camera
     } else {
         camera.resized(w as u32, h as u32)
     };
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let s = stride as f64;
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     Intrinsics {
         fx: k.fx / s,
         fy: k.fy / s,

@@ -81,7 +81,7 @@ impl ImageFolder {
                 .map_err(anyhow::Error::from)
                 .map(|rgb| Frame {
                     index,
-                    #[allow(clippy::cast_precision_loss)]
+                    #[expect(clippy::cast_precision_loss)]
                     timestamp: index as f64,
                     name: frame_name(&path),
                     rgb,
@@ -211,7 +211,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     if f_train.is_some() {
         cnnslam_dataset::write_atomic(&args.out.join("prediction.toml"), settings.as_bytes())?;
     }
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let per_image = 1000.0 * seconds / written.max(1) as f64;
     say!(
         "wrote {written} depth maps ({with_labels} with labels) to {}; {per_image:.1} ms per prediction ({})",

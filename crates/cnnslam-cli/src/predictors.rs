@@ -54,7 +54,7 @@ impl Source {
     pub fn open(&self, config: &SlamConfig) -> Result<Box<dyn DepthPredictor>> {
         Ok(match self {
             Self::Gt => Box::new(GroundTruth {
-                #[allow(clippy::cast_possible_truncation)]
+                #[expect(clippy::cast_possible_truncation)]
                 inverse_depth_sigma: config.gt_depth.inverse_depth_sigma as f32,
             }),
             Self::DegradedGt => Box::new(DegradedGroundTruth {

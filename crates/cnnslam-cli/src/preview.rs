@@ -18,7 +18,7 @@ pub fn side_by_side(frame: &RenderedFrame) -> RgbImage {
     for (x, y, p) in frame.rgb.enumerate_pixels() {
         out.put_pixel(x, y, *p);
         let d = frame.depth.get_pixel(x, y).0[0];
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let v = if d > 0.0 {
             (255.0 * (1.0 - 0.85 * d / max_depth)) as u8
         } else {

@@ -62,7 +62,7 @@ impl Progress {
         if elapsed < log.every {
             return;
         }
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let rate = (self.frames - log.frames_then) as f64 / elapsed.as_secs_f64();
         eprintln!(
             "progress: frame {}/{}, {rate:.1} frames/s, {keyframes} keyframes, quality {quality:.2}",

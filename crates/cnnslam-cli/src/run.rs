@@ -480,7 +480,7 @@ as first estimated, before the pose graph moved any keyframe"
         .as_ref()
         .and_then(|r| rotation_ate(&ground_truth, &trajectory, r));
     let failures = output.frames.iter().filter(|f| !f.ok).count();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let mean_good_ratio =
         output.frames.iter().map(|f| f.good_ratio).sum::<f64>() / output.frames.len().max(1) as f64;
     let report = RunReport {

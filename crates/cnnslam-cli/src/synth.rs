@@ -186,7 +186,7 @@ pub fn write_sequence(
             break; // the writer failed; its error is reported below
         }
         if !quiet && (i + 1) % 30 == 0 {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let fps = (i + 1) as f64 / start.elapsed().as_secs_f64();
             eprintln!("  rendered {}/{n} frames ({fps:.1} frames/s)", i + 1);
         }
@@ -195,7 +195,7 @@ pub fn write_sequence(
     writer_thread
         .join()
         .map_err(|_| anyhow::anyhow!("the writer thread panicked"))??;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     Ok((written, written as f64 / start.elapsed().as_secs_f64()))
 }
 

@@ -23,7 +23,7 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// `(fx, fy, cx, cy)` in the f32 that per-pixel loops compute in.
     #[must_use]
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     pub fn f32_parts(&self) -> (f32, f32, f32, f32) {
         (
             self.fx as f32,

@@ -78,7 +78,7 @@ pub fn log(pose: &Pose) -> Vector6<f64> {
 
 /// `pose`'s rotation matrix and translation in the f32 that per-pixel loops compute in.
 #[must_use]
-#[allow(clippy::cast_possible_truncation)]
+#[expect(clippy::cast_possible_truncation)]
 pub fn to_f32(pose: &Pose) -> (Matrix3<f32>, Vector3<f32>) {
     (
         pose.rotation

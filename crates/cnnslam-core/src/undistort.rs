@@ -26,7 +26,7 @@ impl UndistortMap {
                 let x = (f64::from(u) - k.cx) / k.fx;
                 let y = (f64::from(v) - k.cy) / k.fy;
                 let (xd, yd) = calibration.distortion.distort(x, y);
-                #[allow(clippy::cast_possible_truncation)]
+                #[expect(clippy::cast_possible_truncation)]
                 source.push([(k.fx * xd + k.cx) as f32, (k.fy * yd + k.cy) as f32]);
             }
         }
@@ -51,14 +51,14 @@ impl UndistortMap {
         let (w, h) = (raw.width(), raw.height());
         for (dst, src) in out.pixels_mut().zip(&self.source) {
             let (x, y) = (src[0], src[1]);
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f32 && y <= (h - 1) as f32) {
                 continue;
             }
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let (x0, y0) = (x as u32, y as u32);
             let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (fx, fy) = (x - x0 as f32, y - y0 as f32);
             let (a, b, c, d) = (
                 raw.get_pixel(x0, y0).0,
@@ -69,7 +69,7 @@ impl UndistortMap {
             for ch in 0..3 {
                 let top = f32::from(a[ch]) * (1.0 - fx) + f32::from(b[ch]) * fx;
                 let bottom = f32::from(c[ch]) * (1.0 - fx) + f32::from(d[ch]) * fx;
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 {
                     dst.0[ch] = (top * (1.0 - fy) + bottom * fy + 0.5) as u8;
                 }
@@ -87,12 +87,12 @@ impl UndistortMap {
         outside: P,
     ) -> ImageBuffer<P, Vec<P::Subpixel>> {
         let mut out = ImageBuffer::from_pixel(self.width, self.height, outside);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let (w, h) = (raw.width() as f32, raw.height() as f32);
         for (dst, src) in out.pixels_mut().zip(&self.source) {
             let (x, y) = (src[0].round(), src[1].round());
             if x >= 0.0 && y >= 0.0 && x < w && y < h {
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 {
                     *dst = *raw.get_pixel(x as u32, y as u32);
                 }
@@ -156,7 +156,7 @@ mod tests {
             .distort((u_ideal - k.cx) / k.fx, (v_ideal - k.cy) / k.fy);
         let (ur, vr) = (k.fx * xd + k.cx, k.fy * yd + k.cy);
         let mut raw = RgbImage::new(640, 480);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         raw.put_pixel(
             ur.round() as u32,
             vr.round() as u32,
@@ -182,7 +182,7 @@ mod tests {
         c.distortion = Distortion::default();
         let mut raw = RgbImage::new(640, 480);
         for (x, y, p) in raw.enumerate_pixels_mut() {
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             {
                 *p = image::Rgb([(x % 256) as u8, (y % 256) as u8, ((x + y) % 256) as u8]);
             }

@@ -108,14 +108,14 @@ fn flatten_toml(prefix: &str, v: &toml::Value, out: &mut BTreeMap<String, Value>
             }
         }
         toml::Value::Integer(i) => {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             out.insert(prefix.to_owned(), Value::Number(*i as f64));
         }
         toml::Value::Float(f) => {
             out.insert(prefix.to_owned(), Value::Number(*f));
         }
         toml::Value::Array(a) => {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let nums: Option<Vec<f64>> = a
                 .iter()
                 .map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
@@ -184,7 +184,7 @@ impl Keys<'_> {
                 "`{what}` must be a whole number of pixels, got {v}"
             )));
         }
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         Ok(v as u32)
     }
 }

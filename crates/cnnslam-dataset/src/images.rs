@@ -58,7 +58,7 @@ pub fn load_depth_raw(path: &Path) -> Result<ImageBuffer<Luma<u16>, Vec<u16>>> {
 /// Converts raw depth units to metres (`0` stays "missing").
 #[must_use]
 pub fn depth_to_metres(raw: &ImageBuffer<Luma<u16>, Vec<u16>>, depth_scale: f64) -> DepthImage {
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let inv = (1.0 / depth_scale) as f32;
     DepthImage::from_fn(raw.width(), raw.height(), |x, y| {
         Luma([f32::from(raw.get_pixel(x, y).0[0]) * inv])
@@ -71,7 +71,7 @@ pub fn depth_to_metres(raw: &ImageBuffer<Luma<u16>, Vec<u16>>, depth_scale: f64)
 pub fn depth_from_metres(depth: &DepthImage, depth_scale: f64) -> ImageBuffer<Luma<u16>, Vec<u16>> {
     ImageBuffer::from_fn(depth.width(), depth.height(), |x, y| {
         let units = f64::from(depth.get_pixel(x, y).0[0]) * depth_scale;
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let v = if units.is_finite() && units >= 0.5 && units <= f64::from(u16::MAX) {
             units.round() as u16
         } else {

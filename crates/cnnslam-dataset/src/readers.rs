@@ -429,7 +429,7 @@ fn open_folder(root: &Path, options: &OpenOptions) -> Result<FileSequence> {
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let t = if named_by_time {
                 stems[i].unwrap_or(0.0)
             } else {

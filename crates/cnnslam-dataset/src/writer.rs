@@ -111,7 +111,7 @@ impl SequenceWriter {
             }
             Layout::Icl => {
                 let _ = writeln!(self.rgb, "{index} depth/{file} {index} rgb/{file}");
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 self.poses.push((index as f64, flip_y_convention(pose)));
             }
         }

@@ -2,6 +2,14 @@
 //! negative fy, image folders, and every kind of bad input, each of which must name the file
 //! (and line) at fault.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use std::fs;
 use std::path::Path;
 

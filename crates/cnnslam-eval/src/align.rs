@@ -52,7 +52,7 @@ pub fn umeyama(x: &[Vector3<f64>], y: &[Vector3<f64>], with_scale: bool) -> Opti
     if x.len() != y.len() || x.len() < 3 {
         return None;
     }
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let n = x.len() as f64;
     let mean_x = x.iter().sum::<Vector3<f64>>() / n;
     let mean_y = y.iter().sum::<Vector3<f64>>() / n;

@@ -98,11 +98,11 @@ impl DepthAccumulator {
     /// The metrics so far (zeros where nothing was valid).
     #[must_use]
     pub fn metrics(&self) -> DepthMetrics {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let (n, g) = (self.valid.max(1) as f64, self.gt_pixels.max(1) as f64);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let share = |c: u64| c as f64 / n;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         DepthMetrics {
             accurate_percent: 100.0 * self.accurate as f64 / g,
             scale_free_accurate_percent: 100.0 * self.scale_free_accurate as f64 / g,

@@ -75,7 +75,7 @@ fn distance(depth: f32, truth: f32, ray: f32) -> f64 {
 }
 
 /// The value at share `q` of the sorted, non-empty `sorted` (the nearest rank).
-#[allow(
+#[expect(
     clippy::cast_precision_loss,
     clippy::cast_possible_truncation,
     clippy::cast_sign_loss
@@ -162,7 +162,7 @@ impl MapAccumulator {
         sorted.sort_by(f64::total_cmp);
         let (median_scale, mut scaled) = self.scaled_errors();
         scaled.sort_by(f64::total_cmp);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let percent = |a: u64, b: u64| {
             if b == 0 {
                 0.0

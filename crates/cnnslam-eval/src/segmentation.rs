@@ -58,7 +58,7 @@ impl ConfusionMatrix {
             .collect();
         let total: u64 = truth.iter().sum();
         let correct: u64 = (0..N).map(|i| self.counts[i][i]).sum();
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
         let present: Vec<usize> = (0..N).filter(|&i| truth[i] > 0).collect();
         let mut class_iou = [None; N];
@@ -68,7 +68,7 @@ impl ConfusionMatrix {
                 truth[i] + predicted[i] - self.counts[i][i],
             ));
         }
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mean = |v: Vec<f64>| {
             if v.is_empty() {
                 0.0

@@ -22,7 +22,7 @@ impl Stats {
         if values.is_empty() {
             return None;
         }
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let n = values.len() as f64;
         let mean = values.iter().sum::<f64>() / n;
         let rmse = (values.iter().map(|v| v * v).sum::<f64>() / n).sqrt();

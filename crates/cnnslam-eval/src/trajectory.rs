@@ -333,7 +333,7 @@ mod tests {
         let r = ate(&gt, &est, &AteOptions::default()).expect("ate");
         let rot = rotation_ate(&gt, &est, &r).expect("rotation");
         assert!((rot.max - 2.0).abs() < 1e-6 && rot.min < 1e-6, "{rot:?}");
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let share = (est.len() - 100) as f64 / est.len() as f64;
         assert!((rot.rmse - 2.0 * share.sqrt()).abs() < 1e-6, "{rot:?}");
     }

@@ -112,9 +112,9 @@ fn apply(bytes: &mut Vec<u8>, edit: &Edit) {
             let field: Vec<u8> = match (*wide, *big) {
                 (true, true) => n.to_be_bytes().to_vec(),
                 (true, false) => n.to_le_bytes().to_vec(),
-                #[allow(clippy::cast_possible_truncation)]
+                #[expect(clippy::cast_possible_truncation)]
                 (false, true) => (*n as u32).to_be_bytes().to_vec(),
-                #[allow(clippy::cast_possible_truncation)]
+                #[expect(clippy::cast_possible_truncation)]
                 (false, false) => (*n as u32).to_le_bytes().to_vec(),
             };
             let end = (i + field.len()).min(bytes.len());

@@ -35,7 +35,7 @@ impl Thumbnail {
     pub fn from_plane(image: &Plane) -> Self {
         let (w, h) = (image.width, image.height);
         let mut values = box_blur(&box_blur(&image.data, w, h), w, h);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mean = values.iter().sum::<f32>() / values.len().max(1) as f32;
         values.iter_mut().for_each(|v| *v -= mean);
         let norm = values.iter().map(|v| v * v).sum::<f32>().sqrt();
@@ -97,6 +97,13 @@ fn box_blur(data: &[f32], w: usize, h: usize) -> Vec<f32> {
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 

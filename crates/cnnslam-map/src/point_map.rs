@@ -52,7 +52,7 @@ impl KeyframeSurface {
     #[must_use]
     pub fn point(&self, i: usize) -> nalgebra::Vector3<f64> {
         let w = self.intrinsics.width as usize;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         self.intrinsics
             .unproject((i % w) as f64, (i / w) as f64, f64::from(self.depth[i]))
     }
@@ -188,7 +188,7 @@ impl PointMap {
                         k,
                         &target_from_older,
                     );
-                    #[allow(clippy::cast_possible_truncation)]
+                    #[expect(clippy::cast_possible_truncation)]
                     let older_id = j as u32;
                     merged += merge_seen_again(
                         evidence,
@@ -232,7 +232,7 @@ impl PointMap {
                     total,
                 };
                 if options.voxel > 0.0 {
-                    #[allow(clippy::cast_possible_truncation)]
+                    #[expect(clippy::cast_possible_truncation)]
                     let key = |v: f64| (v / options.voxel).floor() as i64;
                     cubes
                         .entry((key(x.x), key(x.y), key(x.z)))
@@ -262,7 +262,7 @@ struct Sample {
 }
 
 impl Sample {
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     fn point(&self) -> MapPoint {
         MapPoint {
             position: self.position.map(|v| v as f32),
@@ -295,7 +295,7 @@ impl Cube {
         self.count += 1;
     }
 
-    #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
     fn point(&self) -> MapPoint {
         let n = self.count.max(1);
         MapPoint {
@@ -308,6 +308,13 @@ impl Cube {
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
     use cnnslam_mapping::semantic::accumulate_class_evidence;
@@ -330,7 +337,7 @@ mod tests {
 
     /// A wall 2 m ahead, seen with the given class probabilities.
     fn surface(id: usize, x: f64, classes: [f32; 4]) -> KeyframeSurface {
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let evidence = accumulate_class_evidence(&[classes; 100], 10, 10, None, id as u32);
         KeyframeSurface {
             id,

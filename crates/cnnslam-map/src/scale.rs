@@ -41,9 +41,9 @@ pub fn relative_scale(
             return None;
         }
         let (u, v) = ((k.fx * x / z + k.cx).round(), (k.fy * y / z + k.cy).round());
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let inside = u >= 0.0 && v >= 0.0 && (u as usize) < width && (v as usize) < height;
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         inside.then(|| v as usize * width + u as usize)
     };
     let mut depth_b = vec![0.0f64; width * height];
@@ -77,7 +77,7 @@ pub fn relative_scale(
     if agreeing.len() < min_points.max(2) {
         return None;
     }
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let n = agreeing.len() as f64;
     let mean = agreeing.iter().sum::<f64>() / n;
     let variance = agreeing.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / (n - 1.0);
@@ -96,6 +96,13 @@ fn median_of(values: &mut [f64]) -> f64 {
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
     use cnnslam_core::{se3, Intrinsics};
@@ -124,7 +131,7 @@ mod tests {
                 for u in 0..80 {
                     let i = v * 80 + u;
                     image.data[i] = (((u / 4 + v / 4) % 2) as f32) * 200.0 + 20.0;
-                    #[allow(clippy::cast_possible_truncation)]
+                    #[expect(clippy::cast_possible_truncation)]
                     let z = (wall(u as f64) / units) as f32;
                     rho[i] = 1.0 / z;
                 }

@@ -15,7 +15,7 @@ use cnnslam_synth::{preset, Synthesizer};
 use cnnslam_tracking::{KeyframeReference, Plane, Pyramid, TrackerConfig};
 
 fn ms(started: Instant, n: usize) -> f64 {
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let per = started.elapsed().as_secs_f64() * 1e3 / n as f64;
     per
 }

@@ -186,7 +186,7 @@ fn least_squares(points: &[Sample]) -> Option<(f32, f32)> {
     if alpha.abs() < 1e-30 {
         return None;
     }
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     Some(((1.0 / alpha) as f32, (-beta / alpha) as f32))
 }
 
@@ -225,6 +225,13 @@ pub fn affine_depth(values: &[f32], fit: &AffineFit) -> Vec<f32> {
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 
@@ -236,7 +243,7 @@ mod tests {
         let (s, t) = (0.37f32, -0.12f32);
         // More pixels than the fit takes part, so that the subsample's counts are scaled.
         let n = 50_000;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let truth: Vec<f32> = (0..n)
             .map(|i| 0.8 + 3.0 * ((i * 7919) % n) as f32 / n as f32)
             .collect();
@@ -270,7 +277,7 @@ mod tests {
     fn noisy_values_do_not_flatten_the_map() {
         let n = 20_000;
         let mut rng = Pcg64Mcg::seed_from_u64(4);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let truth: Vec<f32> = (0..n).map(|i| 1.0 + 3.0 * i as f32 / n as f32).collect();
         let values: Vec<f32> = truth
             .iter()
@@ -288,7 +295,7 @@ mod tests {
     #[test]
     fn certain_reference_depth_counts_more() {
         let n = 4000;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let truth: Vec<f32> = (0..n).map(|i| 1.0 + 2.0 * i as f32 / n as f32).collect();
         let values: Vec<f32> = truth.iter().map(|z| 2.0 / z + 0.1).collect();
         let reference: Vec<f32> = truth
@@ -324,7 +331,7 @@ mod tests {
     #[test]
     fn the_map_takes_the_median_scale_of_the_whole_overlap() {
         let n = 20_000;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let truth: Vec<f32> = (0..n)
             .map(|i| 1.0 + 3.0 * ((i * 7919) % n) as f32 / n as f32)
             .collect();

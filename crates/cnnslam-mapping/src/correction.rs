@@ -114,7 +114,7 @@ fn fill_from_neighbours(field: &mut [Option<f32>], cx: usize, cy: usize) {
 }
 
 /// Bilinear interpolation between cell centres.
-#[allow(
+#[expect(
     clippy::cast_precision_loss,
     clippy::cast_possible_truncation,
     clippy::cast_sign_loss

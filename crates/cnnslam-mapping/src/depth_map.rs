@@ -97,7 +97,7 @@ impl InverseDepthMap {
     #[must_use]
     pub fn density(&self) -> f64 {
         let n = self.inverse_depth.iter().filter(|&&r| r > 0.0).count();
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let share = n as f64 / self.inverse_depth.len().max(1) as f64;
         share
     }

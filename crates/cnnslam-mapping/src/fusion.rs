@@ -62,7 +62,7 @@ pub fn rescale(map: &mut DepthMap, log_scale: f32) {
 /// depth `f_cur / f_train` times as large.
 #[must_use]
 pub fn focal_rescale(predicted_depth: f32, f_current: f64, f_train: f64) -> f32 {
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let ratio = (f_current / f_train) as f32;
     predicted_depth * ratio
 }

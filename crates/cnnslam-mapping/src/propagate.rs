@@ -52,7 +52,7 @@ pub fn warp(
         depth: vec![0.0; w * h],
     };
     let m = new_from_previous.to_homogeneous();
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let r = |i: usize, j: usize| m[(i, j)] as f32;
     let (fx, fy, cx, cy) = k.f32_parts();
     for y in 0..h {
@@ -62,7 +62,7 @@ pub fn warp(
             if d <= 0.0 {
                 continue;
             }
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (px, py) = ((x as f32 - cx) / fx * d, (y as f32 - cy) / fy * d);
             let nx = r(0, 0) * px + r(0, 1) * py + r(0, 2) * d + r(0, 3);
             let ny = r(1, 0) * px + r(1, 1) * py + r(1, 2) * d + r(1, 3);
@@ -71,15 +71,15 @@ pub fn warp(
                 continue;
             }
             let (u, v) = ((fx * nx / nz + cx).round(), (fy * ny / nz + cy).round());
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             if !(u >= 0.0 && v >= 0.0 && u < w as f32 && v < h as f32) {
                 continue;
             }
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let j = v as usize * w + u as usize;
             if out.depth[j] == 0.0 || nz < out.depth[j] {
                 out.depth[j] = nz;
-                #[allow(clippy::cast_possible_truncation)]
+                #[expect(clippy::cast_possible_truncation)]
                 let source = i as u32;
                 out.source[j] = Some(source);
             }

@@ -48,7 +48,7 @@ pub fn smooth(map: &InverseDepthMap) -> InverseDepthMap {
             // Window offset by window offset over the whole row (branch-free, so that it
             // vectorises), in the order a per-pixel loop over the window would add them.
             for ny in y.saturating_sub(RADIUS)..(y + RADIUS + 1).min(h) {
-                for dx in -(RADIUS as isize)..=RADIUS as isize {
+                for dx in -RADIUS.cast_signed()..=RADIUS.cast_signed() {
                     let (x0, x1) = (dx.min(0).unsigned_abs(), w - dx.max(0).unsigned_abs());
                     let n0 = (ny * w + x0).wrapping_add_signed(dx);
                     let n = n0..n0 + (x1 - x0);
@@ -120,6 +120,13 @@ pub fn fill_holes(map: &mut InverseDepthMap, min_neighbours: usize) -> usize {
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 
@@ -203,7 +210,7 @@ mod tests {
         let (w, h) = (37, 23);
         let mut m = InverseDepthMap::empty(w, h);
         for i in 0..w * h {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (x, y, k) = ((i % w) as f32, (i / w) as f32, (i * 7919 % 101) as f32);
             m.inverse_depth[i] = 0.5 + 0.1 * (x * 0.3).sin() + 0.05 * (y * 0.2).cos() + k * 1e-4;
             m.variance[i] = 1e-3 * (1.0 + (i * 104_729 % 13) as f32);

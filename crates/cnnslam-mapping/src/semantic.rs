@@ -132,7 +132,7 @@ pub fn most_probable_class(sums: &ClassScores) -> Option<(u8, f32)> {
         return None;
     }
     let best = most_likely(sums);
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     Some((best as u8, sums[best] / total))
 }
 

@@ -69,7 +69,7 @@ fn accurate_among_changed(
         .iter()
         .filter(|&&i| (after.inverse_depth[i] / truth[i] - 1.0).abs() < 0.05)
         .count();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let share = good as f64 / changed.len().max(1) as f64;
     (changed.len(), share)
 }
@@ -132,7 +132,7 @@ fn share_within(map: &InverseDepthMap, truth: &[f32], pixels: &[usize]) -> f64 {
         .iter()
         .filter(|&&i| (map.inverse_depth[i] / truth[i] - 1.0).abs() < 0.05)
         .count();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let share = good as f64 / pixels.len().max(1) as f64;
     share
 }

@@ -118,7 +118,7 @@ impl DepthPredictor for OnnxNetwork {
                 .map(|p| std::array::from_fn(|c| planes[c][p]))
                 .collect()
         });
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let f_train = card.depth.f_train * width as f64 / card.input.width as f64;
         Ok(Prediction {
             width,

@@ -10,12 +10,12 @@ pub fn upsample_bilinear(
     out_w: usize,
     out_h: usize,
 ) -> Vec<f32> {
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let axis = |n: usize, out: usize| -> Vec<(usize, usize, f32)> {
         (0..out)
             .map(|i| {
                 let s = ((i as f32 + 0.5) * n as f32 / out as f32 - 0.5).clamp(0.0, (n - 1) as f32);
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 let i0 = s.floor() as usize;
                 let i1 = (i0 + 1).min(n - 1);
                 (i0, i1, s - i0 as f32)
@@ -38,6 +38,13 @@ pub fn upsample_bilinear(
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 

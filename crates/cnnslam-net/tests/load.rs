@@ -1,5 +1,13 @@
 //! What is wrong with a network or its card is said when it is loaded, naming the file.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use std::path::Path;
 
 use cnnslam_net::{shipped, OnnxNetwork};

@@ -2,6 +2,14 @@
 //! with the project's own metrics. The bounds are loose (a network that learnt nothing fails
 //! them; docs/model.md has the measured figures over the held-out set).
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use cnnslam_core::Frame;
 use cnnslam_eval::{ConfusionMatrix, DepthAccumulator};
 use cnnslam_net::OnnxNetwork;

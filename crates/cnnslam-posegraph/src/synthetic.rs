@@ -31,7 +31,7 @@ pub struct SyntheticGraph {
 /// node fixed at the truth.
 #[must_use]
 pub fn synthetic_graph(spec: &SyntheticGraph) -> (Vec<Pose>, PoseGraph) {
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let truth: Vec<Pose> = (0..spec.nodes)
         .map(|i| {
             let angle = std::f64::consts::TAU * i as f64 / spec.lap.max(1) as f64;
@@ -106,7 +106,7 @@ pub fn position_rmse(poses: &[Pose], truth: &[Pose]) -> f64 {
         .zip(truth)
         .map(|(p, t)| (p.translation.vector - t.translation.vector).norm_squared())
         .sum();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let mean = sum / n as f64;
     mean.sqrt()
 }

@@ -1,5 +1,13 @@
 //! The optimiser on graphs with known poses.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use cnnslam_core::{se3, Pose};
 use cnnslam_posegraph::{
     edge_chi2, optimise, position_rmse, synthetic_graph, Edge, GraphError, OptimiserConfig,

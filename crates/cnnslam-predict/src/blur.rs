@@ -22,7 +22,7 @@ fn blur_line(data: &mut [f32], stride: usize, n: usize, r: usize, scratch: &mut 
     let mut sum: f32 = scratch[..=r.min(n - 1)].iter().sum();
     let mut count = r.min(n - 1) + 1;
     for i in 0..n {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mean = sum / count as f32;
         data[i * stride] = mean;
         if i + r + 1 < n {
@@ -45,12 +45,12 @@ pub fn gaussian_blur(data: &mut [f32], w: usize, h: usize, sigma: f32) {
     }
     let passes = 3.0f32;
     let ideal = (12.0 * sigma * sigma / passes + 1.0).sqrt();
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let mut lower = ideal.floor() as usize;
     if lower & 1 == 0 {
         lower = lower.saturating_sub(1).max(1);
     }
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let wl = lower as f32;
     // Passes with the lower width, so that the variances add up to σ².
     let m = ((12.0 * sigma * sigma - passes * wl * wl - 4.0 * passes * wl - 3.0 * passes)
@@ -58,7 +58,7 @@ pub fn gaussian_blur(data: &mut [f32], w: usize, h: usize, sigma: f32) {
         .round();
     let mut scratch = Vec::new();
     for pass in 0..3 {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let width = if (pass as f32) < m { lower } else { lower + 2 };
         box_blur(data, w, h, width / 2, &mut scratch);
     }
@@ -82,6 +82,13 @@ pub fn blur_valid(data: &[f32], w: usize, h: usize, sigma: f32, fallback: f32) -
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 

@@ -52,24 +52,24 @@ pub struct DegradedGroundTruth {
 /// creases at the cell borders), then standardised (interpolation lowers the variance).
 fn smooth_field(w: usize, h: usize, cells: usize, rng: &mut Pcg64Mcg) -> Vec<f32> {
     let gx = cells.max(1) + 1;
-    #[allow(
+    #[expect(
         clippy::cast_possible_truncation,
         clippy::cast_sign_loss,
         clippy::cast_precision_loss
     )]
     let gy = ((cells.max(1) * h) as f64 / w as f64).ceil() as usize + 1;
     let grid: Vec<f32> = (0..gx * gy).map(|_| StandardNormal.sample(rng)).collect();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let cell = w as f32 / cells.max(1) as f32;
     let smooth = |t: f32| t * t * (3.0 - 2.0 * t);
     let mut out = vec![0.0; w * h];
     for y in 0..h {
         for x in 0..w {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (fx, fy) = (x as f32 / cell, y as f32 / cell);
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let (ix, iy) = ((fx as usize).min(gx - 2), (fy as usize).min(gy - 2));
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (tx, ty) = (smooth(fx - ix as f32), smooth(fy - iy as f32));
             let at = |i: usize, j: usize| grid[j * gx + i];
             let top = at(ix, iy) * (1.0 - tx) + at(ix + 1, iy) * tx;
@@ -77,7 +77,7 @@ fn smooth_field(w: usize, h: usize, cells: usize, rng: &mut Pcg64Mcg) -> Vec<f32
             out[y * w + x] = top * (1.0 - ty) + bottom * ty;
         }
     }
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let n = out.len().max(1) as f32;
     let mean = out.iter().sum::<f32>() / n;
     let std = (out.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / n).sqrt();
@@ -103,10 +103,10 @@ impl DegradedGroundTruth {
     fn depth(&self, frame: &Frame, k: &Intrinsics, truth: &[f32]) -> Vec<f32> {
         let c = &self.config;
         let (w, h) = (frame.rgb.width() as usize, frame.rgb.height() as usize);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let width = w as f64;
         let known: Vec<f32> = truth.iter().copied().filter(|&d| d > 0.0).collect();
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mean = if known.is_empty() {
             2.0
         } else {
@@ -118,7 +118,7 @@ impl DegradedGroundTruth {
             .iter()
             .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
             .collect();
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let sigma = (c.blur_sigma * width) as f32;
         let blurred = blur_valid(&inverse, w, h, sigma, 1.0 / mean);
         let mut rng = self.rng(frame, 0);
@@ -126,9 +126,9 @@ impl DegradedGroundTruth {
         let jitter: f64 = StandardNormal.sample(&mut rng);
         // The imitated network's focal length is given at 640 px width.
         let f_train = c.f_train * width / 640.0;
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let global = (c.scale_bias * (c.scale_jitter * jitter).exp() * f_train / k.fx) as f32;
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let (field_sigma, noise_sigma) = (c.scale_field_sigma as f32, c.noise_sigma as f32);
         blurred
             .iter()
@@ -146,7 +146,7 @@ impl DegradedGroundTruth {
         let c = &self.config;
         let (w, h) = (labels.width() as usize, labels.height() as usize);
         let mut probabilities = one_hot(labels);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
         let sigma = (c.label_blur_sigma * w as f64) as f32;
         let mut plane = vec![0.0; w * h];
         for class in 0..4 {
@@ -161,7 +161,7 @@ impl DegradedGroundTruth {
         let mut rng = self.rng(frame, 1);
         for _ in 0..c.wrong_regions {
             let (cx, cy) = (rng.random_range(0..w), rng.random_range(0..h));
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let radius = c.wrong_region_radius * w as f64 * rng.random_range(0.5..1.0);
             let truth = usize::from(
                 labels.get_pixel(
@@ -170,11 +170,11 @@ impl DegradedGroundTruth {
                 )[0],
             );
             let wrong = (truth.min(3) + rng.random_range(1..4)) % 4;
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let r = radius.ceil() as usize;
             for y in cy.saturating_sub(r)..(cy + r + 1).min(h) {
                 for x in cx.saturating_sub(r)..(cx + r + 1).min(w) {
-                    #[allow(clippy::cast_precision_loss)]
+                    #[expect(clippy::cast_precision_loss)]
                     let d = ((x as f64 - cx as f64).powi(2) + (y as f64 - cy as f64).powi(2))
                         .sqrt()
                         / radius;
@@ -182,7 +182,7 @@ impl DegradedGroundTruth {
                         continue;
                     }
                     // Full strength inside, fading out over the outer third.
-                    #[allow(clippy::cast_possible_truncation)]
+                    #[expect(clippy::cast_possible_truncation)]
                     let strength = (0.8 * ((1.0 - d) * 3.0).min(1.0)) as f32;
                     let p = &mut probabilities[y * w + x];
                     for (class, v) in p.iter_mut().enumerate() {
@@ -207,8 +207,7 @@ impl DepthPredictor for DegradedGroundTruth {
 
     fn predict(&self, frame: &Frame, k: &Intrinsics) -> Result<Prediction, PredictError> {
         let truth = ground_truth_depth(frame, "degraded-gt")?;
-        #[allow(clippy::cast_precision_loss)]
-        let f_train = self.config.f_train * frame.rgb.width() as f64 / 640.0;
+        let f_train = self.config.f_train * f64::from(frame.rgb.width()) / 640.0;
         Ok(Prediction {
             width: frame.rgb.width() as usize,
             height: frame.rgb.height() as usize,

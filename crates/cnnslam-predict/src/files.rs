@@ -170,7 +170,7 @@ fn read_npy(path: &Path) -> Result<(Map, bool), PredictError> {
     let integer = kind == "u2";
     let values: Vec<f32> = match kind {
         "f4" => npy.into_vec::<f32>().map_err(|e| fail(e.to_string()))?,
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         "f8" => npy
             .into_vec::<f64>()
             .map_err(|e| fail(e.to_string()))?
@@ -214,7 +214,7 @@ fn read_depth(path: &Path, scale: f64) -> Result<Map, PredictError> {
         .and_then(|e| e.to_str())
         .unwrap_or_default()
         .to_ascii_lowercase();
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let inv_scale = (1.0 / scale) as f32;
     let mut map = match ext.as_str() {
         "png" => {
@@ -261,7 +261,7 @@ fn read_tiff(path: &Path, inv_scale: f32) -> Result<Map, PredictError> {
     let mut decoder =
         tiff::decoder::Decoder::new(BufReader::new(file)).map_err(|e| fail(e.to_string()))?;
     let (w, h) = decoder.dimensions().map_err(|e| fail(e.to_string()))?;
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let values: Vec<f32> = match decoder.read_image().map_err(|e| fail(e.to_string()))? {
         tiff::decoder::DecodingResult::F32(v) => v,
         tiff::decoder::DecodingResult::F64(v) => v.into_iter().map(|x| x as f32).collect(),
@@ -288,7 +288,7 @@ fn fit(map: Map, w: usize, h: usize, nearest: bool, path: &Path) -> Result<Map, 
     if (map.width, map.height) == (w, h) {
         return Ok(map);
     }
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (sx, sy) = (map.width as f64 / w as f64, map.height as f64 / h as f64);
     if map.width == 0 || map.height == 0 || (sx / sy - 1.0).abs() > 0.01 {
         return Err(PredictError::file(
@@ -304,15 +304,15 @@ fn fit(map: Map, w: usize, h: usize, nearest: bool, path: &Path) -> Result<Map, 
     for y in 0..h {
         for x in 0..w {
             // Pixel centres: source coordinate of this pixel's centre.
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (u, v) = (
                 ((x as f64 + 0.5) * sx - 0.5).clamp(0.0, (map.width - 1) as f64),
                 ((y as f64 + 0.5) * sy - 0.5).clamp(0.0, (map.height - 1) as f64),
             );
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let (x0, y0) = (u as usize, v as usize);
             let (x1, y1) = ((x0 + 1).min(map.width - 1), (y0 + 1).min(map.height - 1));
-            #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
             let (fx, fy) = ((u - x0 as f64) as f32, (v - y0 as f64) as f32);
             for ch in 0..c {
                 let at = |xx: usize, yy: usize| map.values[(yy * map.width + xx) * c + ch];
@@ -390,7 +390,7 @@ fn read_classes(
             values: l.pixels().map(|p| f32::from(p.0[0])).collect(),
         };
         let map = fit(map, w, h, true, path)?;
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let labels = cnnslam_core::LabelImage::from_fn(
             u32::try_from(w).unwrap_or(0),
             u32::try_from(h).unwrap_or(0),

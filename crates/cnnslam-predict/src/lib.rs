@@ -102,7 +102,7 @@ pub fn most_probable(classes: &[ClassProbabilities]) -> Vec<u8> {
     classes
         .iter()
         .map(|p| {
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             let label = cnnslam_core::most_likely(p) as u8;
             label
         })

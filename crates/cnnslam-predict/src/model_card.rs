@@ -211,7 +211,7 @@ impl ModelCard {
     /// for training views and inference, so that a network sees at run time what it learnt on.
     #[must_use]
     pub fn resize_input(&self, rgb: &image::RgbImage) -> image::RgbImage {
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let (w, h) = (self.input.width as u32, self.input.height as u32);
         resize_rgb(rgb, w, h)
     }
@@ -229,7 +229,7 @@ impl ModelCard {
                     0.0
                 }
             }
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             DepthKind::Relative => value * self.depth.scale.unwrap_or(1.0) as f32,
         }
     }

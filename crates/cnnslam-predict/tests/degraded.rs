@@ -1,6 +1,14 @@
 //! The degraded ground truth: seeded, its error model switches off to the truth, and with the
 //! shipped constants its errors have a CNN's size.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use cnnslam_core::{DepthImage, Frame, Intrinsics, LabelImage};
 use cnnslam_predict::{most_probable, DegradedConfig, DegradedGroundTruth, DepthPredictor};
 use image::{Luma, RgbImage};

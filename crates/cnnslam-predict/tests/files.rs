@@ -1,5 +1,13 @@
 //! The `files` predictor reads every format it claims, and says clearly what is wrong.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use std::path::Path;
 
 use cnnslam_core::{Frame, Intrinsics};

@@ -4,6 +4,14 @@
 //! over the cap (`cnnslam-fuzz`). The long run:
 //! `CNNSLAM_FUZZ_SECONDS=600 cargo test --release -p cnnslam-predict --test fuzz -- --ignored`.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use std::path::Path;
 
 use cnnslam_core::{Frame, Intrinsics};

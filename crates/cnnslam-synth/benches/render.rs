@@ -40,7 +40,7 @@ fn main() {
             }
         }
         let secs = start.elapsed().as_secs_f64();
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let fps = frames as f64 / secs;
         println!(
             "{name:10} 640x480 ss2x2+shadows: {fps:6.2} frames/s ({:.1} ms/frame, {} objects, scene built in {:.1} ms)",

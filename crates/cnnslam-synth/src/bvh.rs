@@ -83,8 +83,9 @@ impl Bvh {
         centroids: &Aabb,
     ) -> usize {
         let lo = centroids.min[axis];
+        #[expect(clippy::cast_precision_loss)] // a small constant
         let scale = BINS as f32 / (centroids.max[axis] - lo);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let bin_of = |b: &Aabb| (((b.centre()[axis] - lo) * scale) as usize).min(BINS - 1);
         let mut bin_bounds = [Aabb::EMPTY; BINS];
         let mut bin_counts = [0usize; BINS];
@@ -109,7 +110,7 @@ impl Bvh {
             if nl == 0 || nr == 0 {
                 continue;
             }
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let cost = left.surface_area() * nl as f32 + right.surface_area() * nr as f32;
             if cost < best.0 {
                 best = (cost, split);
@@ -247,7 +248,7 @@ mod tests {
         let mut shapes = Vec::new();
         for i in 0..20 {
             for j in 0..15 {
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 let (x, y) = (i as f32 * 0.7, j as f32 * 0.9);
                 shapes.push(Shape::cuboid(
                     Vec3::new(x, y, (x * 1.3 + y).sin()),
@@ -259,7 +260,7 @@ mod tests {
         let bounds: Vec<_> = shapes.iter().map(Shape::bounds).collect();
         let bvh = Bvh::build(&bounds);
         for k in 0..500 {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let a = k as f32 * 0.0123;
             let ray = Ray::new(
                 Vec3::new(-2.0, 6.0, 0.2),

@@ -182,10 +182,10 @@ pub fn build(
                 m.accent,
             );
             let boards = 4;
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let gap = (h - t) / boards as f32;
             for i in 0..=boards {
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 let z = i as f32 * gap + t / 2.0;
                 b.cuboid(
                     Vec3::new(0.0, 0.0, z),

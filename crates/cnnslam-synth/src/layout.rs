@@ -598,7 +598,7 @@ fn lights(count: usize, size: Vec3, rng: &mut impl Rng) -> Vec<Light> {
     let count = count.max(1);
     (0..count)
         .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let f = (i as f32 + 0.5) / count as f32;
             let along_x = size.x >= size.y;
             let jitter = Vector2::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
@@ -607,7 +607,7 @@ fn lights(count: usize, size: Vec3, rng: &mut impl Rng) -> Vec<Light> {
             } else {
                 (size.x * 0.5, size.y * f)
             };
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let power = 4.2 / (count as f32).sqrt() * rng.random_range(0.85..1.15);
             Light {
                 position: Vec3::new(x + jitter.x, y + jitter.y, size.z - 0.25),

@@ -184,12 +184,12 @@ impl Synthesizer {
                 placed
             }
         };
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let cameras: Vec<Vec3> = poses
             .iter()
             .map(|p| p.translation.vector.map(|v| v as f32))
             .collect();
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let scene = layout::generate(&config.room, size.map(|v| v as f32), &cameras, &mut rng);
         let mut synth = Self {
             intrinsics: config.output_intrinsics(),
@@ -206,7 +206,7 @@ impl Synthesizer {
     /// makes of each scene's brightness (metered on a 40-pixel-wide render at exposure 1).
     fn frame_exposures(&self) -> Vec<f32> {
         let r = &self.config.render;
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let drift = |i: usize| {
             let t = self.timestamp(i) as f32;
             1.0 + r.exposure_drift
@@ -231,12 +231,12 @@ impl Synthesizer {
                     .iter()
                     .map(|&v| crate::sensor::srgb_decode(f32::from(v) / 255.0))
                     .sum();
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 let mean = sum / frame.rgb.as_raw().len().max(1) as f32;
                 mean
             })
             .collect();
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let dt = (1.0 / self.config.fps) as f32;
         auto_exposure(&metered, dt, &r.auto_exposure)
             .into_iter()
@@ -258,11 +258,11 @@ impl Synthesizer {
                 .unwrap_or_else(Pose::identity);
         }
         let period = 1.0 / self.config.fps;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let t = index as f64 + dt / period;
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let i = (t.floor().max(0.0) as usize).min(n - 2);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let f = t - i as f64;
         let (a, b) = (&self.poses[i], &self.poses[i + 1]);
         let step = cnnslam_core::se3::log(&(a.inverse() * b));
@@ -293,7 +293,7 @@ impl Synthesizer {
     /// The timestamp of frame `index`, seconds.
     #[must_use]
     pub fn timestamp(&self, index: usize) -> f64 {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let i = index as f64;
         i / self.config.fps
     }
@@ -370,7 +370,7 @@ impl Synthesizer {
             );
             let dir = trajectory::direction(a, e);
             let view = trajectory::look_at(eye, eye + dir, rng.random_range(-0.1..0.1));
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             let (eye32, axis32) = (
                 eye.map(|v| v as f32),
                 (view.rotation * Vector3::z()).map(|v| v as f32),

@@ -142,14 +142,14 @@ impl Shutter<'_> {
     /// ```
     #[must_use]
     pub fn sample_times(&self, row: usize, rows: usize) -> Vec<f64> {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let t_row = if rows > 1 {
             (row as f64 / (rows - 1) as f64 - 0.5) * self.readout_secs
         } else {
             0.0
         };
         let n = self.samples.max(1);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         (0..n)
             .map(|s| t_row + ((s as f64 + 0.5) / n as f64 - 0.5) * self.exposure_secs)
             .collect()
@@ -273,10 +273,10 @@ fn render_frame(
                     .map(|t| Camera::new(k, &(s.pose_at)(t)))
                     .collect()
             });
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let v = row as f32;
             for col in 0..w {
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 let u = col as f32;
                 let (radiance, centre) = if moving.is_empty() {
                     shade_pixel(scene, &nominal, u, v, offsets, config, &mut blockers)
@@ -289,7 +289,7 @@ fn render_frame(
                             sum[c] += r[c];
                         }
                     }
-                    #[allow(clippy::cast_precision_loss)]
+                    #[expect(clippy::cast_precision_loss)]
                     let n = moving.len() as f32;
                     (sum.map(|x| x / n), scene.intersect(&nominal.ray(u, v)))
                 };
@@ -322,7 +322,7 @@ fn render_frame(
                             value += n.sample(&mut rng);
                         }
                     }
-                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                     {
                         rgb_row[col * 3 + c] = value.round().clamp(0.0, 255.0) as u8;
                     }
@@ -348,7 +348,7 @@ fn shade_pixel(
     config: &RenderConfig,
     blockers: &mut [Option<usize>; MAX_LIGHTS],
 ) -> ([f32; 3], Option<SurfaceHit>) {
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let inv_samples = 1.0 / offsets.len() as f32;
     let mut samples = [None; 4];
     if offsets.len() == 4 {
@@ -372,7 +372,7 @@ fn shade_pixel(
     });
     let centre = match first {
         Some(f) if one_flat_face && samples.len() > 1 => {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let inv_depth = samples
                 .iter()
                 .flatten()
@@ -408,9 +408,9 @@ fn shade_pixel(
 /// renormalised at the borders): the optics' point-spread function.
 #[must_use]
 pub fn gaussian_blur(image: &[[f32; 3]], w: usize, h: usize, sigma: f32) -> Vec<[f32; 3]> {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let radius = (3.0 * sigma).ceil() as usize;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let kernel: Vec<f32> = (0..=2 * radius)
         .map(|i| {
             let x = i as f32 - radius as f32;

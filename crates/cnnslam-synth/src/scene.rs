@@ -170,7 +170,7 @@ impl Scene {
 
     fn object_hit(&self, i: usize, ray: &Ray, hit: &ShapeHit) -> SurfaceHit {
         let object = &self.objects[i];
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let offset = Vector2::new(i as f32 * 0.37, i as f32 * 0.71);
         SurfaceHit {
             t: hit.t,

@@ -144,7 +144,7 @@ impl Default for KinectDepth {
 #[must_use]
 pub fn kinect_depth(depth: &DepthImage, sensor: &KinectDepth, seed: u64) -> DepthImage {
     let (w, h) = (depth.width() as usize, depth.height() as usize);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let fb = sensor.focal_baseline * w as f32 / 640.0;
     let z = depth.as_raw();
     let edge = |i: usize, j: usize| {
@@ -158,13 +158,13 @@ pub fn kinect_depth(depth: &DepthImage, sensor: &KinectDepth, seed: u64) -> Dept
     for y in 0..h {
         for x in 0..w {
             let n = noise.as_ref().map_or(0.0, |n| n.sample(&mut rng));
-            #[allow(clippy::cast_possible_wrap, clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_wrap)]
             let (from_x, from_y) = (x as i64 - i64::from(sx), y as i64 - i64::from(sy));
-            #[allow(clippy::cast_possible_wrap)]
+            #[expect(clippy::cast_possible_wrap)]
             if from_x < 1 || from_y < 1 || from_x >= w as i64 - 1 || from_y >= h as i64 - 1 {
                 continue;
             }
-            #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
             let i = from_y as usize * w + from_x as usize;
             let zi = z[i];
             if !(sensor.min_depth..=sensor.max_depth).contains(&zi)
@@ -286,7 +286,7 @@ mod tests {
         };
         let flat = RgbImage::from_pixel(32, 32, image::Rgb([120, 120, 120]));
         assert!(mean_error(&flat, &jpeg_round_trip(&flat, 75)) <= 1.0);
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let ramp = RgbImage::from_fn(64, 32, |x, _| {
             let v = (60 + 2 * x) as u8;
             image::Rgb([v, v, v])

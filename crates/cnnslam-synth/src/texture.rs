@@ -71,14 +71,14 @@ pub enum Material {
 
 /// A hash of a lattice point to [0, 1).
 fn hash(x: i32, y: i32, seed: u32) -> f32 {
-    #[allow(clippy::cast_sign_loss)]
+    #[expect(clippy::cast_sign_loss)]
     let mut h = (x as u32).wrapping_mul(0x8da6_b343)
         ^ (y as u32).wrapping_mul(0xd816_3841)
         ^ seed.wrapping_mul(0xcb1a_b31f);
     h ^= h >> 13;
     h = h.wrapping_mul(0x5bd1_e995);
     h ^= h >> 15;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let v = (h & 0x00ff_ffff) as f32 / 16_777_216.0;
     v
 }
@@ -86,7 +86,7 @@ fn hash(x: i32, y: i32, seed: u32) -> f32 {
 /// Smooth value noise on a unit lattice, in [0, 1).
 fn value_noise(x: f32, y: f32, seed: u32) -> f32 {
     let (xf, yf) = (x.floor(), y.floor());
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let (xi, yi) = (xf as i32, yf as i32);
     let (tx, ty) = (x - xf, y - yf);
     let (sx, sy) = (tx * tx * (3.0 - 2.0 * tx), ty * ty * (3.0 - 2.0 * ty));
@@ -196,7 +196,11 @@ impl Material {
                 shapes,
             } => poster(*background, *size, shapes, uv, footprint),
             Self::Bands { colors, width } => {
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                #[expect(
+                    clippy::cast_possible_truncation,
+                    clippy::cast_sign_loss,
+                    clippy::cast_precision_loss
+                )]
                 let band = ((uv.x / width).floor().rem_euclid(colors.len() as f32)) as usize;
                 let line = fbm(uv, 60.0, 1, 5, footprint);
                 scale(colors[band.min(colors.len() - 1)], 0.85 + 0.15 * line)
@@ -218,8 +222,8 @@ fn wood(
     footprint: f32,
 ) -> Rgb {
     let plank = (uv.y / plank_width).floor();
-    #[allow(clippy::cast_possible_truncation)]
-    let plank_seed = seed.wrapping_add(plank as i32 as u32 * 31);
+    #[expect(clippy::cast_possible_truncation)]
+    let plank_seed = seed.wrapping_add((plank as i32).cast_unsigned().wrapping_mul(31));
     let local_v = uv.y - plank * plank_width;
     // Rings: distorted stripes along the plank; fibres: fine streaks.
     let warp = fbm(
@@ -236,7 +240,7 @@ fn wood(
         300.0,
         footprint,
     );
-    let shade = 0.8 + 0.35 * hash(plank_seed as i32, 3, seed);
+    let shade = 0.8 + 0.35 * hash(plank_seed.cast_signed(), 3, seed);
     let seam = if local_v < 0.003 { 0.45 } else { 1.0 };
     scale(mix(light, dark, rings * 0.6 + fibres * 0.25), shade * seam)
 }
@@ -248,7 +252,7 @@ fn tiles(color: Rgb, grout: Rgb, size: f32, seed: u32, uv: Vector2<f32>, footpri
     if fx < g || fy < g {
         return grout;
     }
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let shade = 0.85 + 0.3 * hash(tx as i32, ty as i32, seed);
     let speck = fbm(uv, 50.0, 2, seed ^ 1234, footprint);
     scale(color, shade * (0.9 + 0.2 * speck))
@@ -276,7 +280,7 @@ fn brick(color: Rgb, mortar: Rgb, seed: u32, uv: Vector2<f32>, footprint: f32) -
                 ),
         );
     }
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let shade = 0.75 + 0.45 * hash(col as i32, row as i32, seed);
     scale(
         color,
@@ -361,7 +365,7 @@ mod tests {
     #[test]
     fn noise_is_in_range_and_deterministic() {
         for i in 0..1000 {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let p = Vector2::new(i as f32 * 0.173, i as f32 * -0.311);
             let v = fbm(p, 3.0, 4, 9, 0.0);
             assert!((0.0..1.0).contains(&v));
@@ -375,7 +379,7 @@ mod tests {
         let spread = |m: &Material| {
             let vals: Vec<f32> = (0..400)
                 .map(|i| {
-                    #[allow(clippy::cast_precision_loss)]
+                    #[expect(clippy::cast_precision_loss)]
                     let uv =
                         Vector2::new(1.0 + (i % 20) as f32 * 0.004, 1.0 + (i / 20) as f32 * 0.004);
                     m.albedo(uv, 0.001).iter().sum::<f32>()

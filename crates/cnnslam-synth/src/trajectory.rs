@@ -174,7 +174,7 @@ pub fn handheld(
     let tremor = Tremor::new(rng);
     (0..frames)
         .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let t = i as f64 / fps;
             let eye = Vector3::new(
                 centre.x + px.at(t),
@@ -198,12 +198,12 @@ pub fn rotation(
 ) -> Vec<Pose> {
     let eye = Vector3::new(room.x * 0.5, room.y * 0.5, config.height);
     let yaw0 = rng.random_range(0.0..TAU);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let duration = frames.max(2) as f64 / fps;
     let pitch = Wobble::new(rng, 0.15, 0.05, 0.15);
     (0..frames)
         .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let t = i as f64 / fps;
             let a = yaw0 + 0.95 * (TAU * t * config.speed / duration).sin();
             let e = -0.2 + pitch.at(t);
@@ -235,7 +235,7 @@ pub fn rpy(
     let tremor = Tremor::new(rng);
     (0..frames)
         .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let t = i as f64 / fps;
             let centre = eye + Vector3::new(wander[0].at(t), wander[1].at(t), wander[2].at(t));
             let dir = direction(yaw0 + yaw.at(t), -0.3 + pitch.at(t));
@@ -282,7 +282,7 @@ fn lap(frames: usize, phase0: f64, laps: f64, pose_at: impl Fn(f64, f64) -> Pose
     let n = frames.max(2) - 1;
     (0..frames)
         .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let f = i as f64 / n as f64;
             let turns = laps * f;
             // The path's last pose ends its lap (fraction 1), the others start theirs at 0.
@@ -350,8 +350,9 @@ pub fn relative_replay(
     let mut out = Vec::with_capacity(frames);
     let mut first_inv: Option<Pose> = None;
     for i in 0..frames {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let t = t0 + i as f64 / fps;
+        #[expect(clippy::cast_precision_loss)]
         let pose = interpolate(stamped, t).ok_or_else(|| {
             let span = stamped.last().map_or(0.0, |l| l.0 - t_first);
             format!("the trajectory covers {span:.2} s, but {frames} frames at {fps} Hz from {start_secs} s need {:.2} s", start_secs + (frames.max(1) - 1) as f64 / fps)
@@ -376,7 +377,6 @@ pub fn place_replay(
     let mut best: Option<(f64, Vec<Pose>, Vector3<f64>)> = None;
     let yaw_offset = rng.random_range(0.0..TAU);
     for k in 0..8 {
-        #[allow(clippy::cast_precision_loss)]
         let yaw = yaw_offset + f64::from(k) * PI / 4.0;
         let dir = Vector3::new(yaw.cos(), yaw.sin(), -0.35);
         let start = look_at(Vector3::zeros(), dir, 0.0);

@@ -1,6 +1,14 @@
 //! Renderer geometry against analytic answers, the TUM pose convention, determinism, and the
 //! properties every preset of the suite promises.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use cnnslam_core::{Intrinsics, SemanticClass};
 use cnnslam_synth::{
     look_at, preset, render, Material, Object, RenderConfig, Scene, Shape, Synthesizer, Vec3,

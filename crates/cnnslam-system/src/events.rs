@@ -190,7 +190,7 @@ impl KeyframeDepth {
     #[must_use]
     pub fn record(&self) -> KeyframeDepthRecord {
         let with_depth = self.depth.iter().filter(|&&d| d > 0.0).count();
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let density = with_depth as f64 / self.depth.len().max(1) as f64;
         KeyframeDepthRecord {
             id: self.id,

@@ -191,7 +191,7 @@ impl Mapping<'_> {
             })
             .unzip();
         let d_init = self.initial_depth(&prediction, previous.as_ref(), &request.frame);
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let evidence = prediction.classes.as_deref().map(|classes| {
             Arc::new(accumulate_class_evidence(
                 classes,
@@ -212,7 +212,7 @@ impl Mapping<'_> {
             if let Some(offset) = scale_offset(&d_init, p) {
                 // The map holds the mean log scale of the predictions so far.
                 self.predictions_fused += 1;
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 rescale(p, offset / self.predictions_fused as f32);
             }
         }
@@ -418,7 +418,7 @@ impl Mapping<'_> {
             .filter(|d| d.0[0] > 0.0)
             .map(|d| 1.0 / f64::from(d.0[0]))
             .collect();
-        #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
         let mean = (known.iter().sum::<f64>() / known.len().max(1) as f64) as f32;
         let image = &pyramid.levels[0].image;
         let (w, h) = (image.width, image.height);

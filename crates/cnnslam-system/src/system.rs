@@ -244,11 +244,11 @@ pub fn run(
     }
 
     let total_secs = started.elapsed().as_secs_f64();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let n = frames.len().max(1) as f64;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let mean_ms = |v: &[f64]| 1e3 * v.iter().sum::<f64>() / v.len().max(1) as f64;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let timings = Timings {
         total_secs,
         frames_per_sec: frames.len() as f64 / total_secs.max(1e-9),
@@ -302,7 +302,7 @@ fn place_finally(
 fn quantile(frames: &[FrameResult], q: f64) -> f64 {
     let mut secs: Vec<f64> = frames.iter().map(|f| f.track_secs).collect();
     secs.sort_by(f64::total_cmp);
-    #[allow(
+    #[expect(
         clippy::cast_precision_loss,
         clippy::cast_possible_truncation,
         clippy::cast_sign_loss

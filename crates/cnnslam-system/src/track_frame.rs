@@ -121,7 +121,7 @@ impl FrameTracker {
             (0, _) | (_, None) => predicted,
             (_, Some(good)) => good,
         };
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let max_jump = config.tracking.max_jump * (1 + self.frames_since_ok) as f64;
         let plausible = |r: &TrackResult| {
             if anywhere {

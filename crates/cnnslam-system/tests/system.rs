@@ -1,6 +1,14 @@
 //! The system on in-memory rendered frames (`cnnslam-synth` preset `office1`, seed 1001): the
 //! keyframe graph, shutdown while a keyframe is still being made, and lock-step determinism.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use cnnslam_core::{Calibration, Frame};
 use cnnslam_dataset::{Format, Sequence, SequenceInfo};
 use cnnslam_predict::{DegradedGroundTruth, GroundTruth};

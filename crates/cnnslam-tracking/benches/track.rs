@@ -56,15 +56,15 @@ fn main() {
                 config.finest_width,
             ));
         }
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let pyramid_ms = pyramid_started.elapsed().as_secs_f64() * 1e3 / (greys.len() - 1) as f64;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let per_frame = started.elapsed().as_secs_f64() / n as f64;
         let truth = s.poses()[30].inverse() * s.poses()[0];
         let error_mm = (pose.inverse() * truth).translation.vector.norm() * 1e3;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mean_iterations = iterations as f64 / n as f64;
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let (mean_evaluations, mean_finest) = (
             evaluations as f64 / n as f64,
             finest_evaluations as f64 / n as f64,

@@ -56,7 +56,7 @@ impl Linearisation {
                 hessian[(b, a)] = h[a][b];
             }
         }
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mean = if count > 0 {
             error / count as f64
         } else {
@@ -184,7 +184,7 @@ struct LevelCamera {
 }
 
 impl LevelCamera {
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     fn new(level: &Level, pose: &Pose) -> Self {
         let (fx, fy, cx, cy) = level.intrinsics.f32_parts();
         let (r, t) = se3::to_f32(pose);
@@ -491,6 +491,13 @@ fn flush(h: &mut [[f64; 8]; 8], g: &mut [f64; 8], hb: &mut [[f32; 8]; 8], gb: &m
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
     use crate::{KeyframeReference, Plane, Pyramid};

@@ -61,9 +61,9 @@ impl Level {
     #[inline]
     #[must_use]
     pub fn bilinear(&self, x: f32, y: f32) -> (usize, [f32; 4]) {
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let (ix, iy) = (x as usize, y as usize);
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let (fx, fy) = (x - ix as f32, y - iy as f32);
         let weights = [
             (1.0 - fx) * (1.0 - fy),
@@ -160,6 +160,13 @@ impl Pyramid {
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use super::*;
 

@@ -143,8 +143,7 @@ impl KeyframeReference {
         let Some(points) = self.levels.get(level).filter(|p| !p.is_empty()) else {
             return 0.0;
         };
-        #[allow(clippy::cast_precision_loss)]
-        let (w, h) = (k.width as f64, k.height as f64);
+        let (w, h) = (f64::from(k.width), f64::from(k.height));
         let seen = points
             .iter()
             .filter(|p| {
@@ -158,7 +157,7 @@ impl KeyframeReference {
                 (0.0..w).contains(&u) && (0.0..h).contains(&v)
             })
             .count();
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let share = seen as f64 / points.len() as f64;
         share
     }
@@ -177,7 +176,7 @@ impl KeyframeReference {
             .iter()
             .filter(|&&r| r > 0.0)
             .fold((0.0f64, 0usize), |(sum, n), &r| (sum + f64::from(r), n + 1));
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let mean_inverse_depth = if known == 0 { 0.0 } else { sum / known as f64 };
         // Level 0 is the caller's map (not copied); each coarser one is made from the one above.
         let mut coarse: Option<(Vec<f32>, Vec<f32>)> = None;
@@ -199,7 +198,7 @@ impl KeyframeReference {
                 continue;
             }
             let k = &level.intrinsics;
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             let (fx_inv, fy_inv, cx, cy) = (
                 (1.0 / k.fx) as f32,
                 (1.0 / k.fy) as f32,
@@ -217,7 +216,7 @@ impl KeyframeReference {
                     {
                         continue;
                     }
-                    #[allow(clippy::cast_precision_loss)]
+                    #[expect(clippy::cast_precision_loss)]
                     let (u, v) = (x as f32, y as f32);
                     let z = 1.0 / rho;
                     points.push(ReferencePoint {

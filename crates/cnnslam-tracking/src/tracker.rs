@@ -105,7 +105,7 @@ fn pose_information(h: &Mat8, affine: bool) -> Matrix6<f64> {
 
 fn apply(step: &Vec8, pose: &Pose, brightness: Brightness) -> (Pose, Brightness) {
     let xi = Vector6::new(step[0], step[1], step[2], step[3], step[4], step[5]);
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let b = Brightness {
         a: brightness.a + step[6] as f32,
         b: brightness.b + step[7] as f32,
@@ -246,7 +246,7 @@ pub fn track(
                 l.correlation,
             )
         });
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let share_of_inside = |n: usize| {
         if inside > 0 {
             n as f64 / inside as f64
@@ -257,9 +257,9 @@ pub fn track(
     debug_assert_eq!(good + bad, inside);
     let good_ratio = share_of_inside(good);
     let inlier_ratio = share_of_inside(inliers);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let good_share = good as f64 / pixels as f64;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let usage = inside as f64 / points as f64;
     TrackResult {
         pose,
@@ -318,7 +318,7 @@ pub fn track_from_starts(
         })
         .collect();
     let most_inside = coarse.iter().map(|a| a.lin.inside).max()?;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let best = coarse
         .iter()
         .filter(|a| a.lin.inside as f64 >= MIN_RELATIVE_INSIDE * most_inside as f64)

@@ -2,6 +2,14 @@
 //! 1000, and `living0`, seed 2000): exact recovery of known motion, the basin of convergence,
 //! and failure on unrelated images.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use cnnslam_core::{se3, DepthImage, Pose};
 use cnnslam_synth::{preset, Synthesizer};
 use cnnslam_tracking::{

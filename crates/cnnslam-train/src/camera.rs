@@ -87,10 +87,10 @@ impl CameraEffects {
         let noise = Normal::new(0.0, self.noise_sigma.max(1e-6)).unwrap_or_else(|_| {
             Normal::new(0.0, 1e-6).unwrap_or_else(|_| unreachable!("a positive deviation"))
         });
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let (cx, cy, r2) = (w as f32 / 2.0, h as f32 / 2.0, (w * w + h * h) as f32 / 4.0);
         for (i, (out, lin)) in rgb.iter_mut().zip(&linear).enumerate() {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (dx, dy) = ((i % w) as f32 + 0.5 - cx, (i / w) as f32 + 0.5 - cy);
             let gain = self.exposure * (1.0 - self.vignetting * (dx * dx + dy * dy) / r2);
             let display = lin.map(|v| srgb_encode(v * gain).powf(self.gamma));
@@ -108,21 +108,21 @@ impl CameraEffects {
 /// half a pixel apart on the segment centred on each pixel (bilinear, clamped at the borders),
 /// a camera moving at constant speed while the shutter is open.
 fn motion_blur(image: &[[f32; 3]], w: usize, h: usize, length: f32, angle: f32) -> Vec<[f32; 3]> {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let samples = (2.0 * length).ceil() as usize + 1;
     let (sin, cos) = angle.sin_cos();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let offsets: Vec<(f32, f32)> = (0..samples)
         .map(|k| {
             let t = length * (k as f32 / (samples - 1) as f32 - 0.5);
             (t * cos, t * sin)
         })
         .collect();
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let bilinear = |x: f32, y: f32| -> [f32; 3] {
         let x = x.clamp(0.0, (w - 1) as f32);
         let y = y.clamp(0.0, (h - 1) as f32);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let (x0, y0) = (x as usize, y as usize);
         let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
         let (fx, fy) = (x - x0 as f32, y - y0 as f32);
@@ -133,11 +133,11 @@ fn motion_blur(image: &[[f32; 3]], w: usize, h: usize, length: f32, angle: f32) 
             top * (1.0 - fy) + bottom * fy
         })
     };
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let inv = 1.0 / samples as f32;
     (0..w * h)
         .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let (x, y) = ((i % w) as f32, (i / w) as f32);
             let mut sum = [0f32; 3];
             for (ox, oy) in &offsets {
@@ -153,12 +153,12 @@ fn motion_blur(image: &[[f32; 3]], w: usize, h: usize, length: f32, angle: f32) 
 
 /// `rgb` through 8-bit JPEG at `quality` and back.
 fn jpeg(rgb: &mut [[f32; 3]], w: usize, h: usize, quality: u8) {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let bytes: Vec<u8> = rgb
         .iter()
         .flat_map(|p| p.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8))
         .collect();
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let Some(image) = RgbImage::from_raw(w as u32, h as u32, bytes) else {
         return;
     };
@@ -174,7 +174,7 @@ mod tests {
     use rand::SeedableRng;
 
     fn ramp(w: usize, h: usize) -> Vec<[f32; 3]> {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         (0..w * h)
             .map(|i| {
                 let v = (i % w) as f32 / (w - 1) as f32;

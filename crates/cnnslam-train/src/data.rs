@@ -100,7 +100,7 @@ fn halve(
     fx: f64,
 ) -> View {
     let (w, h) = (rgb.width() as usize / 2, rgb.height() as usize / 2);
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let small = resize_rgb(rgb, w as u32, h as u32);
     let mut view = View {
         width: w,
@@ -117,7 +117,7 @@ fn halve(
         for x in 0..w {
             let (mut d, mut n) = (0.0f32, 0.0f32);
             for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                #[allow(clippy::cast_possible_truncation)]
+                #[expect(clippy::cast_possible_truncation)]
                 let z = depth.get_pixel((2 * x + dx) as u32, (2 * y + dy) as u32).0[0];
                 if z > 0.0 {
                     d += z;
@@ -125,7 +125,7 @@ fn halve(
                 }
             }
             view.depth.push(if n > 0.0 { d / n } else { 0.0 });
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             view.labels
                 .push(labels.map_or(cnnslam_core::LABEL_NONE, |l| {
                     l.get_pixel((2 * x) as u32, (2 * y) as u32).0[0]
@@ -165,7 +165,7 @@ pub fn class_frequencies(views: &[View]) -> [f64; 4] {
         }
     }
     let total = counts.iter().sum::<u64>().max(1);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     counts.map(|c| c as f64 / total as f64)
 }
 
@@ -182,7 +182,7 @@ pub fn median_frequency_weights(frequencies: [f64; 4]) -> [f32; 4] {
         n if n % 2 == 1 => present[n / 2],
         n => 0.5 * (present[n / 2 - 1] + present[n / 2]),
     };
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     frequencies.map(|f| if f > 0.0 { (median / f) as f32 } else { 0.0 })
 }
 
@@ -201,6 +201,8 @@ pub fn normalise(v: f32) -> f32 {
 }
 
 /// A batch of `views` cut and changed by `aug`; targets at half the crop size.
+// Image sizes are far below 2²⁴: as f32 they are exact.
+#[expect(clippy::cast_precision_loss)]
 pub fn batch(
     views: &[&View],
     aug: &Augmentation,
@@ -253,7 +255,7 @@ pub fn batch(
             let (rx, ry) = (cos * dx - sin * dy, sin * dx + cos * dy);
             let sx = (x0 + (rx + w as f32 / 2.0) / zoom).clamp(0.0, view.width as f32 - 1.0);
             let sy = (y0 + (ry + h as f32 / 2.0) / zoom).clamp(0.0, view.height as f32 - 1.0);
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let i = sy as usize * view.width + sx as usize;
             i
         };
@@ -261,7 +263,7 @@ pub fn batch(
         for y in 0..h {
             for x in 0..w {
                 let xs = if flip { w - 1 - x } else { x };
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 let i = sample(xs as f32 + 0.5, y as f32 + 0.5);
                 crop.push(std::array::from_fn(|c| {
                     (view.rgb[i][c] * gains[c]).min(1.0)
@@ -279,7 +281,7 @@ pub fn batch(
         for y in 0..oh {
             for x in 0..ow {
                 let xs = if flip { ow - 1 - x } else { x };
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 let i = sample(target_pixel(xs) as f32, target_pixel(y) as f32);
                 let o = (n * oh + y) * ow + x;
                 let (d, l) = (view.depth[i], view.labels[i]);

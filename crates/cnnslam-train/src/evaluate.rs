@@ -58,8 +58,10 @@ pub fn predict(model: &Fcrn, view: &View, device: &Device) -> (Vec<f32>, Vec<u8>
         .into_data()
         .try_to_vec::<i32>()
         .unwrap_or_default();
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let labels = classes.iter().map(|&c| c.clamp(0, 255) as u8).collect();
+    let labels = classes
+        .iter()
+        .map(|&c| u8::try_from(c.clamp(0, 255)).unwrap_or(u8::MAX))
+        .collect();
     (depth, labels)
 }
 
@@ -90,7 +92,7 @@ pub fn score(
                 truth_l[y * ow + x] = view.labels[i];
             }
         }
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let (w32, h32) = (ow as u32, oh as u32);
         let image = |v: Vec<f32>| ImageBuffer::<Luma<f32>, Vec<f32>>::from_raw(w32, h32, v);
         let labels = |v: Vec<u8>| GrayImage::from_raw(w32, h32, v);

@@ -302,7 +302,7 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         (earlier.depth, earlier.classes, earlier.scores);
     for epoch in done + 1..=epochs {
         order.shuffle(&mut rng);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+        #[expect(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
         let lr = args.lr * 0.5f64.powi(((epoch - 1) / args.halve_every.max(1)) as i32);
         let bar = ProgressBar::new(steps_per_epoch as u64).with_style(
             ProgressStyle::with_template(
@@ -515,7 +515,7 @@ fn load_all(folders: &[PathBuf]) -> Result<Vec<View>> {
 
 /// The share of ground-truth pixels the network gave a positive depth, %.
 fn coverage(d: &cnnslam_eval::DepthMetrics) -> f64 {
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let share = 100.0 * d.valid_pixels as f64 / d.gt_pixels.max(1) as f64;
     share
 }

@@ -53,7 +53,7 @@ pub fn parse_log(text: &str) -> Result<LossLog, String> {
                 mean_iou: real(f[9])?,
             });
         } else {
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             {
                 log.depth.push(real(f[2])? as f32);
                 log.classes.push(real(f[3])? as f32);
@@ -82,7 +82,7 @@ fn moving_mean(values: &[f32], n: usize) -> Vec<f64> {
             if i >= n {
                 sum -= f64::from(values[i - n]);
             }
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let mean = sum / (i + 1).min(n) as f64;
             mean
         })
@@ -103,9 +103,9 @@ pub fn loss_curves(
     let root = BitMapBackend::new(&drawing, (900, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(360);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let epoch_of = |step: usize| (step + 1) as f64 / steps_per_epoch.max(1) as f64;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let last_epoch = (epoch_of(depth.len().max(1) - 1))
         .max(scores.len() as f64)
         .max(1.0);
@@ -164,7 +164,7 @@ pub fn loss_curves(
         ("mean IoU", |s| s.mean_iou, MAGENTA),
     ];
     for (name, value, color) in series {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let points: Vec<(f64, f64)> = scores.iter().map(|s| (s.epoch as f64, value(s))).collect();
         chart
             .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))?

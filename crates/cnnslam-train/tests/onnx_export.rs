@@ -2,6 +2,14 @@
 //! computes: same input, outputs within 1e-4; and its weights, read back into burn
 //! (`--resume NET.onnx`), are the network's.
 
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 use burn::prelude::*;
 use cnnslam_net::OnnxNetwork;
 use cnnslam_predict::model_card::ModelCard;

@@ -28,7 +28,7 @@ pub fn depth_mm_bytes(metres: &[f32]) -> Vec<u8> {
     metres
         .iter()
         .flat_map(|&d| {
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let mm = if d.is_finite() && d > 0.0 {
                 (d * DEPTH_UNITS_PER_METRE).round().min(f32::from(u16::MAX)) as u16
             } else {
@@ -51,6 +51,13 @@ pub fn subsample<T: Copy>(values: &[T], width: usize, height: usize, step: usize
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     #[test]
     fn subsampling_keeps_every_other_pixel() {

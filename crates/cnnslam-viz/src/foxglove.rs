@@ -17,9 +17,9 @@ pub fn split_seconds(seconds: f64) -> (u64, u32) {
     let seconds = seconds.max(0.0);
     let whole = seconds.floor();
     // The fraction alone keeps what precision a stamp of 1.3e9 s has (about 0.2 µs).
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let nanos = ((seconds - whole) * 1e9).round() as u32;
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let whole = whole as u64;
     if nanos >= 1_000_000_000 {
         (whole + 1, nanos - 1_000_000_000)

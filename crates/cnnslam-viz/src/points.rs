@@ -44,7 +44,7 @@ pub fn keyframe_points(
     let k = if intrinsics.width as usize == d.width && intrinsics.height as usize == d.height {
         *intrinsics
     } else {
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         intrinsics.resized(d.width as u32, d.height as u32)
     };
     let stride = options.stride.max(1);
@@ -62,11 +62,11 @@ pub fn keyframe_points(
             {
                 continue;
             }
-            #[allow(clippy::cast_precision_loss)]
+            #[expect(clippy::cast_precision_loss)]
             let p = k.unproject(x as f64, y as f64, f64::from(depth));
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             points.positions.push([p.x as f32, p.y as f32, p.z as f32]);
-            #[allow(clippy::cast_possible_truncation)]
+            #[expect(clippy::cast_possible_truncation)]
             let color = if same_image {
                 d.rgb.get_pixel(x as u32, y as u32).0
             } else {
@@ -82,6 +82,13 @@ pub fn keyframe_points(
 }
 
 #[cfg(test)]
+// Test arithmetic on small, known numbers: the casts cannot lose anything.
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
 mod tests {
     use std::sync::Arc;
 

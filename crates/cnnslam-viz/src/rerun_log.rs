@@ -140,7 +140,7 @@ impl RerunLog {
     }
 
     fn set_time(&self, frame: usize, timestamp: f64) {
-        #[allow(clippy::cast_possible_wrap)]
+        #[expect(clippy::cast_possible_wrap)]
         self.rec.set_time_sequence("frame", frame as i64);
         match TimeStamp::classify(timestamp) {
             TimeStamp::SinceEpoch(s) => self.rec.set_timestamp_secs_since_epoch("time", s),
@@ -261,7 +261,7 @@ impl RerunLog {
             d.width.div_ceil(KEYFRAME_VIEW_STEP),
             d.height.div_ceil(KEYFRAME_VIEW_STEP),
         );
-        #[allow(clippy::cast_possible_truncation)]
+        #[expect(clippy::cast_possible_truncation)]
         let size = [w as u32, h as u32];
         let small = |v: &[f32]| subsample(v, d.width, d.height, KEYFRAME_VIEW_STEP);
         self.log(
@@ -306,7 +306,7 @@ impl RerunLog {
         let at = |id| {
             self.keyframe_poses.get(&id).map(|p| {
                 let t = p.translation.vector;
-                #[allow(clippy::cast_possible_truncation)]
+                #[expect(clippy::cast_possible_truncation)]
                 [t.x as f32, t.y as f32, t.z as f32]
             })
         };
@@ -376,6 +376,7 @@ impl Backend for RerunLog {
             .log_static("world/camera/image", &pinhole(&run.intrinsics))
             .map_err(|e| VizError::rerun("world/camera/image", e))?;
         let k = &run.intrinsics;
+        #[expect(clippy::cast_possible_truncation)] // a small constant
         let small = k.resized(
             k.width.div_ceil(KEYFRAME_VIEW_STEP as u32),
             k.height.div_ceil(KEYFRAME_VIEW_STEP as u32),
@@ -409,7 +410,7 @@ impl Backend for RerunLog {
             Event::Refinement(r) => {
                 self.set_time(r.frame_index, r.timestamp);
                 self.scalar("plots/time/refinement_ms", 1e3 * r.secs)?;
-                #[allow(clippy::cast_precision_loss)]
+                #[expect(clippy::cast_precision_loss)]
                 self.scalar("plots/stereo/fused", r.fused as f64)
             }
         }
@@ -538,7 +539,7 @@ fn keyframe_path(id: usize) -> String {
 }
 
 fn to_f32(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
@@ -549,13 +550,13 @@ fn position(p: &Pose) -> [f32; 3] {
 /// `parent_from_child` as Rerun's `Transform3D`.
 fn transform(p: &Pose) -> Transform3D {
     let q = p.rotation.coords;
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     let xyzw = [q.x as f32, q.y as f32, q.z as f32, q.w as f32];
     Transform3D::from_translation_rotation(position(p), Quaternion::from_xyzw(xyzw))
 }
 
 fn pinhole(k: &Intrinsics) -> Pinhole {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
     Pinhole::from_focal_length_and_resolution(
         [k.fx as f32, k.fy as f32],
         [k.width as f32, k.height as f32],

@@ -26,7 +26,7 @@ impl TimeStamp {
 
     /// Nanoseconds on the timeline's own scale.
     #[must_use]
-    #[allow(clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_possible_truncation)]
     pub fn nanos(self) -> i64 {
         match self {
             Self::SinceEpoch(s) | Self::Relative(s) => (s * 1e9).round() as i64,

@@ -257,6 +257,6 @@ fn mean_inverse_depth(map: &InverseDepthMap) -> Option<f32> {
         .iter()
         .filter(|&&r| r > 0.0)
         .fold((0.0f64, 0usize), |(s, n), &r| (s + f64::from(r), n + 1));
-    #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
+    #[expect(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
     (n > 0).then(|| (sum / n as f64) as f32)
 }

@@ -11,9 +11,9 @@ use super::{StereoConfig, StereoKeyframe};
 /// Bilinear intensity at `(x, y)`; the caller keeps `0 ≤ x < width − 1`, `0 ≤ y < height − 1`.
 #[inline]
 fn bilinear(p: &Plane, x: f32, y: f32) -> f32 {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let (ix, iy) = (x as usize, y as usize);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (fx, fy) = (x - ix as f32, y - iy as f32);
     let i = iy * p.width + ix;
     let (a, b, c, d) = (
@@ -119,7 +119,7 @@ pub(super) fn observe(
     let i = y * w + x;
     let (gx, gy) = key.gradient(i);
     let g2 = gx * gx + gy * gy;
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (xf, yf) = (x as f32, y as f32);
     let (ex, ey) = g.epipolar_direction(xf, yf);
     let e2 = ex * ex + ey * ey;
@@ -132,7 +132,7 @@ pub(super) fn observe(
     }
     let norm = e2.sqrt();
     let (mut ux, mut uy) = (ex / norm, ey / norm);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let inside_key =
         |px: f32, py: f32| px >= 1.0 && py >= 1.0 && px < (w - 2) as f32 && py < (h - 2) as f32;
     if !inside_key(xf + 2.0 * ux, yf + 2.0 * uy) || !inside_key(xf - 2.0 * ux, yf - 2.0 * uy) {
@@ -185,7 +185,7 @@ pub(super) fn observe(
     // The segment inside the frame (with room for the outer samples), cropped to
     // `max_search_pixels` around the prior (from the far end without one) and extended to
     // `min_search_pixels`.
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (lo, hi) = clip_to_rectangle(
         far,
         (dx, dy),
@@ -209,20 +209,20 @@ pub(super) fn observe(
         span = c.min_search_pixels;
     }
     let key_samples: [f32; 5] = std::array::from_fn(|k| {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let o = k as f32 - 2.0;
         bilinear(&key.image, xf + o * ux, yf + o * uy)
     });
     // Frame samples every `spacing` pixels from two before the segment to two after.
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let positions = (span / spacing).floor() as usize + 1;
     let origin = (far.0 + start * dx, far.1 + start * dy);
     let (fw, fh) = (frame.width, frame.height);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let inside_frame =
         |px: f32, py: f32| px >= 1.0 && py >= 1.0 && px < (fw - 2) as f32 && py < (fh - 2) as f32;
     let at = |j: f32| (origin.0 + j * spacing * dx, origin.1 + j * spacing * dy);
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (first, last) = (at(-2.0), at(positions as f32 + 1.0));
     if !inside_frame(first.0, first.1) || !inside_frame(last.0, last.1) {
         return Err(Rejected::OutOfImage);
@@ -233,7 +233,7 @@ pub(super) fn observe(
         return Err(Rejected::OutOfImage);
     }
     for (j, s) in samples.iter_mut().take(count).enumerate() {
-        #[allow(clippy::cast_precision_loss)]
+        #[expect(clippy::cast_precision_loss)]
         let (px, py) = at(j as f32 - 2.0);
         *s = bilinear(frame, px, py);
     }
@@ -269,7 +269,7 @@ pub(super) fn observe(
     } else {
         0.0
     };
-    #[allow(clippy::cast_precision_loss)]
+    #[expect(clippy::cast_precision_loss)]
     let (mx, my) = at(best_i as f32 + offset);
     let (rho, alpha) = triangulate(g, &a, (mx, my), (dx, dy));
     if !(rho > 0.0 && rho.is_finite() && alpha.is_finite()) {
