@@ -12,8 +12,25 @@ fn run_defaults_to_the_network_and_takes_one_mode() {
     let data = tmp.path().join("seq");
     synth_small("office0", "4", &data);
     let out = tmp.path().join("run");
-    let (ok, _, err) = cnnslam(&["run", "--dataset", s(&data), "--out", s(&out), "--quiet"]);
+    // stderr is a pipe here, as in a batch job: progress lines instead of a bar.
+    let (ok, _, err) = cnnslam(&[
+        "run",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&out),
+        "--progress-every",
+        "0.001",
+    ]);
     assert!(ok, "{err}");
+    assert!(
+        err.contains("progress: frame ") && err.contains("/4, "),
+        "{err}"
+    );
+    assert!(
+        err.contains(" frames/s, ") && err.contains(" keyframes, quality "),
+        "{err}"
+    );
     let report = json(&out.join("run.json"));
     assert_eq!(
         report["depth_source"], "cnn",
@@ -22,6 +39,16 @@ fn run_defaults_to_the_network_and_takes_one_mode() {
     assert_eq!(report["mode"], "lock-step");
     assert!(!err.contains("deprecated"), "{err}");
 
+    let (ok, _, err) = cnnslam(&[
+        "predict",
+        "--dataset",
+        s(&data),
+        "--out",
+        "x",
+        "--progress-every",
+        "-1",
+    ]);
+    assert!(!ok && err.contains("0 or more"), "{err}");
     let (ok, _, err) = cnnslam(&["run", "--dataset", s(&data), "--out", "x", "--mode", "fast"]);
     assert!(
         !ok && err.contains("lock-step, realtime, free-running"),

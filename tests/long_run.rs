@@ -229,13 +229,26 @@ fn ten_thousand_frames_in_memory_that_levels_off() {
             .collect()
     };
     let (first, later) = (during(0, lap), during(lap, frames - frames / 50));
-    assert!(!first.is_empty() && !later.is_empty(), "{samples:?}");
-    let peak = |v: &[Sample], f: fn(&Sample) -> f64| v.iter().map(f).fold(0.0, f64::max);
-    let (rss_first, rss_later) = (peak(&first, |x| x.rss_mib), peak(&later, |x| x.rss_mib));
+    let (second, third) = (during(lap, 2 * lap), during(2 * lap, frames - frames / 50));
     assert!(
-        rss_later <= 1.25 * rss_first,
-        "resident memory grows with the frames: {rss_first:.0} MiB after the first lap, \
-         {rss_later:.0} MiB later"
+        !first.is_empty() && !second.is_empty() && !third.is_empty(),
+        "{samples:?}"
+    );
+    let peak = |v: &[Sample], f: fn(&Sample) -> f64| v.iter().map(f).fold(0.0, f64::max);
+    let rss = |v: &[Sample]| peak(v, |x| x.rss_mib);
+    eprintln!(
+        "resident peak by lap: {:.0}, {:.0}, {:.0} MiB",
+        rss(&first),
+        rss(&second),
+        rss(&third)
+    );
+    assert!(
+        rss(&later) <= 1.25 * rss(&first) && rss(&third) <= 1.05 * rss(&second),
+        "resident memory grows with the frames: {:.0} MiB in the first lap, {:.0} in the \
+         second, {:.0} in the third",
+        rss(&first),
+        rss(&second),
+        rss(&third)
     );
     #[expect(clippy::cast_precision_loss)]
     let (threads_first, threads_later) = (

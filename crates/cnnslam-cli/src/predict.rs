@@ -14,7 +14,6 @@ use cnnslam_dataset::{
 };
 use cnnslam_predict::most_probable;
 use cnnslam_system::SlamConfig;
-use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::info::FormatArg;
 use crate::keyframe_maps::{depth_png, labels_png, DEPTH_SCALE};
@@ -51,9 +50,12 @@ pub struct PredictArgs {
     /// Stop after this many predictions.
     #[arg(long)]
     pub max_frames: Option<usize>,
-    /// No progress bar.
+    /// No progress bar or progress lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Seconds between the progress lines written when stderr is not a terminal; 0: none.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS", value_parser = crate::progress::parse_seconds)]
+    pub progress_every: f64,
 }
 
 /// Colour images of a folder as frames named by their file stems.
@@ -133,15 +135,8 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     let wanted = total
         .div_ceil(usize::try_from(args.every)?)
         .min(args.max_frames.unwrap_or(usize::MAX));
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(wanted as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} images  {per_sec}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let mut progress =
+        crate::progress::Progress::new(wanted, "image", args.quiet, args.progress_every);
     let (mut written, mut with_labels, mut seconds, mut f_train) = (0usize, 0usize, 0.0f64, None);
     let mut position = 0u64;
     while written < wanted && !cnnslam_interrupt::requested() {
@@ -199,9 +194,9 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         }
         f_train.get_or_insert(p.f_train);
         written += 1;
-        bar.inc(1);
+        progress.step("");
     }
-    bar.finish_and_clear();
+    progress.finish();
     // So that `--depth files:OUT` replays these predictions with the right eq. 5.5 rescale.
     let settings = format!(
         "# written by cnnslam predict --depth {}\ndepth_scale = {DEPTH_SCALE}\nf_train = {}\n",

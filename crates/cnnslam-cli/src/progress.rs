@@ -1,5 +1,6 @@
-//! `run`'s progress: a bar on a terminal; on a log (stderr not a terminal: a batch job, a
-//! pipe) a line every `--progress-every` seconds instead, which the bar would not give.
+//! The progress of `run` (frames) and `predict` (images): a bar on a terminal; on a log
+//! (stderr not a terminal: a batch job, a pipe) a line every `--progress-every` seconds
+//! instead, which the bar would not give.
 
 use std::io::IsTerminal;
 use std::time::{Duration, Instant};
@@ -9,20 +10,23 @@ use indicatif::{ProgressBar, ProgressStyle};
 pub struct Progress {
     bar: ProgressBar,
     log: Option<LogLines>,
+    /// What is counted: `frame`, `image`.
+    unit: &'static str,
     total: usize,
-    frames: usize,
+    done: usize,
 }
 
 /// When the last line was written, and at which frame.
 struct LogLines {
     every: Duration,
     since: Instant,
-    frames_then: usize,
+    done_then: usize,
 }
 
 impl Progress {
-    /// `every_secs` 0: no lines. Nothing at all when `quiet`.
-    pub fn new(total: usize, quiet: bool, every_secs: f64) -> Self {
+    /// `total` of `unit`s (`frame`, `image`); `every_secs` 0: no lines. Nothing at all when
+    /// `quiet`.
+    pub fn new(total: usize, unit: &'static str, quiet: bool, every_secs: f64) -> Self {
         let terminal = std::io::stderr().is_terminal();
         let bar = if quiet || !terminal {
             ProgressBar::hidden()
@@ -30,8 +34,10 @@ impl Progress {
             ProgressBar::new(total as u64)
         };
         bar.set_style(
-            ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  {msg}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(&format!(
+                "{{bar:30}} {{pos}}/{{len}} {unit}s  {{per_sec}}  {{msg}}"
+            ))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         let log = Duration::try_from_secs_f64(every_secs)
             .ok()
@@ -39,22 +45,22 @@ impl Progress {
             .map(|every| LogLines {
                 every,
                 since: Instant::now(),
-                frames_then: 0,
+                done_then: 0,
             });
         Self {
             bar,
             log,
+            unit,
             total,
-            frames: 0,
+            done: 0,
         }
     }
 
-    /// One more frame tracked.
-    pub fn frame(&mut self, keyframes: usize, quality: f64) {
-        self.frames += 1;
+    /// One more done; `status` (`12 keyframes, quality 0.83`) beside the count, if any.
+    pub fn step(&mut self, status: &str) {
+        self.done += 1;
         self.bar.inc(1);
-        self.bar
-            .set_message(format!("{keyframes} keyframes, quality {quality:.2}"));
+        self.bar.set_message(status.to_owned());
         let Some(log) = self.log.as_mut() else {
             return;
         };
@@ -63,13 +69,19 @@ impl Progress {
             return;
         }
         #[expect(clippy::cast_precision_loss)]
-        let rate = (self.frames - log.frames_then) as f64 / elapsed.as_secs_f64();
+        let rate = (self.done - log.done_then) as f64 / elapsed.as_secs_f64();
+        let unit = self.unit;
+        let status = if status.is_empty() {
+            String::new()
+        } else {
+            format!(", {status}")
+        };
         eprintln!(
-            "progress: frame {}/{}, {rate:.1} frames/s, {keyframes} keyframes, quality {quality:.2}",
-            self.frames, self.total
+            "progress: {unit} {}/{}, {rate:.1} {unit}s/s{status}",
+            self.done, self.total
         );
         log.since = Instant::now();
-        log.frames_then = self.frames;
+        log.done_then = self.done;
     }
 
     pub fn finish(&self) {

@@ -341,7 +341,8 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
         .max_frames
         .unwrap_or(usize::MAX)
         .min(sequence.info().frame_count);
-    let mut progress = crate::progress::Progress::new(total, args.quiet, args.progress_every);
+    let mut progress =
+        crate::progress::Progress::new(total, "frame", args.quiet, args.progress_every);
     let mut keyframes = 0usize;
     let mode = args.mode();
     let deterministic = mode == Mode::Deterministic;
@@ -358,7 +359,12 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             v.event(e);
         }
         match e {
-            Event::Frame(f) => progress.frame(keyframes, f.good_ratio),
+            Event::Frame(f) => {
+                progress.step(&format!(
+                    "{keyframes} keyframes, quality {:.2}",
+                    f.good_ratio
+                ));
+            }
             Event::Keyframe(_) => keyframes += 1,
             Event::KeyframeDepth(d) => {
                 if write_error.is_none() {
