@@ -73,8 +73,9 @@ pub struct RunArgs {
     /// How tracking and mapping share the frames: `lock-step` (every frame refines the
     /// keyframe; identical input gives byte-identical output), `realtime` (frames at their
     /// timestamps, as a live camera gives them: mapping skips the frames it has no time for,
-    /// tracking never waits for a prediction) or `free-running` (frames as fast as they can
-    /// be read, tracking never waiting for mapping: measures throughput, not accuracy).
+    /// tracking waits for a prediction only to retry a frame that failed) or `free-running`
+    /// (frames as fast as they can be read, tracking not waiting for mapping: measures
+    /// throughput, not accuracy).
     #[arg(long, value_enum, default_value = "lock-step")]
     pub mode: ModeArg,
     /// Estimate affine brightness changes (overrides the config).

@@ -337,6 +337,11 @@ impl Tracking<'_> {
         if tracked.recovered {
             self.counts.recovered += 1;
         }
+        if !tracked.trusted(self.config) && self.pending.is_some() {
+            if let Some(again) = self.against_pending(&keyframe, &pyramid, frame.timestamp)? {
+                (keyframe, tracked) = again;
+            }
+        }
         if !tracked.trusted(self.config) && self.pending.is_none() {
             if let Some(again) = self.fall_back(&keyframe, &pyramid, frame.timestamp)? {
                 (keyframe, tracked) = again;
@@ -432,10 +437,36 @@ impl Tracking<'_> {
         Ok(())
     }
 
+    /// A frame that `keyframe` lost while a newer keyframe is on its way (outside lock-step,
+    /// where tracking does not wait for keyframes): waits for it and tracks the frame again
+    /// against it, which is nearer. A few frames' latency, caught up afterwards, costs less
+    /// than losing the track on a busy machine (the network's prediction is what takes long).
+    /// `None` when the newer keyframe is the same one.
+    fn against_pending(
+        &mut self,
+        keyframe: &Keyframe,
+        pyramid: &Pyramid,
+        timestamp: f64,
+    ) -> Result<Option<(Arc<Keyframe>, Tracked)>, SystemError> {
+        self.receive_pending()?;
+        let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) else {
+            return Ok(None);
+        };
+        let again = self.tracker.track_next(
+            &fresh,
+            self.pose_of(&fresh),
+            pyramid,
+            timestamp,
+            self.config,
+        );
+        Ok(Some((fresh, again)))
+    }
+
     /// A frame that `keyframe` lost: the last frame it tracked well becomes the keyframe (LSD-SLAM
-    /// and DSO make keyframes while tracking is still good for the same reason), and in
-    /// lock-step the frame is tracked again against it: that keyframe and the new result.
-    /// `None` when there is no such frame, or (not in lock-step) the keyframe is not made yet.
+    /// and DSO make keyframes while tracking is still good for the same reason), and the frame
+    /// is tracked again against it (waiting for it outside lock-step, as
+    /// [`Self::against_pending`]): that keyframe and the new result. `None` when there is no
+    /// such frame.
     fn fall_back(
         &mut self,
         keyframe: &Keyframe,
@@ -452,20 +483,11 @@ impl Tracking<'_> {
             last.world_from_frame,
             Some(last.parent),
         )?;
-        let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) else {
-            return Ok(None);
-        };
-        let again = self.tracker.track_next(
-            &fresh,
-            self.pose_of(&fresh),
-            pyramid,
-            timestamp,
-            self.config,
-        );
-        if again.trusted(self.config) {
+        let again = self.against_pending(keyframe, pyramid, timestamp)?;
+        if again.as_ref().is_some_and(|(_, t)| t.trusted(self.config)) {
             self.counts.recovered_by_fallback += 1;
         }
-        Ok(Some((fresh, again)))
+        Ok(again)
     }
 
     /// Whether `tracked` is good enough to end a lost track.
