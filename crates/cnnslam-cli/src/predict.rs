@@ -54,7 +54,7 @@ pub struct PredictArgs {
     #[arg(long)]
     pub quiet: bool,
     /// Seconds between the progress lines written when stderr is not a terminal; 0: none.
-    #[arg(long, default_value_t = 10.0, value_name = "SECONDS", value_parser = crate::progress::parse_seconds)]
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS", value_parser = crate::progress::parse_seconds, allow_negative_numbers = true)]
     pub progress_every: f64,
 }
 

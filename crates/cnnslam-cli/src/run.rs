@@ -94,7 +94,7 @@ pub struct RunArgs {
     pub quiet: bool,
     /// Seconds between the progress lines written when stderr is not a terminal (a batch
     /// job's log, a pipe), where no bar is drawn; 0: none.
-    #[arg(long, default_value_t = 10.0, value_name = "SECONDS", value_parser = crate::progress::parse_seconds)]
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS", value_parser = crate::progress::parse_seconds, allow_negative_numbers = true)]
     pub progress_every: f64,
     /// Voxel filter edge (m) of `map.ply`, the semantic point map (0: every point;
     /// `cnnslam map` writes it again with other settings).
