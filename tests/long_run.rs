@@ -336,10 +336,11 @@ fn realtime_under_load_loses_no_pose_and_keeps_the_accuracy() {
         );
         worst = worst.max(ratio);
     }
-    // Over the suite, realtime under load keeps lock-step's accuracy (issue 23's 10 %). One
-    // preset alone moves more: which frames refine the keyframes changes with the load, and
-    // with the shipped network's depth the trajectory is sensitive to that (docs/reliability.md);
-    // twice lock-step's ATE is a track that was lost and found again wrong.
+    // Over the suite, realtime under load keeps lock-step's accuracy within 10 % with the
+    // network's depth (its noise averages out); one preset alone moves more, and with a
+    // less noisy depth the refinements mapping skips under load show (the goal's per-preset
+    // reading is open: docs/reliability.md). Twice lock-step's ATE is a track that was lost
+    // and found again wrong.
     let suite = sums[1] / sums[0];
     eprintln!("suite: realtime under load {suite:.2}× lock-step, worst preset {worst:.2}×");
     assert!(
