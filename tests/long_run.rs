@@ -40,7 +40,7 @@ fn work_dir() -> (PathBuf, Option<tempfile::TempDir>) {
 }
 
 /// Renders `preset` into `dir` unless a sequence of `frames` frames is there already.
-fn render(preset: &str, frames: usize, size: Option<(u32, u32)>, dir: &Path) {
+fn render(preset: &str, frames: usize, dir: &Path) {
     let rgb = dir.join("rgb.txt");
     let have = std::fs::read_to_string(&rgb)
         .map(|t| t.lines().filter(|l| !l.starts_with('#')).count())
@@ -49,7 +49,7 @@ fn render(preset: &str, frames: usize, size: Option<(u32, u32)>, dir: &Path) {
         return;
     }
     let frames = frames.to_string();
-    let mut args = vec![
+    let args = [
         "synth",
         "--preset",
         preset,
@@ -57,12 +57,8 @@ fn render(preset: &str, frames: usize, size: Option<(u32, u32)>, dir: &Path) {
         &frames,
         "--out",
         s(dir),
+        "--force",
     ];
-    args.push("--force");
-    let (w, h) = size.map(|(w, h)| (w.to_string(), h.to_string())).unzip();
-    if let (Some(w), Some(h)) = (&w, &h) {
-        args.extend(["--width", w, "--height", h]);
-    }
     let (ok, _, err) = cnnslam(&args);
     assert!(ok, "{err}");
 }
@@ -167,7 +163,7 @@ fn ten_thousand_frames_in_memory_that_levels_off() {
     let (dir, _tmp) = work_dir();
     let (seq, out) = (dir.join("long-loop"), dir.join("long-loop-run"));
     let started = Instant::now();
-    render("long-loop", frames, None, &seq);
+    render("long-loop", frames, &seq);
     eprintln!("rendered in {:.0} s", started.elapsed().as_secs_f64());
     let args = [
         "run",
@@ -294,7 +290,7 @@ fn realtime_under_load_loses_no_pose_and_keeps_the_accuracy() {
         "office0", "office1", "office2", "living0", "living1", "living2",
     ] {
         let seq = dir.join(preset);
-        render(preset, 300, None, &seq);
+        render(preset, 300, &seq);
         let ate = |mode: &str, loaded: bool| {
             let out = dir.join(format!("{preset}-{mode}"));
             let _load = loaded.then(Load::start);
