@@ -62,6 +62,8 @@ pub struct MappingTimes {
     pub keyframe: Vec<f64>,
     pub prediction: Vec<f64>,
     pub refinement: Vec<f64>,
+    /// Frames that waited for their keyframe beyond [`AHEAD`] and were not used.
+    pub dropped: usize,
 }
 
 struct Mapping<'a> {
@@ -77,7 +79,14 @@ struct Mapping<'a> {
     predictions_fused: usize,
     /// Report the current keyframe's depth every this many refinements (0: never).
     updates_every: usize,
+    /// Frames for the keyframe being made (outside lock-step the tracker goes on while its
+    /// prediction is computed), oldest first, at most [`AHEAD`].
+    ahead: Vec<TrackedFrame>,
 }
+
+/// At most this many frames wait for their keyframe to be made (1.2 MB each at 640×480; the
+/// shipped network takes ~5 frames' time to predict on a loaded 2-core machine).
+const AHEAD: usize = 16;
 
 /// The channels of the mapping thread.
 pub struct MappingChannels {
@@ -107,6 +116,7 @@ pub fn run(
         times: MappingTimes::default(),
         predictions_fused: 1,
         updates_every,
+        ahead: Vec::new(),
     };
     let (closed_predictions, closed_frames) = (never(), never());
     let (mut predictions_open, mut frames_open) = (true, true);
@@ -123,7 +133,9 @@ pub fn run(
                 Err(_) => predictions_open = false,
             },
             recv(f) -> message => match message {
-                Ok(frame) => m.refine(frame)?,
+                // Behind the camera, every frame waiting is taken at once (in lock-step there
+                // is never more than one).
+                Ok(frame) => m.refine(std::iter::once(frame).chain(frames.try_iter()).collect())?,
                 Err(_) => frames_open = false,
             },
         }
@@ -302,17 +314,34 @@ impl Mapping<'_> {
         // The tracker may have finished the sequence while this keyframe was being made (one
         // asked for at the last frames); the keyframe is recorded all the same.
         let _ = self.keyframes.send(Ok(keyframe));
-        Ok(())
+        let ahead = std::mem::take(&mut self.ahead);
+        if ahead.is_empty() {
+            Ok(())
+        } else {
+            self.refine(ahead)
+        }
     }
 
-    /// Refines the current keyframe with `frame` if it was tracked against it, and answers with
-    /// the current keyframe either way (in deterministic mode the tracker waits for that).
-    fn refine(&mut self, frame: TrackedFrame) -> Result<(), SystemError> {
+    /// Refines the current keyframe by stereo with each of `frames` that was tracked against
+    /// it, then regularises it and makes its tracking points once, and answers with the current
+    /// keyframe either way (in deterministic mode the tracker waits for that; it sends one frame
+    /// at a time). Behind the camera, as LSD-SLAM's mapping thread does with the frames it has
+    /// not mapped yet, every waiting frame's stereo observations are kept and only the
+    /// regularisation is shared: that is what the mapping thread cannot afford per frame under
+    /// load, and skipping a frame's stereo is what costs accuracy.
+    fn refine(&mut self, frames: Vec<TrackedFrame>) -> Result<(), SystemError> {
+        let current = self.current.as_ref().map(|c| c.keyframe.id);
+        let (mine, ahead): (Vec<_>, Vec<_>) = frames
+            .into_iter()
+            .filter(|f| current.is_none_or(|id| f.keyframe >= id))
+            .partition(|f| Some(f.keyframe) == current);
+        self.wait_for_keyframe(ahead);
         let Some(c) = self.current.as_mut() else {
             return Ok(());
         };
-        let (mut refined, mut update) = (None, false);
-        if frame.keyframe == c.keyframe.id && c.refine {
+        let before = c.refinements;
+        let mut refined = Vec::new();
+        for frame in mine.iter().filter(|_| c.refine) {
             let started = Instant::now();
             let stats = refine(
                 &mut c.map,
@@ -327,30 +356,48 @@ impl Mapping<'_> {
             if self.config.mapping.fill_min_neighbours > 0 {
                 fill_holes(&mut c.map, self.config.mapping.fill_min_neighbours);
             }
-            c.smoothed = smooth(&c.map);
-            c.keyframe = rebuilt(self.config, c);
             c.last_frame = (frame.frame_index, frame.timestamp);
-            let secs = started.elapsed().as_secs_f64();
-            self.times.refinement.push(secs);
-            refined = Some(Refinement {
+            refined.push(Refinement {
                 frame_index: frame.frame_index,
                 timestamp: frame.timestamp,
                 keyframe: frame.keyframe,
-                secs,
+                secs: started.elapsed().as_secs_f64(),
                 searched: stats.searched,
                 fused: stats.fused,
             });
-            update = self.updates_every > 0 && c.refinements % self.updates_every == 0;
         }
+        if !refined.is_empty() {
+            let started = Instant::now();
+            c.smoothed = smooth(&c.map);
+            c.keyframe = rebuilt(self.config, c);
+            // Each frame's share of the regularisation and the tracking points.
+            #[expect(clippy::cast_precision_loss)]
+            let shared = started.elapsed().as_secs_f64() / refined.len() as f64;
+            for r in &mut refined {
+                r.secs += shared;
+                self.times.refinement.push(r.secs);
+            }
+        }
+        let update = self.updates_every > 0
+            && before / self.updates_every != c.refinements / self.updates_every;
         // The tracker first (in deterministic mode it waits), then the reports.
         let _ = self.keyframes.send(Ok(Arc::clone(&c.keyframe)));
-        if let Some(r) = refined {
+        for r in refined {
             self.send(Event::Refinement(r))?;
         }
         if update {
             self.send_update()?;
         }
         Ok(())
+    }
+
+    /// Keeps `frames` until their keyframe is made: the newest [`AHEAD`] of them (the
+    /// widest baselines), the others counted as dropped.
+    fn wait_for_keyframe(&mut self, frames: Vec<TrackedFrame>) {
+        self.ahead.extend(frames);
+        let dropped = self.ahead.len().saturating_sub(AHEAD);
+        self.ahead.drain(..dropped);
+        self.times.dropped += dropped;
     }
 
     fn finest_points(&self, reference: &KeyframeReference, pyramid: &Pyramid) -> usize {
@@ -575,4 +622,100 @@ fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
         map.variance[i] = sigma * sigma;
     }
     map
+}
+
+#[cfg(test)]
+mod tests {
+    use cnnslam_core::Frame;
+    use cnnslam_predict::{DegradedGroundTruth, DepthPredictor};
+    use cnnslam_synth::{preset, Synthesizer};
+    use cnnslam_tracking::Plane;
+    use crossbeam_channel::bounded;
+
+    use super::*;
+    use crate::messages::KeyframeRequest;
+
+    /// Frames that queued up behind the mapping thread (or arrived before their keyframe was
+    /// made) are all taken, and the keyframe is regularised and handed to the tracker once for
+    /// them, not once per frame.
+    #[test]
+    fn waiting_frames_refine_the_keyframe_at_once() {
+        let config = SlamConfig::defaults().expect("defaults");
+        let mut synth = preset("office1").expect("preset");
+        (synth.width, synth.height, synth.frames) = (Some(320), Some(240), 4);
+        let s = Synthesizer::new(synth, None).expect("synth");
+        let k = s.intrinsics();
+        let first = s.render_frame(0);
+        let frame = Frame {
+            index: 0,
+            timestamp: 0.0,
+            name: "0".into(),
+            rgb: first.rgb,
+            depth: Some(first.depth),
+            labels: None,
+            world_from_camera: None,
+        };
+        let t = &config.tracker;
+        let pyramid = Pyramid::with_detail(
+            Plane::from_rgb(&frame.rgb),
+            &k,
+            t.pyramid_levels,
+            t.finest_width,
+        );
+        let predictor = DegradedGroundTruth {
+            config: config.degraded_gt.clone(),
+        };
+        let prediction = predictor.predict(&frame, &k);
+        let (prediction_tx, predictions) = bounded(1);
+        let (frames_tx, frames) = bounded(8);
+        let (keyframes, keyframes_rx) = bounded(8);
+        let (events, events_rx) = bounded(64);
+        for i in 1..4 {
+            frames_tx
+                .send(TrackedFrame {
+                    frame_index: i,
+                    timestamp: s.timestamp(i),
+                    keyframe: 0,
+                    image: Plane::from_rgb(&s.render_frame(i).rgb),
+                    frame_from_keyframe: s.poses()[i].inverse() * s.poses()[0],
+                })
+                .expect("queued");
+        }
+        let request = KeyframeRequest {
+            id: 0,
+            frame,
+            pyramid,
+            world_from_frame: Pose::identity(),
+            parent: None,
+            world_from_newest: None,
+        };
+        prediction_tx
+            .send(PredictedKeyframe {
+                request,
+                prediction,
+                seconds: 0.0,
+            })
+            .expect("queued");
+        drop((prediction_tx, frames_tx));
+        let channels = MappingChannels {
+            predictions,
+            frames,
+            keyframes,
+            events,
+            finished: None,
+        };
+        let times = run(&config, k, &channels, 0).expect("mapping");
+        drop(channels);
+        assert_eq!(times.refinement.len(), 3);
+        let refined: Vec<usize> = events_rx
+            .iter()
+            .filter_map(|e| match e {
+                Event::Refinement(r) => Some(r.frame_index),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(refined, [1, 2, 3]);
+        // The new keyframe, then its refined version.
+        assert_eq!(keyframes_rx.iter().count(), 2);
+    }
 }

@@ -88,6 +88,11 @@ pub struct RunOutput {
     pub stopped_by: Option<SystemError>,
 }
 
+/// Tracked frames waiting for the mapping thread, which takes all of them at once (a full
+/// queue drops the newest: mapping is further behind than the regularisation it shares between
+/// them can make up). Each holds a grey image at input resolution (1.2 MB at 640×480).
+const REFINEMENT_QUEUE: usize = 8;
+
 fn spawn<T: Send + 'static>(
     name: &str,
     f: impl FnOnce() -> T + Send + 'static,
@@ -120,7 +125,7 @@ pub fn run(
     let (frame_tx, frame_rx) = bounded::<Result<Frame, SystemError>>(config.read_ahead);
     let (request_tx, request_rx) = bounded(1);
     let (prediction_tx, prediction_rx) = bounded(1);
-    let (tracked_tx, tracked_rx) = bounded(2);
+    let (tracked_tx, tracked_rx) = bounded(REFINEMENT_QUEUE);
     let (keyframe_tx, keyframe_rx) = bounded(4);
     let graph_on = config.graph.enabled;
     let (finished_tx, finished_rx) = bounded(2);
@@ -264,7 +269,7 @@ pub fn run(
         predict_ms_mean: mean_ms(&times.prediction),
         refine_ms_mean: mean_ms(&times.refinement),
         refinements: times.refinement.len(),
-        skipped_refinements: tracking.skipped_refinements,
+        skipped_refinements: tracking.skipped_refinements + times.dropped,
     };
     Ok(RunOutput {
         frames,

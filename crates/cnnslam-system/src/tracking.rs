@@ -421,10 +421,10 @@ impl Tracking<'_> {
             self.request_keyframe(frame, pyramid, world_from_frame, Some(placed))?;
             return Ok(());
         }
-        // Only the newest keyframe is being refined by mapping; a reused one keeps its depth.
-        let newest = self.next_id.checked_sub(1) == Some(keyframe.id);
-        if self.config.mapping.refine && !keyframe.exact_depth && newest {
-            self.send_for_refinement(&frame, keyframe.id, &pyramid, result.pose)?;
+        if let Some((id, frame_from_keyframe)) =
+            self.refinement_target(&keyframe, result.pose, world_from_frame)
+        {
+            self.send_for_refinement(&frame, id, &pyramid, frame_from_keyframe)?;
         }
         if has_depth {
             self.last_trusted = Some(TrustedFrame {
@@ -612,9 +612,32 @@ impl Tracking<'_> {
             .then(|| (Arc::clone(best), tracked))
     }
 
+    /// Which keyframe a trusted frame tracked against `keyframe` refines, and its pose
+    /// relative to it: only the newest keyframe is being refined by mapping (a reused one keeps
+    /// its depth). Outside lock-step a frame is tracked against the keyframe before while the
+    /// new one is being made; it refines the new one all the same, as it would have in
+    /// lock-step, placed relative to it through the world (the new keyframe's pose is the
+    /// tracker's estimate, like this frame's).
+    fn refinement_target(
+        &self,
+        keyframe: &Keyframe,
+        frame_from_keyframe: Pose,
+        world_from_frame: Pose,
+    ) -> Option<(usize, Pose)> {
+        if !self.config.mapping.refine || keyframe.exact_depth {
+            return None;
+        }
+        if let Some(pending) = self.pending {
+            let world_from_pending = self.poses.get(&pending)?;
+            return Some((pending, world_from_frame.inverse() * *world_from_pending));
+        }
+        let newest = self.next_id.checked_sub(1) == Some(keyframe.id);
+        newest.then_some((keyframe.id, frame_from_keyframe))
+    }
+
     /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In deterministic
-    /// mode the tracker waits for the refined keyframe; otherwise a busy mapping thread misses
-    /// the frame (counted) rather than slowing tracking down.
+    /// mode the tracker waits for the refined keyframe; otherwise a mapping thread whose queue
+    /// is full misses the frame (counted) rather than slowing tracking down.
     fn send_for_refinement(
         &mut self,
         frame: &Frame,

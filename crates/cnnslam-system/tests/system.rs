@@ -711,3 +711,80 @@ fn relative_predictions_are_aligned_to_the_map() {
     );
     assert!(out.frames.iter().all(|f| !f.lost));
 }
+
+/// Degraded ground truth that takes `delay` for every keyframe after the first: a network on
+/// a busy machine.
+struct Slow {
+    delay: std::time::Duration,
+    calls: std::sync::atomic::AtomicUsize,
+}
+
+impl cnnslam_predict::DepthPredictor for Slow {
+    fn name(&self) -> &str {
+        "slow"
+    }
+
+    fn predict(
+        &self,
+        frame: &Frame,
+        k: &cnnslam_core::Intrinsics,
+    ) -> Result<cnnslam_predict::Prediction, cnnslam_predict::PredictError> {
+        if self.calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst) > 0 {
+            std::thread::sleep(self.delay);
+        }
+        DegradedGroundTruth {
+            config: SlamConfig::defaults().expect("defaults").degraded_gt,
+        }
+        .predict(frame, k)
+    }
+
+    fn needs_depth(&self) -> bool {
+        true
+    }
+}
+
+/// Outside lock-step the tracker goes on against the keyframe before while a new one is being
+/// predicted; those frames refine the new keyframe once it is made, as they would have in
+/// lock-step, instead of refining nothing.
+#[test]
+fn frames_tracked_while_a_keyframe_is_made_refine_it() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.02;
+    let predictor = Box::new(Slow {
+        delay: std::time::Duration::from_millis(150),
+        calls: 0.into(),
+    });
+    let mut refinements = Vec::new();
+    let out = run(
+        Box::new(rendered(40)),
+        predictor,
+        &config,
+        RunOptions::new(Mode::FreeRunning),
+        |e| {
+            if let Event::Refinement(r) = e {
+                refinements.push(*r);
+            }
+        },
+    )
+    .expect("run");
+    assert!(out.stopped_by.is_none());
+    assert!(out.keyframes.len() >= 2, "{}", out.keyframes.len());
+    let made_at: std::collections::BTreeMap<usize, usize> = out
+        .keyframes
+        .iter()
+        .map(|k| (k.id, k.frame_index))
+        .collect();
+    for r in &refinements {
+        assert!(made_at[&r.keyframe] < r.frame_index, "{r:?}: a later frame");
+    }
+    let while_made = refinements
+        .iter()
+        .filter(|r| out.frames[r.frame_index].keyframe < r.keyframe)
+        .count();
+    assert!(
+        while_made > 0,
+        "no frame tracked while its keyframe was made refined it ({} refinements)",
+        refinements.len()
+    );
+    assert_eq!(out.timings.refinements, refinements.len());
+}
