@@ -9,8 +9,9 @@
 //!   pose graph on: resident memory, threads and open files sampled from `/proc` every second
 //!   must level off once the first lap has mapped the room, and frames/s must hold.
 //! - `--mode realtime` with both cores loaded by a second process: every frame is in the
-//!   trajectory or counted lost in `run.json`, and the ATE over the ICL-like presets stays
-//!   within 10 % of lock-step's (no preset at twice its own: a lost track).
+//!   trajectory or counted lost in `run.json`, and the ATE over the ICL-like presets and four
+//!   depth sources (the network, degraded ground truth under three seeds) stays within 10 % of
+//!   lock-step's (no preset at twice its own: a lost track).
 //!
 //! `CNNSLAM_LONG_RUN_DIR` keeps the rendered sequences there (a rerun then skips rendering,
 //! ~2 GB for the 10 000 frames); `CNNSLAM_LONG_RUN_FRAMES` shortens the first run.
@@ -281,20 +282,41 @@ fn ten_thousand_frames_in_memory_that_levels_off() {
     );
 }
 
+/// The depth sources the realtime comparison runs with: the shipped network, and degraded
+/// ground truth under three seeds of its error model (three imitated networks). One run is one
+/// draw: with a CNN's depth errors the ATE of a preset moves by up to 2× between seeds, and by
+/// as much for one seed when mapping answers a few tens of milliseconds later without any load
+/// (docs/reliability.md), so the comparison is over all of them.
+const DEGRADED_SEEDS: [u64; 3] = [1, 2, 3];
+
 #[test]
-#[ignore = "long: six 640×480 presets twice (docs/reliability.md)"]
+#[ignore = "long: six 640×480 presets, four depth sources, twice each (docs/reliability.md)"]
 fn realtime_under_load_loses_no_pose_and_keeps_the_accuracy() {
     let (dir, _tmp) = work_dir();
+    let mut sources: Vec<(String, Vec<String>)> = vec![("cnn".into(), Vec::new())];
+    for seed in DEGRADED_SEEDS {
+        let config = dir.join(format!("degraded-seed-{seed}.toml"));
+        std::fs::write(&config, format!("[degraded_gt]\nseed = {seed}\n")).expect("config");
+        sources.push((
+            format!("degraded-{seed}"),
+            vec![
+                "--depth".into(),
+                "degraded-gt".into(),
+                "--config".into(),
+                s(&config).into(),
+            ],
+        ));
+    }
     let (mut worst, mut sums): (f64, [f64; 2]) = (0.0, [0.0; 2]);
     for preset in [
         "office0", "office1", "office2", "living0", "living1", "living2",
     ] {
         let seq = dir.join(preset);
         render(preset, 300, &seq);
-        let ate = |mode: &str, loaded: bool| {
-            let out = dir.join(format!("{preset}-{mode}"));
+        let ate = |source: &(String, Vec<String>), mode: &str, loaded: bool| {
+            let out = dir.join(format!("{preset}-{}-{mode}", source.0));
             let _load = loaded.then(Load::start);
-            let (ok, _, err) = cnnslam(&[
+            let mut args = vec![
                 "run",
                 "--dataset",
                 s(&seq),
@@ -304,7 +326,9 @@ fn realtime_under_load_loses_no_pose_and_keeps_the_accuracy() {
                 "--quiet",
                 "--mode",
                 mode,
-            ]);
+            ];
+            args.extend(source.1.iter().map(String::as_str));
+            let (ok, _, err) = cnnslam(&args);
             assert!(ok, "{preset} {mode}: {err}");
             let report = json(&out.join("run.json"));
             let frames = report["frames"].as_u64().expect("frames");
@@ -318,24 +342,29 @@ fn realtime_under_load_loses_no_pose_and_keeps_the_accuracy() {
             );
             report["ate_se3_rmse_m"].as_f64().expect("ate")
         };
-        let lock_step = ate("lock-step", false);
-        let realtime = ate("realtime", true);
-        let ratio = realtime / lock_step;
-        sums[0] += lock_step;
-        sums[1] += realtime;
-        sums[0] += lock_step;
-        sums[1] += realtime;
-        eprintln!(
-            "{preset}: lock-step {:.2} cm, realtime under load {:.2} cm ({ratio:.2}×)",
-            lock_step * 100.0,
-            realtime * 100.0
-        );
+        let mut preset_sums = [0.0; 2];
+        for source in &sources {
+            let lock_step = ate(source, "lock-step", false);
+            let realtime = ate(source, "realtime", true);
+            eprintln!(
+                "{preset} {}: lock-step {:.2} cm, realtime under load {:.2} cm ({:.2}×)",
+                source.0,
+                lock_step * 100.0,
+                realtime * 100.0,
+                realtime / lock_step
+            );
+            preset_sums[0] += lock_step;
+            preset_sums[1] += realtime;
+        }
+        let ratio = preset_sums[1] / preset_sums[0];
+        eprintln!("{preset}: realtime under load {ratio:.2}× lock-step");
         worst = worst.max(ratio);
+        sums[0] += preset_sums[0];
+        sums[1] += preset_sums[1];
     }
-    // Over the suite, realtime under load keeps lock-step's accuracy within 10 % with the
-    // network's depth (its noise averages out); one preset alone moves more, and with a
-    // less noisy depth the refinements mapping skips under load show (the goal's per-preset
-    // reading is open: docs/reliability.md). Twice lock-step's ATE is a track that was lost
+    // Over the suite and the sources, realtime under load keeps lock-step's accuracy within
+    // 10 %; one preset alone moves more either way (its runs are a few draws of a spread as
+    // wide as the goal: docs/reliability.md). Twice lock-step's ATE is a track that was lost
     // and found again wrong.
     let suite = sums[1] / sums[0];
     eprintln!("suite: realtime under load {suite:.2}× lock-step, worst preset {worst:.2}×");
