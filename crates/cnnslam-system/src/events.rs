@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use cnnslam_core::{Frame, Pose};
+use cnnslam_core::Pose;
 use cnnslam_mapping::semantic::ClassEvidence;
 use cnnslam_mapping::stereo::RefineStats;
 use cnnslam_tracking::TrackResult;
@@ -58,6 +58,11 @@ pub struct FrameResult {
 #[derive(Clone, Debug)]
 pub enum Event {
     Frame(FrameResult),
+    /// A frame tracked again, outside lock-step: one trusted while a new keyframe was being
+    /// made, tracked against it once it arrived (what lock-step would have tracked it
+    /// against). It replaces the frame's earlier result in [`RunOutput`]; the live views keep
+    /// the first, which is what the camera had at the time.
+    FrameRevised(FrameResult),
     /// A new keyframe.
     Keyframe(KeyframeRecord),
     /// A keyframe's final depth, when the next one replaced it or the run ended.
@@ -249,9 +254,10 @@ impl FrameResult {
         }
     }
 
+    /// A frame (`(index, timestamp)`) tracked against `keyframe`.
     #[must_use]
     pub fn tracked(
-        frame: &Frame,
+        (index, timestamp): (usize, f64),
         keyframe: usize,
         world_from_camera: Pose,
         r: &TrackResult,
@@ -259,8 +265,8 @@ impl FrameResult {
         secs: f64,
     ) -> Self {
         Self {
-            index: frame.index,
-            timestamp: frame.timestamp,
+            index,
+            timestamp,
             world_from_camera,
             odometry: world_from_camera,
             keyframe,

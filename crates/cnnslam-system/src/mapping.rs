@@ -62,8 +62,6 @@ pub struct MappingTimes {
     pub keyframe: Vec<f64>,
     pub prediction: Vec<f64>,
     pub refinement: Vec<f64>,
-    /// Frames that waited for their keyframe beyond [`AHEAD`] and were not used.
-    pub dropped: usize,
 }
 
 struct Mapping<'a> {
@@ -79,14 +77,7 @@ struct Mapping<'a> {
     predictions_fused: usize,
     /// Report the current keyframe's depth every this many refinements (0: never).
     updates_every: usize,
-    /// Frames for the keyframe being made (outside lock-step the tracker goes on while its
-    /// prediction is computed), oldest first, at most [`AHEAD`].
-    ahead: Vec<TrackedFrame>,
 }
-
-/// At most this many frames wait for their keyframe to be made (1.2 MB each at 640×480; the
-/// shipped network takes ~5 frames' time to predict on a loaded 2-core machine).
-const AHEAD: usize = 16;
 
 /// The channels of the mapping thread.
 pub struct MappingChannels {
@@ -116,7 +107,6 @@ pub fn run(
         times: MappingTimes::default(),
         predictions_fused: 1,
         updates_every,
-        ahead: Vec::new(),
     };
     let (closed_predictions, closed_frames) = (never(), never());
     let (mut predictions_open, mut frames_open) = (true, true);
@@ -314,12 +304,7 @@ impl Mapping<'_> {
         // The tracker may have finished the sequence while this keyframe was being made (one
         // asked for at the last frames); the keyframe is recorded all the same.
         let _ = self.keyframes.send(Ok(keyframe));
-        let ahead = std::mem::take(&mut self.ahead);
-        if ahead.is_empty() {
-            Ok(())
-        } else {
-            self.refine(ahead)
-        }
+        Ok(())
     }
 
     /// Refines the current keyframe by stereo with each of `frames` that was tracked against
@@ -330,18 +315,15 @@ impl Mapping<'_> {
     /// regularisation is shared: that is what the mapping thread cannot afford per frame under
     /// load, and skipping a frame's stereo is what costs accuracy.
     fn refine(&mut self, frames: Vec<TrackedFrame>) -> Result<(), SystemError> {
-        let current = self.current.as_ref().map(|c| c.keyframe.id);
-        let (mine, ahead): (Vec<_>, Vec<_>) = frames
-            .into_iter()
-            .filter(|f| current.is_none_or(|id| f.keyframe >= id))
-            .partition(|f| Some(f.keyframe) == current);
-        self.wait_for_keyframe(ahead);
         let Some(c) = self.current.as_mut() else {
             return Ok(());
         };
         let before = c.refinements;
         let mut refined = Vec::new();
-        for frame in mine.iter().filter(|_| c.refine) {
+        for frame in frames
+            .iter()
+            .filter(|f| f.keyframe == c.keyframe.id && c.refine)
+        {
             let started = Instant::now();
             let stats = refine(
                 &mut c.map,
@@ -389,15 +371,6 @@ impl Mapping<'_> {
             self.send_update()?;
         }
         Ok(())
-    }
-
-    /// Keeps `frames` until their keyframe is made: the newest [`AHEAD`] of them (the
-    /// widest baselines), the others counted as dropped.
-    fn wait_for_keyframe(&mut self, frames: Vec<TrackedFrame>) {
-        self.ahead.extend(frames);
-        let dropped = self.ahead.len().saturating_sub(AHEAD);
-        self.ahead.drain(..dropped);
-        self.times.dropped += dropped;
     }
 
     fn finest_points(&self, reference: &KeyframeReference, pyramid: &Pyramid) -> usize {
@@ -635,9 +608,8 @@ mod tests {
     use super::*;
     use crate::messages::KeyframeRequest;
 
-    /// Frames that queued up behind the mapping thread (or arrived before their keyframe was
-    /// made) are all taken, and the keyframe is regularised and handed to the tracker once for
-    /// them, not once per frame.
+    /// Frames that queued up behind the mapping thread are all taken, and the keyframe is
+    /// regularised and handed to the tracker once for them, not once per frame.
     #[test]
     fn waiting_frames_refine_the_keyframe_at_once() {
         let config = SlamConfig::defaults().expect("defaults");
@@ -666,21 +638,19 @@ mod tests {
             config: config.degraded_gt.clone(),
         };
         let prediction = predictor.predict(&frame, &k);
-        let (prediction_tx, predictions) = bounded(1);
-        let (frames_tx, frames) = bounded(8);
         let (keyframes, keyframes_rx) = bounded(8);
         let (events, events_rx) = bounded(64);
-        for i in 1..4 {
-            frames_tx
-                .send(TrackedFrame {
-                    frame_index: i,
-                    timestamp: s.timestamp(i),
-                    keyframe: 0,
-                    image: Plane::from_rgb(&s.render_frame(i).rgb),
-                    frame_from_keyframe: s.poses()[i].inverse() * s.poses()[0],
-                })
-                .expect("queued");
-        }
+        let mut m = Mapping {
+            config: &config,
+            intrinsics: k,
+            keyframes: &keyframes,
+            events: &events,
+            finished: None,
+            current: None,
+            times: MappingTimes::default(),
+            predictions_fused: 1,
+            updates_every: 0,
+        };
         let request = KeyframeRequest {
             id: 0,
             frame,
@@ -689,23 +659,24 @@ mod tests {
             parent: None,
             world_from_newest: None,
         };
-        prediction_tx
-            .send(PredictedKeyframe {
-                request,
-                prediction,
-                seconds: 0.0,
+        m.new_keyframe(PredictedKeyframe {
+            request,
+            prediction,
+            seconds: 0.0,
+        })
+        .expect("keyframe");
+        let queued = (1..4)
+            .map(|i| TrackedFrame {
+                frame_index: i,
+                timestamp: s.timestamp(i),
+                keyframe: 0,
+                image: Plane::from_rgb(&s.render_frame(i).rgb),
+                frame_from_keyframe: s.poses()[i].inverse() * s.poses()[0],
             })
-            .expect("queued");
-        drop((prediction_tx, frames_tx));
-        let channels = MappingChannels {
-            predictions,
-            frames,
-            keyframes,
-            events,
-            finished: None,
-        };
-        let times = run(&config, k, &channels, 0).expect("mapping");
-        drop(channels);
+            .collect();
+        m.refine(queued).expect("refined");
+        let times = m.times;
+        drop((keyframes, events));
         assert_eq!(times.refinement.len(), 3);
         let refined: Vec<usize> = events_rx
             .iter()

@@ -211,6 +211,12 @@ pub fn run(
         on_event(&event);
         match event {
             Event::Frame(f) => frames.push(f),
+            Event::FrameRevised(f) => {
+                // One of the last few frames.
+                if let Some(earlier) = frames.iter_mut().rev().find(|e| e.index == f.index) {
+                    *earlier = f;
+                }
+            }
             Event::Keyframe(k) => keyframes.push(k),
             Event::KeyframeDepth(d) => keyframe_depths.push(d.record()),
             Event::KeyframeUpdate(_)
@@ -269,7 +275,7 @@ pub fn run(
         predict_ms_mean: mean_ms(&times.prediction),
         refine_ms_mean: mean_ms(&times.refinement),
         refinements: times.refinement.len(),
-        skipped_refinements: tracking.skipped_refinements + times.dropped,
+        skipped_refinements: tracking.skipped_refinements,
     };
     Ok(RunOutput {
         frames,

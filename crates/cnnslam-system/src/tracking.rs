@@ -58,6 +58,16 @@ pub struct TrackingCounts {
     pub relocalisations: usize,
 }
 
+/// Which keyframe a trusted frame refines.
+enum Refines {
+    /// The current one (its id), from the pose tracked against it.
+    Current(usize, Pose),
+    /// The pending one, from this pose relative to it through the world poses, once it
+    /// arrives.
+    Pending(Pose),
+    Nothing,
+}
+
 /// What a tracked frame means for the keyframes.
 struct KeyframeDecision {
     world_from_frame: Pose,
@@ -75,6 +85,22 @@ struct TrustedFrame {
     parent: ParentEdge,
 }
 
+/// A frame trusted while the pending keyframe was being made (outside lock-step), kept to
+/// refine that keyframe once it arrives.
+struct WaitingFrame {
+    frame_index: usize,
+    timestamp: f64,
+    pyramid: Pyramid,
+    /// Its pose relative to the pending keyframe through the world poses (the start of its
+    /// tracking against it).
+    frame_from_pending: Pose,
+}
+
+/// At most this many frames wait for the pending keyframe (an image pyramid each, 1.6 MB at
+/// 640×480; the shipped network and the fusion take ~8–11 frames' time on a loaded 2-core
+/// machine); later ones are counted as skipped refinements.
+const WAITING_AT_MOST: usize = 16;
+
 struct Tracking<'a> {
     config: &'a SlamConfig,
     intrinsics: Intrinsics,
@@ -90,8 +116,9 @@ struct Tracking<'a> {
     /// keyframes the graph does not hold yet with their parents).
     poses: BTreeMap<usize, Pose>,
     parents: BTreeMap<usize, ParentEdge>,
-    /// The id of the keyframe asked for and not yet received.
+    /// The id of the keyframe asked for and not yet received, and the frames trusted since.
     pending: Option<usize>,
+    waiting: Vec<WaitingFrame>,
     next_id: usize,
     counts: TrackingCounts,
     /// The inlier ratio of the first frame trusted against each keyframe: the keyframe
@@ -125,6 +152,7 @@ pub fn run(
         poses: BTreeMap::new(),
         parents: BTreeMap::new(),
         pending: None,
+        waiting: Vec::new(),
         next_id: 0,
         counts: TrackingCounts::default(),
         first_inliers: BTreeMap::new(),
@@ -134,6 +162,11 @@ pub fn run(
     };
     while let Ok(item) = t.channels.frames.recv() {
         t.process(item?)?;
+    }
+    // The last frames waited for a keyframe that is still being made.
+    if !t.waiting.is_empty() {
+        t.receive_pending()?;
+        t.refine_with_waiting()?;
     }
     Ok(t.counts)
 }
@@ -308,6 +341,7 @@ impl Tracking<'_> {
         } else {
             self.receive(false)?;
         }
+        self.refine_with_waiting()?;
         let Some(mut keyframe) = self.current.clone() else {
             if !has_depth {
                 // Nothing to track against, and this frame cannot start the map.
@@ -405,7 +439,7 @@ impl Tracking<'_> {
         }
         let world_from_frame = decision.world_from_frame;
         let mut reported = FrameResult::tracked(
-            &frame,
+            (frame.index, frame.timestamp),
             keyframe.id,
             world_from_frame,
             result,
@@ -421,10 +455,23 @@ impl Tracking<'_> {
             self.request_keyframe(frame, pyramid, world_from_frame, Some(placed))?;
             return Ok(());
         }
-        if let Some((id, frame_from_keyframe)) =
-            self.refinement_target(&keyframe, result.pose, world_from_frame)
-        {
-            self.send_for_refinement(&frame, id, &pyramid, frame_from_keyframe)?;
+        match self.refinement_target(&keyframe, result.pose, world_from_frame) {
+            Refines::Current(id, frame_from_keyframe) => self.send_for_refinement(
+                (frame.index, frame.timestamp),
+                id,
+                &pyramid,
+                frame_from_keyframe,
+            )?,
+            Refines::Pending(frame_from_pending) if self.waiting.len() < WAITING_AT_MOST => {
+                self.waiting.push(WaitingFrame {
+                    frame_index: frame.index,
+                    timestamp: frame.timestamp,
+                    pyramid: pyramid.clone(),
+                    frame_from_pending,
+                });
+            }
+            Refines::Pending(_) => self.counts.skipped_refinements += 1,
+            Refines::Nothing => {}
         }
         if has_depth {
             self.last_trusted = Some(TrustedFrame {
@@ -449,6 +496,7 @@ impl Tracking<'_> {
         timestamp: f64,
     ) -> Result<Option<(Arc<Keyframe>, Tracked)>, SystemError> {
         self.receive_pending()?;
+        self.refine_with_waiting()?;
         let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) else {
             return Ok(None);
         };
@@ -615,24 +663,86 @@ impl Tracking<'_> {
     /// Which keyframe a trusted frame tracked against `keyframe` refines, and its pose
     /// relative to it: only the newest keyframe is being refined by mapping (a reused one keeps
     /// its depth). Outside lock-step a frame is tracked against the keyframe before while the
-    /// new one is being made; it refines the new one all the same, as it would have in
-    /// lock-step, placed relative to it through the world (the new keyframe's pose is the
-    /// tracker's estimate, like this frame's).
+    /// new one is being made; it is to refine the new one all the same, as in lock-step, once
+    /// it has been tracked against it ([`Self::refine_with_waiting`]); the world poses place it
+    /// relative to it meanwhile.
     fn refinement_target(
         &self,
         keyframe: &Keyframe,
         frame_from_keyframe: Pose,
         world_from_frame: Pose,
-    ) -> Option<(usize, Pose)> {
+    ) -> Refines {
         if !self.config.mapping.refine || keyframe.exact_depth {
-            return None;
+            return Refines::Nothing;
         }
         if let Some(pending) = self.pending {
-            let world_from_pending = self.poses.get(&pending)?;
-            return Some((pending, world_from_frame.inverse() * *world_from_pending));
+            return self.poses.get(&pending).map_or(Refines::Nothing, |p| {
+                Refines::Pending(world_from_frame.inverse() * *p)
+            });
         }
-        let newest = self.next_id.checked_sub(1) == Some(keyframe.id);
-        newest.then_some((keyframe.id, frame_from_keyframe))
+        if self.next_id.checked_sub(1) == Some(keyframe.id) {
+            Refines::Current(keyframe.id, frame_from_keyframe)
+        } else {
+            Refines::Nothing
+        }
+    }
+
+    /// Once the keyframe they waited for is current, the frames trusted while it was being
+    /// made are tracked against it (from where the world poses place them: a few iterations);
+    /// those that track well refine it and are reported again with that pose
+    /// ([`Event::FrameRevised`]), as lock-step would have tracked them. Stereo with a pose from
+    /// the keyframe before, over a wider baseline, would write its errors into the new depth
+    /// with a stereo match's confidence (on living2 under load the inlier ratio fell from 0.87
+    /// to 0.83 when it did).
+    fn refine_with_waiting(&mut self) -> Result<(), SystemError> {
+        if self.pending.is_some() || self.waiting.is_empty() {
+            return Ok(());
+        }
+        let Some(keyframe) = self.current.clone() else {
+            return Ok(());
+        };
+        let world_from_keyframe = self.pose_of(&keyframe);
+        for w in std::mem::take(&mut self.waiting) {
+            let started = Instant::now();
+            let result = cnnslam_tracking::track(
+                &keyframe.reference,
+                &w.pyramid,
+                &w.frame_from_pending,
+                Brightness::default(),
+                &self.config.tracker,
+            );
+            let moved =
+                (result.pose.translation.vector - w.frame_from_pending.translation.vector).norm();
+            if result.good_ratio > self.config.tracker.min_good_ratio
+                && moved <= self.config.tracking.max_jump
+            {
+                let at = (w.frame_index, w.timestamp);
+                let score = keyframe_score(
+                    &result.pose.inverse(),
+                    keyframe.reference.mean_inverse_depth,
+                    result.usage,
+                    &self.config.keyframes,
+                );
+                let world_from_frame =
+                    cnnslam_core::se3::renormalized(world_from_keyframe * result.pose.inverse());
+                let revised = FrameResult::tracked(
+                    at,
+                    keyframe.id,
+                    world_from_frame,
+                    &result,
+                    score,
+                    started.elapsed().as_secs_f64(),
+                );
+                self.channels
+                    .events
+                    .send(Event::FrameRevised(revised))
+                    .map_err(|_| SystemError::Thread("main"))?;
+                self.send_for_refinement(at, keyframe.id, &w.pyramid, result.pose)?;
+            } else {
+                self.counts.skipped_refinements += 1;
+            }
+        }
+        Ok(())
     }
 
     /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In deterministic
@@ -640,7 +750,7 @@ impl Tracking<'_> {
     /// is full misses the frame (counted) rather than slowing tracking down.
     fn send_for_refinement(
         &mut self,
-        frame: &Frame,
+        (frame_index, timestamp): (usize, f64),
         keyframe: usize,
         pyramid: &Pyramid,
         frame_from_keyframe: Pose,
@@ -649,8 +759,8 @@ impl Tracking<'_> {
             return Ok(());
         };
         let tracked = TrackedFrame {
-            frame_index: frame.index,
-            timestamp: frame.timestamp,
+            frame_index,
+            timestamp,
             keyframe,
             image: level0.image.clone(),
             frame_from_keyframe,
