@@ -375,7 +375,6 @@ pub fn run_to_folder(args: &RunArgs) -> Result<(RunOutput, Option<f64>)> {
             Event::KeyframeUpdate(_)
             | Event::Refinement(_)
             | Event::KeyframeTiming(_)
-            | Event::FrameRevised(_)
             | Event::Graph(_) => {}
         }
     });

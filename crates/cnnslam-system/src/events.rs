@@ -58,11 +58,6 @@ pub struct FrameResult {
 #[derive(Clone, Debug)]
 pub enum Event {
     Frame(FrameResult),
-    /// A frame tracked again, outside lock-step: one trusted while a new keyframe was being
-    /// made, tracked against it once it arrived (what lock-step would have tracked it
-    /// against). It replaces the frame's earlier result in [`RunOutput`]; the live views keep
-    /// the first, which is what the camera had at the time.
-    FrameRevised(FrameResult),
     /// A new keyframe.
     Keyframe(KeyframeRecord),
     /// A keyframe's final depth, when the next one replaced it or the run ended.

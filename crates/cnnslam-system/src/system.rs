@@ -68,7 +68,7 @@ pub struct Timings {
     /// The pose graph thread per finished keyframe (constraints and optimisation).
     pub graph_ms_mean: f64,
     pub graph_optimisations: usize,
-    /// Tracked frames the busy mapping thread did not take (always 0 when deterministic).
+    /// Trusted frames that refined nothing (always 0 when deterministic; `TrackingCounts`).
     pub skipped_refinements: usize,
 }
 
@@ -211,12 +211,6 @@ pub fn run(
         on_event(&event);
         match event {
             Event::Frame(f) => frames.push(f),
-            Event::FrameRevised(f) => {
-                // One of the last few frames.
-                if let Some(earlier) = frames.iter_mut().rev().find(|e| e.index == f.index) {
-                    *earlier = f;
-                }
-            }
             Event::Keyframe(k) => keyframes.push(k),
             Event::KeyframeDepth(d) => keyframe_depths.push(d.record()),
             Event::KeyframeUpdate(_)

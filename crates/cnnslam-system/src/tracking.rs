@@ -38,7 +38,9 @@ pub struct TrackingChannels {
 /// What the tracking thread counts over a run (`run.json`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct TrackingCounts {
-    /// Tracked frames the busy mapping thread did not take (always 0 in lock-step).
+    /// Trusted frames that refined nothing (always 0 in lock-step): the mapping queue was
+    /// full, more than 16 waited for a keyframe being made, or one that waited
+    /// did not track well against it.
     pub skipped_refinements: usize,
     /// Frames that failed from the motion model's guess and tracked well from another start.
     pub recovered: usize,
@@ -688,12 +690,14 @@ impl Tracking<'_> {
     }
 
     /// Once the keyframe they waited for is current, the frames trusted while it was being
-    /// made are tracked against it (from where the world poses place them: a few iterations);
-    /// those that track well refine it and are reported again with that pose
-    /// ([`Event::FrameRevised`]), as lock-step would have tracked them. Stereo with a pose from
-    /// the keyframe before, over a wider baseline, would write its errors into the new depth
-    /// with a stereo match's confidence (on living2 under load the inlier ratio fell from 0.87
-    /// to 0.83 when it did).
+    /// made are tracked against it (from where the world poses place them: a few iterations),
+    /// and those that track well refine it, as in lock-step. Stereo with a pose from the
+    /// keyframe before, over a wider baseline, would write its errors into the new depth with a
+    /// stereo match's confidence (on living2 under load the inlier ratio fell from 0.87 to 0.83
+    /// when it did). The frames keep their first pose in the trajectory: against the keyframe
+    /// before, already refined, rather than the new one before any refinement (on the real
+    /// clip frames given the second pose jittered 2.1× as much as the others, those keeping
+    /// the first 1.3×).
     fn refine_with_waiting(&mut self) -> Result<(), SystemError> {
         if self.pending.is_some() || self.waiting.is_empty() {
             return Ok(());
@@ -701,9 +705,7 @@ impl Tracking<'_> {
         let Some(keyframe) = self.current.clone() else {
             return Ok(());
         };
-        let world_from_keyframe = self.pose_of(&keyframe);
         for w in std::mem::take(&mut self.waiting) {
-            let started = Instant::now();
             let result = cnnslam_tracking::track(
                 &keyframe.reference,
                 &w.pyramid,
@@ -717,26 +719,6 @@ impl Tracking<'_> {
                 && moved <= self.config.tracking.max_jump
             {
                 let at = (w.frame_index, w.timestamp);
-                let score = keyframe_score(
-                    &result.pose.inverse(),
-                    keyframe.reference.mean_inverse_depth,
-                    result.usage,
-                    &self.config.keyframes,
-                );
-                let world_from_frame =
-                    cnnslam_core::se3::renormalized(world_from_keyframe * result.pose.inverse());
-                let revised = FrameResult::tracked(
-                    at,
-                    keyframe.id,
-                    world_from_frame,
-                    &result,
-                    score,
-                    started.elapsed().as_secs_f64(),
-                );
-                self.channels
-                    .events
-                    .send(Event::FrameRevised(revised))
-                    .map_err(|_| SystemError::Thread("main"))?;
                 self.send_for_refinement(at, keyframe.id, &w.pyramid, result.pose)?;
             } else {
                 self.counts.skipped_refinements += 1;

@@ -746,7 +746,7 @@ impl cnnslam_predict::DepthPredictor for Slow {
 /// Outside lock-step the tracker goes on against the keyframe before while a new one is being
 /// predicted (here 150 ms, ~5 frames at the camera's pace); those frames refine the new keyframe
 /// once it is made, tracked against it, as they would have in lock-step, instead of refining
-/// nothing; the run keeps the pose from that second tracking.
+/// nothing.
 #[test]
 fn frames_tracked_while_a_keyframe_is_made_refine_it() {
     let mut config = SlamConfig::defaults().expect("defaults");
@@ -755,17 +755,16 @@ fn frames_tracked_while_a_keyframe_is_made_refine_it() {
         delay: std::time::Duration::from_millis(150),
         calls: 0.into(),
     });
-    let (mut refinements, mut first_keyframe, mut revised) = (Vec::new(), Vec::new(), Vec::new());
+    let mut refinements = Vec::new();
     let out = run(
         Box::new(rendered(40)),
         predictor,
         &config,
         RunOptions::new(Mode::Realtime),
-        |e| match e {
-            Event::Refinement(r) => refinements.push(*r),
-            Event::Frame(f) => first_keyframe.push(f.keyframe),
-            Event::FrameRevised(f) => revised.push((f.index, f.keyframe)),
-            _ => {}
+        |e| {
+            if let Event::Refinement(r) = e {
+                refinements.push(*r);
+            }
         },
     )
     .expect("run");
@@ -779,23 +778,14 @@ fn frames_tracked_while_a_keyframe_is_made_refine_it() {
     for r in &refinements {
         assert!(made_at[&r.keyframe] < r.frame_index, "{r:?}: a later frame");
     }
-    let while_made: Vec<_> = refinements
+    let while_made = refinements
         .iter()
-        .filter(|r| first_keyframe[r.frame_index] < r.keyframe)
-        .map(|r| (r.frame_index, r.keyframe))
-        .collect();
+        .filter(|r| out.frames[r.frame_index].keyframe < r.keyframe)
+        .count();
     assert!(
-        !while_made.is_empty(),
+        while_made > 0,
         "no frame tracked while its keyframe was made refined it ({} refinements)",
         refinements.len()
     );
     assert_eq!(out.timings.refinements, refinements.len());
-    // Each was tracked again against the keyframe it refined, and the run keeps that pose.
-    for made in &while_made {
-        assert!(revised.contains(made), "{made:?} refined, not revised");
-    }
-    for (index, keyframe) in revised {
-        assert_eq!(out.frames[index].keyframe, keyframe);
-        assert_eq!(out.frames[index].index, index);
-    }
 }

@@ -198,10 +198,7 @@ impl Backend for McapLog {
             Event::Keyframe(k) => self.keyframe(k),
             Event::KeyframeDepth(d) => self.keyframe_depth(d),
             Event::Graph(g) => self.graph(g),
-            Event::KeyframeUpdate(_)
-            | Event::Refinement(_)
-            | Event::KeyframeTiming(_)
-            | Event::FrameRevised(_) => Ok(()),
+            Event::KeyframeUpdate(_) | Event::Refinement(_) | Event::KeyframeTiming(_) => Ok(()),
         }
     }
 

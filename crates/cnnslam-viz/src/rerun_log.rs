@@ -413,8 +413,6 @@ impl Backend for RerunLog {
                 #[expect(clippy::cast_precision_loss)]
                 self.scalar("plots/stereo/fused", r.fused as f64)
             }
-            // The viewer shows the pose the camera had at the time.
-            Event::FrameRevised(_) => Ok(()),
         }
     }
 
