@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use cnnslam_core::Pose;
+use cnnslam_core::{Frame, Pose};
 use cnnslam_mapping::semantic::ClassEvidence;
 use cnnslam_mapping::stereo::RefineStats;
 use cnnslam_tracking::TrackResult;
@@ -249,10 +249,9 @@ impl FrameResult {
         }
     }
 
-    /// A frame (`(index, timestamp)`) tracked against `keyframe`.
     #[must_use]
     pub fn tracked(
-        (index, timestamp): (usize, f64),
+        frame: &Frame,
         keyframe: usize,
         world_from_camera: Pose,
         r: &TrackResult,
@@ -260,8 +259,8 @@ impl FrameResult {
         secs: f64,
     ) -> Self {
         Self {
-            index,
-            timestamp,
+            index: frame.index,
+            timestamp: frame.timestamp,
             world_from_camera,
             odometry: world_from_camera,
             keyframe,

@@ -441,7 +441,7 @@ impl Tracking<'_> {
         }
         let world_from_frame = decision.world_from_frame;
         let mut reported = FrameResult::tracked(
-            (frame.index, frame.timestamp),
+            &frame,
             keyframe.id,
             world_from_frame,
             result,
