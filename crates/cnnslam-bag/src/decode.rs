@@ -150,5 +150,6 @@ pub fn calibration(msg: &CameraInfo) -> Result<Calibration, String> {
         intrinsics,
         distortion,
         depth_scale: 1000.0,
+        rolling_shutter_secs: 0.0,
     })
 }

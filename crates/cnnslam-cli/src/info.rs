@@ -56,7 +56,7 @@ pub fn describe(info: &SequenceInfo) -> String {
         0.0
     };
     let mut s = format!(
-        "dataset      {}\nformat       {}\nframes       {}\nduration     {:.3} s ({rate:.2} frames/s)\nimage size   {}x{}\nintrinsics   fx {} fy {} cx {} cy {}\ncalibration  {}\nundistortion {}\ndepth scale  {} per metre\nGT depth     {}\nGT poses     {}\nGT labels    {}\n",
+        "dataset      {}\nformat       {}\nframes       {}\nduration     {:.3} s ({rate:.2} frames/s)\nimage size   {}x{}\nintrinsics   fx {} fy {} cx {} cy {}\ncalibration  {}\nundistortion {}\nshutter      {}\ndepth scale  {} per metre\nGT depth     {}\nGT poses     {}\nGT labels    {}\n",
         info.root.display(),
         info.format.name(),
         info.frame_count,
@@ -69,6 +69,7 @@ pub fn describe(info: &SequenceInfo) -> String {
         k.cy,
         info.calibration_source,
         if info.undistorting { "yes (precomputed remap table)" } else { "no (images are undistorted)" },
+        shutter(info.calibration.rolling_shutter_secs),
         info.calibration.depth_scale,
         yes_no(info.has_depth, info.depth_frames),
         yes_no(info.has_poses, info.pose_frames),
@@ -80,6 +81,18 @@ pub fn describe(info: &SequenceInfo) -> String {
         s.push('\n');
     }
     s
+}
+
+/// The camera's shutter as `info` describes it.
+fn shutter(readout_secs: f64) -> String {
+    if readout_secs > 0.0 {
+        format!(
+            "rolling, rows read out over {:.1} ms (tracking and stereo use each row's pose)",
+            readout_secs * 1e3
+        )
+    } else {
+        "global (one pose per image)".into()
+    }
 }
 
 pub fn run(args: &InfoArgs) -> Result<()> {

@@ -160,7 +160,11 @@ pub fn write_sequence(
         synth.intrinsics().width,
         synth.intrinsics().height
     );
-    let calibration = Calibration::pinhole(synth.intrinsics());
+    let calibration = Calibration {
+        // Microseconds: the f32 setting's 0.025 would be written as 0.02500000037.
+        rolling_shutter_secs: (f64::from(config.render.rolling_shutter_secs) * 1e6).round() / 1e6,
+        ..Calibration::pinhole(synth.intrinsics())
+    };
     let mut writer = SequenceWriter::create(out, layout, &config.name, &header, calibration)?;
     let (tx, rx) = crossbeam_channel::bounded::<(usize, RenderedFrame)>(2);
     let poses = synth.poses().to_vec();

@@ -159,6 +159,10 @@ pub struct Calibration {
     pub distortion: Distortion,
     /// Depth PNG units per metre (TUM and ICL-NUIM: 5000).
     pub depth_scale: f64,
+    /// A rolling shutter's readout time, first row to last, in seconds (0: a global shutter or
+    /// unknown). Rows are read top first; a frame's timestamp is its middle row's.
+    #[serde(default)]
+    pub rolling_shutter_secs: f64,
 }
 
 impl Calibration {
@@ -169,6 +173,7 @@ impl Calibration {
             intrinsics,
             distortion: Distortion::default(),
             depth_scale: 5000.0,
+            rolling_shutter_secs: 0.0,
         }
     }
 }

@@ -272,10 +272,17 @@ fn parse_keys(keys: &Keys) -> Result<Calibration> {
     if depth_scale <= 0.0 {
         return Err(keys.error(format!("`depth_scale` must be positive, got {depth_scale}")));
     }
+    let rolling_shutter_secs = keys.number(&["rolling_shutter_secs"])?.unwrap_or(0.0);
+    if !(0.0..1.0).contains(&rolling_shutter_secs) {
+        return Err(keys.error(format!(
+            "`rolling_shutter_secs` (the readout time, first row to last) must be in [0, 1) s, got {rolling_shutter_secs}"
+        )));
+    }
     Ok(Calibration {
         intrinsics,
         distortion,
         depth_scale,
+        rolling_shutter_secs,
     })
 }
 
@@ -285,8 +292,9 @@ pub fn calibration_yaml(c: &Calibration, comment: &str) -> String {
     let k = &c.intrinsics;
     let d = c.distortion.to_opencv();
     format!(
-        "# {comment}\n# Pinhole intrinsics in pixels; distortion in OpenCV order [k1, k2, p1, p2, k3];\n# depth_scale: depth PNG units per metre.\nfx: {}\nfy: {}\ncx: {}\ncy: {}\nwidth: {}\nheight: {}\ndistortion: [{}, {}, {}, {}, {}]\ndepth_scale: {}\n",
-        k.fx, k.fy, k.cx, k.cy, k.width, k.height, d[0], d[1], d[2], d[3], d[4], c.depth_scale
+        "# {comment}\n# Pinhole intrinsics in pixels; distortion in OpenCV order [k1, k2, p1, p2, k3];\n# depth_scale: depth PNG units per metre;\n# rolling_shutter_secs: readout time of the rows, top to bottom (0: global shutter).\nfx: {}\nfy: {}\ncx: {}\ncy: {}\nwidth: {}\nheight: {}\ndistortion: [{}, {}, {}, {}, {}]\ndepth_scale: {}\nrolling_shutter_secs: {}\n",
+        k.fx, k.fy, k.cx, k.cy, k.width, k.height, d[0], d[1], d[2], d[3], d[4], c.depth_scale,
+        c.rolling_shutter_secs
     )
 }
 
@@ -313,7 +321,15 @@ mod tests {
         let dir = tempfile::tempdir().expect("tmp");
         let text = "%YAML:1.0\n---\nCamera.type: \"PinHole\"\nCamera.fx: 517.306408\nCamera.fy: 516.469215\nCamera.cx: 318.643040\nCamera.cy: 255.313989\nCamera.k1: 0.262383\nCamera.k2: -0.953104\nCamera.p1: -0.005358\nCamera.p2: 0.002628\nCamera.k3: 1.163314\nCamera.width: 640\nCamera.height: 480\nDepthMapFactor: 5000.0\n";
         let c = read_calibration(&write(dir.path(), "orb.yaml", text)).expect("parses");
-        assert_eq!(c, TUM_FR1);
+        // ORB-SLAM's settings have no readout time: a global shutter.
+        let global = Calibration {
+            rolling_shutter_secs: 0.0,
+            ..TUM_FR1
+        };
+        assert_eq!(c, global);
+        let rolling = format!("{text}rolling_shutter_secs: 0.03\n");
+        let c = read_calibration(&write(dir.path(), "orb-rs.yaml", &rolling)).expect("parses");
+        assert!((c.rolling_shutter_secs - 0.03).abs() < 1e-12);
     }
 
     #[test]
@@ -367,6 +383,16 @@ mod tests {
             .expect_err("d")
             .to_string()
             .contains("4 or 5 coefficients"));
+        let p = write(
+            dir.path(),
+            "f.yaml",
+            "fx: 1\nfy: 1\ncx: 1\ncy: 1\nwidth: 2\nheight: 2\nrolling_shutter_secs: -0.01\n",
+        );
+        let e = read_calibration(&p).expect_err("readout").to_string();
+        assert!(
+            e.contains("f.yaml") && e.contains("rolling_shutter_secs"),
+            "{e}"
+        );
         assert!(read_calibration(&dir.path().join("missing.yaml")).is_err());
     }
 

@@ -67,7 +67,7 @@ fn main() {
         let mut map = prior.clone();
         for (frame, pose) in &frames {
             let t = Instant::now();
-            searched += refine(&mut map, &key, frame, &k, pose, &config).searched;
+            searched += refine(&mut map, &key, frame, &k, pose, None, &config).searched;
             stereo_ms += ms(t, n);
             let t = Instant::now();
             fill_holes(&mut map, 8);

@@ -2,7 +2,7 @@
 //! keyframe untouched.
 
 use cnnslam_core::{Intrinsics, Pose};
-use cnnslam_mapping::stereo::{refine, StereoConfig, StereoKeyframe};
+use cnnslam_mapping::stereo::{refine, RollingShutter, StereoConfig, StereoKeyframe};
 use cnnslam_mapping::{regularise, InverseDepthMap};
 use cnnslam_synth::{preset, Synthesizer};
 use cnnslam_tracking::Plane;
@@ -85,7 +85,7 @@ fn stereo_recovers_known_depth_from_a_wrong_prior() {
     let mut map = before.clone();
     let mut searched = 0;
     for (frame, pose) in p.frames.iter().zip(&p.frame_from_key) {
-        let stats = refine(&mut map, &p.key, frame, &p.k, pose, &c);
+        let stats = refine(&mut map, &p.key, frame, &p.k, pose, None, &c);
         searched += stats.searched;
         assert!(stats.fused > 0, "{stats:?}");
     }
@@ -106,6 +106,7 @@ fn stereo_recovers_known_depth_from_a_wrong_prior() {
         &p.frames[1],
         &p.k,
         &p.frame_from_key[1],
+        None,
         &c,
     );
     let (made, share) = accurate_among_changed(&empty, &created, &p.truth);
@@ -157,9 +158,70 @@ fn pure_rotation_leaves_depth_unchanged() {
             frame,
             &p.k,
             pose,
+            None,
             &StereoConfig::default(),
         );
         assert_eq!(stats.searched, 0, "{stats:?}");
     }
     assert_eq!(map, before);
+}
+
+/// The camera's velocity at frame `i` of `s` (a body twist per second): the central difference
+/// of the poses either side, which the renderer's path interpolates between.
+fn velocity(s: &Synthesizer, i: usize) -> nalgebra::Vector6<f64> {
+    let p = s.poses();
+    let fps = s.config().fps;
+    cnnslam_core::se3::log(&(p[i - 1].inverse() * p[i + 1])) * (fps / 2.0)
+}
+
+/// A rolling shutter read out over 30 ms: without the rows' poses, stereo's depth is biased
+/// where the camera's velocity at the keyframe and at the frame differ; with them, it is
+/// as good as a global shutter's.
+#[test]
+fn rolling_shutter_stereo_uses_each_rows_pose() {
+    let (key_index, others) = (20, [30, 40, 50]);
+    let render = |readout: f32| {
+        let mut c = preset("office0").expect("preset");
+        c.frames = 52;
+        (c.width, c.height) = (Some(320), Some(240));
+        (c.render.rolling_shutter_secs, c.render.shutter_samples) = (readout, 1);
+        Synthesizer::new(c, None).expect("synth")
+    };
+    let score = |s: &Synthesizer, shutter: Option<f64>| {
+        let key = s.render_frame(key_index);
+        let truth: Vec<f32> = key
+            .depth
+            .pixels()
+            .map(|d| if d.0[0] > 0.0 { 1.0 / d.0[0] } else { 0.0 })
+            .collect();
+        let key = StereoKeyframe::new(Plane::from_rgb(&key.rgb));
+        let (w, h) = (key.image.width, key.image.height);
+        let before = prior(&truth, 1.1, 0.15, w, h);
+        let mut map = before.clone();
+        for &i in &others {
+            let frame = Plane::from_rgb(&s.render_frame(i).rgb);
+            let pose = s.poses()[i].inverse() * s.poses()[key_index];
+            let rs = shutter.map(|readout_secs| RollingShutter {
+                readout_secs,
+                keyframe_velocity: velocity(s, key_index),
+                frame_velocity: velocity(s, i),
+            });
+            refine(
+                &mut map,
+                &key,
+                &frame,
+                &s.intrinsics(),
+                &pose,
+                rs.as_ref(),
+                &StereoConfig::default(),
+            );
+        }
+        accurate_among_changed(&before, &map, &truth).1
+    };
+    let global = score(&render(0.0), None);
+    let rolling = render(0.03);
+    let (blind, aware) = (score(&rolling, None), score(&rolling, Some(0.03)));
+    println!("within 5 %: global shutter {global:.3}, rolling blind {blind:.3}, aware {aware:.3}");
+    assert!(aware > blind + 0.05, "{aware:.3} against {blind:.3}");
+    assert!(aware > global - 0.05, "{aware:.3} against {global:.3}");
 }

@@ -9,16 +9,16 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use cnnslam_core::{Intrinsics, Pose};
+use cnnslam_core::{Calibration, Intrinsics, Pose};
 use cnnslam_mapping::affine::{affine_depth, fit_affine_inverse, median_depth_fit};
 use cnnslam_mapping::correction::carry_correction;
 use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth, rescale, scale_offset};
 use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::semantic::{accumulate_class_evidence, carry_evidence, ClassEvidence};
-use cnnslam_mapping::stereo::{refine, RefineStats, StereoKeyframe};
+use cnnslam_mapping::stereo::{refine, RefineStats, RollingShutter, StereoKeyframe};
 use cnnslam_mapping::{propagate_by, warp, DepthMap, InverseDepthMap};
 use cnnslam_predict::{most_probable, DepthValues, Prediction};
-use cnnslam_tracking::{KeyframeReference, Pyramid};
+use cnnslam_tracking::{KeyframeReference, Pyramid, ShutterMotion};
 use crossbeam_channel::{never, select, Receiver, Sender};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
@@ -29,6 +29,7 @@ use crate::events::{Event, KeyframeDepth, KeyframeRecord, KeyframeTiming, Refine
 use crate::messages::{PredictedKeyframe, TrackedFrame};
 use cnnslam_map::{Keyframe, ParentEdge, StoredKeyframe, Thumbnail};
 use image::RgbImage;
+use nalgebra::Vector6;
 
 /// The keyframe being refined.
 struct Current {
@@ -48,6 +49,9 @@ struct Current {
     evidence: Option<Arc<ClassEvidence>>,
     predicted_labels: Option<Vec<u8>>,
     rgb: Arc<RgbImage>,
+    /// The camera's velocity when it was taken (for rolling-shutter stereo); when the tracker
+    /// had none (the first keyframe), the motion to the first frame that refines it.
+    velocity: Option<Vector6<f64>>,
     /// The last frame that refined it, and its timestamp.
     last_frame: (usize, f64),
     refine: bool,
@@ -67,6 +71,8 @@ pub struct MappingTimes {
 struct Mapping<'a> {
     config: &'a SlamConfig,
     intrinsics: Intrinsics,
+    /// The camera's rolling-shutter readout time (0: global shutter).
+    readout_secs: f64,
     keyframes: &'a Sender<Result<Arc<Keyframe>, SystemError>>,
     events: &'a Sender<Event>,
     /// Where finished keyframes go (the graph thread), if anywhere.
@@ -92,14 +98,15 @@ pub struct MappingChannels {
 /// Runs until both the predictor and the tracker have stopped sending.
 pub fn run(
     config: &SlamConfig,
-    intrinsics: Intrinsics,
+    calibration: &Calibration,
     channels: &MappingChannels,
     updates_every: usize,
 ) -> Result<MappingTimes, SystemError> {
     let (predictions, frames) = (&channels.predictions, &channels.frames);
     let mut m = Mapping {
         config,
-        intrinsics,
+        intrinsics: calibration.intrinsics,
+        readout_secs: calibration.rolling_shutter_secs,
         keyframes: &channels.keyframes,
         events: &channels.events,
         finished: channels.finished.as_ref(),
@@ -258,6 +265,7 @@ impl Mapping<'_> {
                 parent: request.parent,
                 exact_depth: c.mapping.cnn && prediction.exact_inverse_depth_sigma.is_some(),
                 thumbnail: Thumbnail::of(&request.pyramid),
+                shutter: keyframe_shutter(self.config, self.readout_secs, request.velocity),
             },
             &request.pyramid,
             &smoothed,
@@ -282,6 +290,7 @@ impl Mapping<'_> {
             evidence,
             predicted_labels: prediction.classes.as_deref().map(most_probable),
             rgb: Arc::new(request.frame.rgb),
+            velocity: request.velocity,
             last_frame: (request.frame.index, request.frame.timestamp),
             refine,
             refinements: 0,
@@ -325,12 +334,21 @@ impl Mapping<'_> {
             .filter(|f| f.keyframe == c.keyframe.id && c.refine)
         {
             let started = Instant::now();
+            let keyframe_velocity = *c
+                .velocity
+                .get_or_insert_with(|| velocity_between(c.keyframe.timestamp, frame));
+            let shutter = RollingShutter {
+                readout_secs: self.readout_secs,
+                keyframe_velocity,
+                frame_velocity: frame.velocity.unwrap_or(keyframe_velocity),
+            };
             let stats = refine(
                 &mut c.map,
                 &c.stereo,
                 &frame.image,
                 &self.intrinsics,
                 &frame.frame_from_keyframe,
+                self.config.stereo.rolling_shutter.then_some(&shutter),
                 &self.config.stereo,
             );
             c.stats += stats;
@@ -351,7 +369,11 @@ impl Mapping<'_> {
         if !refined.is_empty() {
             let started = Instant::now();
             c.smoothed = smooth(&c.map);
-            c.keyframe = rebuilt(self.config, c);
+            c.keyframe = rebuilt(
+                self.config,
+                keyframe_shutter(self.config, self.readout_secs, c.velocity),
+                c,
+            );
             // Each frame's share of the regularisation and the tracking points.
             #[expect(clippy::cast_precision_loss)]
             let shared = started.elapsed().as_secs_f64() / refined.len() as f64;
@@ -468,7 +490,11 @@ impl Mapping<'_> {
         let Some(finished) = self.finished else {
             return;
         };
-        let keyframe = rebuilt(self.config, c);
+        let keyframe = rebuilt(
+            self.config,
+            keyframe_shutter(self.config, self.readout_secs, c.velocity),
+            c,
+        );
         // The graph thread ends only after mapping; a failed send means it failed already.
         let _ = finished.send(StoredKeyframe {
             keyframe,
@@ -547,10 +573,25 @@ struct KeyframeMeta {
     exact_depth: bool,
     /// Made once from the keyframe's image, which refinement does not change.
     thumbnail: Option<Thumbnail>,
+    /// How its rows were exposed, if tracking is to unroll them.
+    shutter: Option<ShutterMotion>,
+}
+
+/// A keyframe's rolling shutter for tracking, with its `velocity` (zero while unknown), if the
+/// camera has one and `[tracker] rolling_shutter` is on.
+fn keyframe_shutter(
+    config: &SlamConfig,
+    readout_secs: f64,
+    velocity: Option<Vector6<f64>>,
+) -> Option<ShutterMotion> {
+    (config.tracker.rolling_shutter && readout_secs > 0.0).then(|| ShutterMotion {
+        readout_secs,
+        velocity: velocity.unwrap_or_else(Vector6::zeros),
+    })
 }
 
 /// The current keyframe again, its tracking points made from its depth as it is now.
-fn rebuilt(config: &SlamConfig, c: &Current) -> Arc<Keyframe> {
+fn rebuilt(config: &SlamConfig, shutter: Option<ShutterMotion>, c: &Current) -> Arc<Keyframe> {
     let k = &c.keyframe;
     let meta = KeyframeMeta {
         id: k.id,
@@ -560,6 +601,7 @@ fn rebuilt(config: &SlamConfig, c: &Current) -> Arc<Keyframe> {
         parent: k.parent,
         exact_depth: k.exact_depth,
         thumbnail: k.thumbnail.clone(),
+        shutter,
     };
     Arc::new(keyframe_from(config, meta, &c.pyramid, &c.smoothed))
 }
@@ -570,8 +612,11 @@ fn keyframe_from(
     pyramid: &Pyramid,
     map: &InverseDepthMap,
 ) -> Keyframe {
-    let reference =
+    let mut reference =
         KeyframeReference::new(pyramid, &map.inverse_depth, &map.variance, &config.tracker);
+    if let Some(shutter) = &meta.shutter {
+        reference = reference.unrolled(pyramid, shutter);
+    }
     Keyframe {
         id: meta.id,
         frame_index: meta.frame_index,
@@ -595,6 +640,17 @@ fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
         map.variance[i] = sigma * sigma;
     }
     map
+}
+
+/// The keyframe camera's velocity from its motion to `frame`: the body twist
+/// `log(keyframe_from_frame)` over the time between them (zero if none passed).
+fn velocity_between(keyframe_time: f64, frame: &TrackedFrame) -> Vector6<f64> {
+    let dt = frame.timestamp - keyframe_time;
+    if dt > 0.0 {
+        cnnslam_core::se3::log(&frame.frame_from_keyframe.inverse()) / dt
+    } else {
+        Vector6::zeros()
+    }
 }
 
 #[cfg(test)]
@@ -643,6 +699,7 @@ mod tests {
         let mut m = Mapping {
             config: &config,
             intrinsics: k,
+            readout_secs: 0.0,
             keyframes: &keyframes,
             events: &events,
             finished: None,
@@ -658,6 +715,7 @@ mod tests {
             world_from_frame: Pose::identity(),
             parent: None,
             world_from_newest: None,
+            velocity: None,
         };
         m.new_keyframe(PredictedKeyframe {
             request,
@@ -672,6 +730,7 @@ mod tests {
                 keyframe: 0,
                 image: Plane::from_rgb(&s.render_frame(i).rgb),
                 frame_from_keyframe: s.poses()[i].inverse() * s.poses()[0],
+                velocity: None,
             })
             .collect();
         m.refine(queued).expect("refined");

@@ -6,6 +6,7 @@ use cnnslam_core::{Frame, Pose};
 use cnnslam_map::ParentEdge;
 use cnnslam_predict::{PredictError, Prediction};
 use cnnslam_tracking::{Plane, Pyramid};
+use nalgebra::Vector6;
 
 /// A frame that is to become a keyframe, with what the tracker already computed for it.
 pub struct KeyframeRequest {
@@ -19,6 +20,9 @@ pub struct KeyframeRequest {
     /// The tracker's current estimate of the newest keyframe before this one (the one mapping
     /// propagates depth from), which the pose graph may have moved since mapping made it.
     pub world_from_newest: Option<Pose>,
+    /// The camera's velocity when the frame was taken (body twist per second, from the motion
+    /// model; none before two trusted poses), for rolling-shutter stereo.
+    pub velocity: Option<Vector6<f64>>,
 }
 
 /// A tracked frame for refining the keyframe it was tracked against.
@@ -29,6 +33,8 @@ pub struct TrackedFrame {
     /// Grey image at input resolution.
     pub image: Plane,
     pub frame_from_keyframe: Pose,
+    /// As [`KeyframeRequest::velocity`].
+    pub velocity: Option<Vector6<f64>>,
 }
 
 /// A keyframe request with its prediction (or why there is none).

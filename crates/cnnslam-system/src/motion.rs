@@ -1,6 +1,7 @@
 //! The constant-velocity motion model that gives the tracker its initial guess.
 
 use cnnslam_core::{se3, se3::renormalized, Pose};
+use nalgebra::Vector6;
 
 /// Remembers the last two trusted camera poses (of frames that passed the tracker's checks) and
 /// the timestamps of their frames.
@@ -33,6 +34,19 @@ impl MotionModel {
                 Some(renormalized(b * se3::exp(&step)))
             }
             (_, Some((_, b))) => Some(b),
+            _ => None,
+        }
+    }
+
+    /// The camera's velocity at the last trusted pose, as a body twist per second `[v; ω]`
+    /// (`T(t) = T_b · exp(ξ (t − t_b))`): the motion between the last two trusted poses over
+    /// their time apart; none when fewer are known.
+    #[must_use]
+    pub fn velocity(&self) -> Option<Vector6<f64>> {
+        match (self.before_last, self.last) {
+            (Some((ta, a)), Some((tb, b))) if tb > ta => {
+                Some(se3::log(&(a.inverse() * b)) / (tb - ta))
+            }
             _ => None,
         }
     }
@@ -73,8 +87,13 @@ mod tests {
         let (p0, p1) = (Pose::identity(), step);
         m.update(0.0, p0);
         assert_eq!(m.predict(1.0), Some(p0));
+        assert_eq!(m.velocity(), None);
         m.update(1.0, p1);
         assert!(close(&m.predict(2.0).expect("two poses"), &(step * step)));
+        // Half a second apart: twice the step's twist per second.
+        m.update(1.5, step * step * step);
+        let v = m.velocity().expect("two poses");
+        assert!((v - se3::log(&step) * 2.0).norm() < 1e-9, "{v}");
     }
 
     #[test]

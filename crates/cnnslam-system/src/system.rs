@@ -121,7 +121,8 @@ pub fn run(
 ) -> Result<RunOutput, SystemError> {
     let mode = options.mode;
     let started = Instant::now();
-    let intrinsics = sequence.info().calibration.intrinsics;
+    let calibration = sequence.info().calibration;
+    let intrinsics = calibration.intrinsics;
     let (frame_tx, frame_rx) = bounded::<Result<Frame, SystemError>>(config.read_ahead);
     let (request_tx, request_rx) = bounded(1);
     let (prediction_tx, prediction_rx) = bounded(1);
@@ -164,7 +165,7 @@ pub fn run(
         };
         tracking::run(
             &tracking_config,
-            intrinsics,
+            &calibration,
             mode == Mode::Deterministic,
             keyframes_need_depth,
             channels,
@@ -200,7 +201,7 @@ pub fn run(
         };
         crate::mapping::run(
             &mapping_config,
-            intrinsics,
+            &calibration,
             &channels,
             options.keyframe_updates,
         )

@@ -10,9 +10,10 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::Instant;
 
-use cnnslam_core::{Frame, Intrinsics, Pose};
-use cnnslam_tracking::{Brightness, Plane, Pyramid};
+use cnnslam_core::{Calibration, Frame, Intrinsics, Pose};
+use cnnslam_tracking::{Brightness, Plane, Pyramid, ShutterMotion};
 use crossbeam_channel::{Receiver, Sender};
+use nalgebra::Vector6;
 use serde::Serialize;
 
 use crate::config::SlamConfig;
@@ -96,6 +97,8 @@ struct WaitingFrame {
     /// Its pose relative to the pending keyframe through the world poses (the start of its
     /// tracking against it).
     frame_from_pending: Pose,
+    /// The camera's velocity then ([`TrackedFrame::velocity`]).
+    velocity: Option<Vector6<f64>>,
 }
 
 /// At most this many frames wait for the pending keyframe (an image pyramid each, 1.6 MB at
@@ -106,6 +109,8 @@ const WAITING_AT_MOST: usize = 16;
 struct Tracking<'a> {
     config: &'a SlamConfig,
     intrinsics: Intrinsics,
+    /// The camera's rolling-shutter readout time (0: global shutter).
+    readout_secs: f64,
     deterministic: bool,
     /// A frame can become a keyframe only with a depth image (ground-truth depth sources).
     keyframes_need_depth: bool,
@@ -138,14 +143,15 @@ struct Tracking<'a> {
 /// be read or a keyframe could not be made.
 pub fn run(
     config: &SlamConfig,
-    intrinsics: Intrinsics,
+    calibration: &Calibration,
     deterministic: bool,
     keyframes_need_depth: bool,
     channels: TrackingChannels,
 ) -> Result<TrackingCounts, SystemError> {
     let mut t = Tracking {
         config,
-        intrinsics,
+        intrinsics: calibration.intrinsics,
+        readout_secs: calibration.rolling_shutter_secs,
         deterministic,
         keyframes_need_depth,
         channels,
@@ -303,6 +309,7 @@ impl Tracking<'_> {
             world_from_frame,
             parent,
             world_from_newest,
+            velocity: self.tracker.motion.velocity(),
         };
         self.pending = Some(self.next_id);
         self.next_id += 1;
@@ -328,12 +335,23 @@ impl Tracking<'_> {
     fn process(&mut self, frame: Frame) -> Result<(), SystemError> {
         let started = Instant::now();
         let grey = Plane::from_rgb(&frame.rgb);
-        let pyramid = Pyramid::with_detail(
+        let mut pyramid = Pyramid::with_detail(
             grey,
             &self.intrinsics,
             self.config.tracker.pyramid_levels,
             self.config.tracker.finest_width,
         );
+        // The frame's rows as the motion model expects them to have moved.
+        if self.config.tracker.rolling_shutter && self.readout_secs > 0.0 {
+            pyramid.shutter = Some(ShutterMotion {
+                readout_secs: self.readout_secs,
+                velocity: self
+                    .tracker
+                    .motion
+                    .velocity()
+                    .unwrap_or_else(Vector6::zeros),
+            });
+        }
         let has_depth = self.can_be_keyframe(&frame);
         if !has_depth {
             self.counts.frames_without_depth += 1;
@@ -462,7 +480,7 @@ impl Tracking<'_> {
                 (frame.index, frame.timestamp),
                 id,
                 &pyramid,
-                frame_from_keyframe,
+                (frame_from_keyframe, self.tracker.motion.velocity()),
             )?,
             Refines::Pending(frame_from_pending) if self.waiting.len() < WAITING_AT_MOST => {
                 self.waiting.push(WaitingFrame {
@@ -470,6 +488,7 @@ impl Tracking<'_> {
                     timestamp: frame.timestamp,
                     pyramid: pyramid.clone(),
                     frame_from_pending,
+                    velocity: self.tracker.motion.velocity(),
                 });
             }
             Refines::Pending(_) => self.counts.skipped_refinements += 1,
@@ -719,7 +738,8 @@ impl Tracking<'_> {
                 && moved <= self.config.tracking.max_jump
             {
                 let at = (w.frame_index, w.timestamp);
-                self.send_for_refinement(at, keyframe.id, &w.pyramid, result.pose)?;
+                let pose = (result.pose, w.velocity);
+                self.send_for_refinement(at, keyframe.id, &w.pyramid, pose)?;
             } else {
                 self.counts.skipped_refinements += 1;
             }
@@ -735,7 +755,7 @@ impl Tracking<'_> {
         (frame_index, timestamp): (usize, f64),
         keyframe: usize,
         pyramid: &Pyramid,
-        frame_from_keyframe: Pose,
+        (frame_from_keyframe, velocity): (Pose, Option<Vector6<f64>>),
     ) -> Result<(), SystemError> {
         let Some(level0) = pyramid.levels.first() else {
             return Ok(());
@@ -746,6 +766,7 @@ impl Tracking<'_> {
             keyframe,
             image: level0.image.clone(),
             frame_from_keyframe,
+            velocity,
         };
         if self.deterministic {
             self.channels

@@ -41,6 +41,10 @@ pub struct TrackerConfig {
     pub min_correlation: f64,
     /// Estimate an affine brightness change `a·I + b` between keyframe and frame.
     pub affine_brightness: bool,
+    /// Warp each point to the pose of the frame row it lands in, and the keyframe's points
+    /// from their rows' poses, when the camera has a rolling shutter (its calibration's
+    /// `rolling_shutter_secs`), from the motion model's velocity.
+    pub rolling_shutter: bool,
 }
 
 impl Default for TrackerConfig {
@@ -62,6 +66,7 @@ impl Default for TrackerConfig {
             min_good_ratio: 0.5,
             min_correlation: 0.5,
             affine_brightness: false,
+            rolling_shutter: true,
         }
     }
 }

@@ -10,10 +10,12 @@ mod linearise;
 mod plane;
 mod pyramid;
 mod reference;
+mod shutter;
 mod tracker;
 
 pub use config::TrackerConfig;
 pub use plane::Plane;
 pub use pyramid::{Level, Pyramid};
 pub use reference::{KeyframeReference, ReferencePoint};
+pub use shutter::{row_time, ShutterMotion};
 pub use tracker::{rotated_starts, track, track_from_starts, Brightness, TrackResult};

@@ -10,6 +10,7 @@ use crate::pyramid::Level;
 #[cfg(test)]
 use crate::reference::ReferencePoint;
 use crate::reference::{PointChunk, LANES};
+use crate::shutter::ShutterMotion;
 use crate::tracker::Brightness;
 
 /// 6 pose + 2 brightness parameters.
@@ -181,13 +182,36 @@ struct LevelCamera {
     t: Vector3<f32>,
     max_x: f32,
     max_y: f32,
+    /// The frame's rolling shutter at this level: `τ = row · per_row + at_row_0`, and the
+    /// velocity `[v; ω]` that moves a point seen at `τ` by `−τ (v + ω × X)`.
+    shutter: Option<LevelShutter>,
+}
+
+#[derive(Clone, Copy)]
+struct LevelShutter {
+    per_row: f32,
+    at_row_0: f32,
+    v: [f32; 3],
+    w: [f32; 3],
 }
 
 impl LevelCamera {
-    #[expect(clippy::cast_precision_loss)]
-    fn new(level: &Level, pose: &Pose) -> Self {
+    #[expect(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
+    fn new(level: &Level, pose: &Pose, shutter: Option<&ShutterMotion>) -> Self {
         let (fx, fy, cx, cy) = level.intrinsics.f32_parts();
         let (r, t) = se3::to_f32(pose);
+        let rows = level.image.height;
+        let shutter = shutter
+            .filter(|s| s.readout_secs != 0.0 && rows > 1)
+            .map(|s| {
+                let xi = s.velocity.map(|c| c as f32);
+                LevelShutter {
+                    per_row: (s.readout_secs / (rows - 1) as f64) as f32,
+                    at_row_0: (-0.5 * s.readout_secs) as f32,
+                    v: [xi[0], xi[1], xi[2]],
+                    w: [xi[3], xi[4], xi[5]],
+                }
+            });
         Self {
             fx,
             fy,
@@ -197,6 +221,32 @@ impl LevelCamera {
             t,
             max_x: (level.image.width - 2) as f32,
             max_y: (level.image.height - 2) as f32,
+            shutter,
+        }
+    }
+}
+
+impl LevelShutter {
+    /// Moves the points `(x, y, z)` (frame camera at its timestamp) to the camera of the row
+    /// they project to, `X − τ(v) (v + ω × X)` with `v` the row at the timestamp's pose
+    /// (first order in `τ`; the row is not iterated, a pixel's worth of `τ` is microseconds).
+    #[inline]
+    fn shift_to_rows(
+        &self,
+        (fy, cy): (f32, f32),
+        x: &mut [f32; LANES],
+        y: &mut [f32; LANES],
+        z: &mut [f32; LANES],
+    ) {
+        let [vx, vy, vz] = self.v;
+        let [wx, wy, wz] = self.w;
+        for i in 0..LANES {
+            let z_inv = if z[i] > 1e-4 { 1.0 / z[i] } else { 0.0 };
+            let tau = (fy * y[i] * z_inv + cy) * self.per_row + self.at_row_0;
+            let (px, py, pz) = (x[i], y[i], z[i]);
+            x[i] = px - tau * (vx + wy * pz - wz * py);
+            y[i] = py - tau * (vy + wz * px - wx * pz);
+            z[i] = pz - tau * (vz + wx * py - wy * px);
         }
     }
 }
@@ -217,7 +267,7 @@ pub(crate) fn linearise(
     chunks: &[PointChunk],
     level: &Level,
     pose: &Pose,
-    brightness: Brightness,
+    (brightness, frame_shutter): (Brightness, Option<&ShutterMotion>),
     config: &TrackerConfig,
 ) -> Linearisation {
     let LevelCamera {
@@ -229,7 +279,8 @@ pub(crate) fn linearise(
         t,
         max_x,
         max_y,
-    } = LevelCamera::new(level, pose);
+        shutter,
+    } = LevelCamera::new(level, pose, frame_shutter);
     let two_sigma_i2 = 2.0 * config.photometric_variance;
     let huber = config.huber_threshold;
     let (gross_c, gross_m) = (
@@ -253,6 +304,9 @@ pub(crate) fn linearise(
             x[i] = r[(0, 0)] * c.x[i] + r[(0, 1)] * c.y[i] + r[(0, 2)] * c.z[i] + t.x;
             y[i] = r[(1, 0)] * c.x[i] + r[(1, 1)] * c.y[i] + r[(1, 2)] * c.z[i] + t.y;
             z[i] = r[(2, 0)] * c.x[i] + r[(2, 1)] * c.y[i] + r[(2, 2)] * c.z[i] + t.z;
+        }
+        if let Some(s) = &shutter {
+            s.shift_to_rows((fy, cy), &mut x, &mut y, &mut z);
         }
         let (key_z, key_i, key_var) = (&c.z, &c.intensity, &c.variance);
         // Projection for all lanes (branch-free, vectorised), then the image look-ups.
@@ -401,7 +455,8 @@ fn linearise_scalar(
         t,
         max_x,
         max_y,
-    } = LevelCamera::new(level, pose);
+        ..
+    } = LevelCamera::new(level, pose, None);
     let two_sigma_i2 = 2.0 * config.photometric_variance;
     // Sums are kept in f32 over blocks of points (fast, vectorisable) and flushed into f64 (so
     // that tens of thousands of terms do not lose precision).
@@ -562,7 +617,13 @@ mod tests {
             let reference = KeyframeReference::new(&pyramid, &rho, &var, &config);
             let pose = se3::exp(&Vector6::new(0.02, -0.01, 0.03, 0.01, -0.02, 0.005));
             let b = Brightness { a: 1.05, b: -3.0 };
-            let fast = linearise(&reference.chunks[0], &pyramid.levels[0], &pose, b, &config);
+            let fast = linearise(
+                &reference.chunks[0],
+                &pyramid.levels[0],
+                &pose,
+                (b, None),
+                &config,
+            );
             let slow =
                 linearise_scalar(&reference.levels[0], &pyramid.levels[0], &pose, b, &config);
             assert_eq!(

@@ -3,6 +3,7 @@
 use cnnslam_core::Intrinsics;
 
 use crate::plane::Plane;
+use crate::shutter::ShutterMotion;
 
 /// One level: image, gradients, and the intrinsics of that resolution.
 #[derive(Clone, Debug)]
@@ -125,6 +126,9 @@ fn packed_with_gradients(image: &Plane) -> Vec<[f32; 4]> {
 #[derive(Clone, Debug)]
 pub struct Pyramid {
     pub levels: Vec<Level>,
+    /// How the camera moved while the image's rows were read out, when tracking is to take a
+    /// rolling shutter into account (none: one pose for the whole image).
+    pub shutter: Option<ShutterMotion>,
 }
 
 impl Pyramid {
@@ -155,7 +159,10 @@ impl Pyramid {
                 next = Some(c);
             }
         }
-        Self { levels: out }
+        Self {
+            levels: out,
+            shutter: None,
+        }
     }
 }
 

@@ -2,9 +2,11 @@
 //! and a known inverse depth, as 3-D points with intensity and inverse-depth variance.
 
 use cnnslam_core::Pose;
+use nalgebra::Vector3;
 
 use crate::config::TrackerConfig;
 use crate::pyramid::Pyramid;
+use crate::shutter::{row_time, ShutterMotion};
 
 /// One keyframe pixel used for tracking.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,6 +132,30 @@ fn level_or<'a>(
 }
 
 impl KeyframeReference {
+    /// The points moved from the poses of the keyframe's rows to its timestamp's: a
+    /// rolling-shutter keyframe's pixel of row `y` is a ray of the camera at `τ(y)`
+    /// ([`crate::row_time`]), and the tracker warps points with one pose per keyframe.
+    /// `pyramid` is the keyframe's (the levels' intrinsics and heights).
+    #[must_use]
+    pub fn unrolled(mut self, pyramid: &Pyramid, shutter: &ShutterMotion) -> Self {
+        if shutter.readout_secs == 0.0 {
+            return self;
+        }
+        for (points, level) in self.levels.iter_mut().zip(&pyramid.levels) {
+            let k = &level.intrinsics;
+            for p in points.iter_mut() {
+                let q = Vector3::from(p.point.map(f64::from));
+                let row = k.fy * q.y / q.z + k.cy;
+                let tau = row_time(shutter.readout_secs, row, level.image.height);
+                #[expect(clippy::cast_possible_truncation)]
+                let moved = shutter.shift_to_timestamp(&q, tau).map(|c| c as f32);
+                p.point = [moved.x, moved.y, moved.z];
+            }
+        }
+        self.chunks = self.levels.iter().map(|l| chunked(l)).collect();
+        self
+    }
+
     /// The share of this keyframe's points at `level` that a camera at `frame_from_keyframe`
     /// would see (in front of it and inside its image at that level's intrinsics `k`): the
     /// "usage" of LSD-SLAM's keyframe criterion, predicted without tracking.

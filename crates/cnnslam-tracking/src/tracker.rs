@@ -137,7 +137,8 @@ fn align_level(
     let level = &frame.levels[level_index];
     let points = &reference.chunks[level_index];
     let (mut pose, mut brightness) = start;
-    let mut lin = linearise(points, level, &pose, brightness, config);
+    let shutter = frame.shutter.as_ref();
+    let mut lin = linearise(points, level, &pose, (brightness, shutter), config);
     let (mut evaluations, mut iterations) = (1, 0);
     let mut lambda = 0.0;
     for _ in 0..max_iterations {
@@ -148,7 +149,7 @@ fn align_level(
                 break true;
             };
             let (new_pose, new_brightness) = apply(&step, &pose, brightness);
-            let new_lin = linearise(points, level, &new_pose, new_brightness, config);
+            let new_lin = linearise(points, level, &new_pose, (new_brightness, shutter), config);
             evaluations += 1;
             if new_lin.error < lin.error {
                 let converged = new_lin.error / lin.error > config.convergence_ratio;

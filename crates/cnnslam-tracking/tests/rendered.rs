@@ -14,7 +14,7 @@ use cnnslam_core::{se3, DepthImage, Pose};
 use cnnslam_synth::{preset, Synthesizer};
 use cnnslam_tracking::{
     rotated_starts, track, track_from_starts, Brightness, KeyframeReference, Plane, Pyramid,
-    TrackerConfig,
+    ShutterMotion, TrackerConfig,
 };
 use nalgebra::Vector6;
 
@@ -320,4 +320,72 @@ fn information_predicts_the_scatter_of_estimates() {
         );
         assert!((0.4..2.5).contains(&ratio), "axis {axis}: ratio {ratio}");
     }
+}
+
+/// The camera's velocity at frame `i` of `s` (body twist per second): the central difference
+/// of the poses either side, which the renderer's path interpolates between.
+fn velocity(s: &Synthesizer, i: usize) -> Vector6<f64> {
+    let p = s.poses();
+    se3::log(&(p[i - 1].inverse() * p[i + 1])) * (s.config().fps / 2.0)
+}
+
+/// A rolling shutter read out over 30 ms: the keyframe's points unrolled from their rows'
+/// poses and the frame's points warped to the rows they land in track closer to the truth than
+/// one pose per image does.
+#[test]
+fn a_rolling_shutter_is_tracked_row_by_row() {
+    const READOUT: f64 = 0.03;
+    let mut c = preset("office0").expect("preset");
+    c.frames = 32;
+    (c.width, c.height) = (Some(320), Some(240));
+    // No exposure time: one instant per row is the whole shutter.
+    (c.render.rolling_shutter_secs, c.render.shutter_samples) = (READOUT as f32, 1);
+    let s = Synthesizer::new(c, None).expect("synth");
+    let config = TrackerConfig::default();
+    let (mut blind, mut aware) = ((0.0, 0.0), (0.0, 0.0));
+    for (a, b) in [(10, 16), (20, 26), (24, 30)] {
+        let p = pair(&s, a, b, &config);
+        let key_pyramid = Pyramid::new(
+            Plane::from_rgb(&s.render_frame(a).rgb),
+            &s.intrinsics(),
+            config.pyramid_levels,
+        );
+        let shutter = |i| ShutterMotion {
+            readout_secs: READOUT,
+            velocity: velocity(&s, i),
+        };
+        let unrolled = p.reference.clone().unrolled(&key_pyramid, &shutter(a));
+        let mut frame = p.frame.clone();
+        frame.shutter = Some(shutter(b));
+        let start = Pose::identity();
+        let one_pose = track(
+            &p.reference,
+            &p.frame,
+            &start,
+            Brightness::default(),
+            &config,
+        );
+        let by_rows = track(&unrolled, &frame, &start, Brightness::default(), &config);
+        let (e_blind, e_aware) = (
+            errors(&one_pose.pose, &p.truth),
+            errors(&by_rows.pose, &p.truth),
+        );
+        eprintln!(
+            "{a}->{b}: one pose {:.2} mm {:.3}°, by rows {:.2} mm {:.3}°",
+            e_blind.0 * 1e3,
+            e_blind.1,
+            e_aware.0 * 1e3,
+            e_aware.1
+        );
+        blind = (blind.0 + e_blind.0, blind.1 + e_blind.1);
+        aware = (aware.0 + e_aware.0, aware.1 + e_aware.1);
+    }
+    assert!(
+        aware.0 < 0.7 * blind.0,
+        "translation {aware:?} against {blind:?}"
+    );
+    assert!(
+        aware.1 < 0.7 * blind.1,
+        "rotation {aware:?} against {blind:?}"
+    );
 }

@@ -9,9 +9,12 @@ use serde::{Deserialize, Serialize};
 use crate::depth_map::InverseDepthMap;
 
 mod search;
+mod shutter;
 
 use search::{observe, Geometry};
 pub use search::{Observation, Rejected};
+pub use shutter::RollingShutter;
+use shutter::RowGeometry;
 
 /// Constants of the search and the update (`configs/slam.toml`, section `[stereo]`); the
 /// defaults are LSD-SLAM's but for the shortest epipolar line.
@@ -62,6 +65,9 @@ pub struct StereoConfig {
     /// could move the hypothesis only a little, and such observations come from baselines so
     /// small that the tracking error, which their variance does not include, dominates them.
     pub max_observation_variance_ratio: f32,
+    /// Search with each row's own pose when the camera has a rolling shutter (its
+    /// calibration's `rolling_shutter_secs`), from the keyframe's and the frame's velocities.
+    pub rolling_shutter: bool,
 }
 
 impl Default for StereoConfig {
@@ -85,6 +91,7 @@ impl Default for StereoConfig {
             max_validity: 20,
             max_observation_variance_ratio: f32::INFINITY,
             zero_mean: false,
+            rolling_shutter: true,
         }
     }
 }
@@ -190,17 +197,23 @@ pub enum Update {
 
 /// Refines `map` (the keyframe's hypotheses) with one tracked `frame` at `frame_from_keyframe`,
 /// in parallel over rows. Hypotheses are updated by [`update_hypothesis`]; pixels without one
-/// get one from a full-range search.
+/// get one from a full-range search. With a rolling `shutter`, each pixel is searched with the
+/// geometry of its keyframe row and of the frame row it is expected in (from its hypothesis, or
+/// the map's typical inverse depth), searched again once if the match lies in another row.
 pub fn refine(
     map: &mut InverseDepthMap,
     key: &StereoKeyframe,
     frame: &Plane,
     k: &Intrinsics,
     frame_from_keyframe: &Pose,
+    shutter: Option<&RollingShutter>,
     c: &StereoConfig,
 ) -> RefineStats {
     let g = Geometry::new(k, frame_from_keyframe);
     let (w, h) = (map.width, map.height);
+    let rows = shutter
+        .filter(|s| s.readout_secs != 0.0)
+        .map(|s| RowGeometry::new(k, frame_from_keyframe, s, h, frame.height));
     let typical = mean_inverse_depth(map).unwrap_or(0.5);
     map.inverse_depth
         .par_chunks_mut(w)
@@ -212,9 +225,20 @@ pub fn refine(
             if y < 3 || y + 3 >= h {
                 return stats;
             }
+            let same_row = rows.as_ref().map(|r| r.geometry(y, y));
             for x in 3..w - 3 {
                 let prior = (rho_row[x] > 0.0).then(|| (rho_row[x], var_row[x]));
-                match observe(key, frame, &g, x, y, prior, typical, c) {
+                let observed = match (&rows, &same_row) {
+                    (Some(rows), Some(same_row)) => {
+                        let (gx, gy) = key.gradient(y * w + x);
+                        if gx * gx + gy * gy < c.min_gradient * c.min_gradient {
+                            continue;
+                        }
+                        observe_rolling(key, frame, rows, same_row, (x, y), prior, typical, c)
+                    }
+                    _ => observe(key, frame, &g, x, y, prior, typical, c),
+                };
+                match observed {
                     Err(Rejected::NotSearchable | Rejected::OutOfImage) => {}
                     Err(Rejected::NoMatch) => {
                         stats.searched += 1;
@@ -248,6 +272,49 @@ pub fn refine(
             a += b;
             a
         })
+}
+
+/// [`observe`] with the rows' own geometry: keyframe pixel `(x, y)` is searched in the frame
+/// row its hypothesis (or `typical`) places it in, as seen through `same_row` (the geometry of
+/// keyframe row `y` against frame row `y`), and searched once more when the match is more than
+/// a row away from there.
+#[allow(clippy::too_many_arguments)]
+fn observe_rolling(
+    key: &StereoKeyframe,
+    frame: &Plane,
+    rows: &RowGeometry,
+    same_row: &Geometry,
+    (x, y): (usize, usize),
+    prior: Option<(f32, f32)>,
+    typical: f32,
+    c: &StereoConfig,
+) -> Result<Observation, Rejected> {
+    #[expect(clippy::cast_precision_loss)]
+    let (xf, yf) = (x as f32, y as f32);
+    let frame_row = |g: &Geometry, rho: f32| {
+        g.project(xf, yf, rho).map_or(y, |(_, py)| {
+            #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let row = py.round().max(0.0) as usize;
+            row.min(rows.frame_rows() - 1)
+        })
+    };
+    let expected = frame_row(same_row, prior.map_or(typical, |p| p.0));
+    let g = rows.geometry(y, expected);
+    let obs = observe(key, frame, &g, x, y, prior, typical, c)?;
+    let matched = frame_row(&g, obs.inverse_depth);
+    if matched.abs_diff(expected) <= 1 {
+        return Ok(obs);
+    }
+    observe(
+        key,
+        frame,
+        &rows.geometry(y, matched),
+        x,
+        y,
+        prior,
+        typical,
+        c,
+    )
 }
 
 /// The mean of the map's hypotheses, if it has any.

@@ -54,7 +54,7 @@ impl Geometry {
     }
 
     /// The frame pixel of keyframe pixel `(x, y)` at inverse depth `rho`, if in front.
-    fn project(&self, x: f32, y: f32, rho: f32) -> Option<(f32, f32)> {
+    pub(super) fn project(&self, x: f32, y: f32, rho: f32) -> Option<(f32, f32)> {
         let a = self.ray(x, y);
         let z = a.z + rho * self.t.z;
         (z > 1e-6).then(|| {
