@@ -18,7 +18,7 @@ mod undistort;
 
 pub use association::{associate, associate_nearest, Match};
 pub use camera::{Calibration, Distortion, Intrinsics};
-pub use cameras::{ICL_NUIM, KINECT_READOUT_SECS, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
+pub use cameras::{ICL_NUIM, TUM_DEFAULT, TUM_FR1, TUM_FR2, TUM_FR3};
 pub use classes::{most_likely, SemanticClass, LABEL_NONE};
 pub use frame::{DepthImage, Frame, LabelImage, Pose};
 pub use sim3::Sim3;

@@ -322,11 +322,7 @@ mod tests {
         let text = "%YAML:1.0\n---\nCamera.type: \"PinHole\"\nCamera.fx: 517.306408\nCamera.fy: 516.469215\nCamera.cx: 318.643040\nCamera.cy: 255.313989\nCamera.k1: 0.262383\nCamera.k2: -0.953104\nCamera.p1: -0.005358\nCamera.p2: 0.002628\nCamera.k3: 1.163314\nCamera.width: 640\nCamera.height: 480\nDepthMapFactor: 5000.0\n";
         let c = read_calibration(&write(dir.path(), "orb.yaml", text)).expect("parses");
         // ORB-SLAM's settings have no readout time: a global shutter.
-        let global = Calibration {
-            rolling_shutter_secs: 0.0,
-            ..TUM_FR1
-        };
-        assert_eq!(c, global);
+        assert_eq!(c, TUM_FR1);
         let rolling = format!("{text}rolling_shutter_secs: 0.03\n");
         let c = read_calibration(&write(dir.path(), "orb-rs.yaml", &rolling)).expect("parses");
         assert!((c.rolling_shutter_secs - 0.03).abs() < 1e-12);
