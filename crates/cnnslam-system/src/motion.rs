@@ -90,8 +90,8 @@ mod tests {
         assert_eq!(m.velocity(), None);
         m.update(1.0, p1);
         assert!(close(&m.predict(2.0).expect("two poses"), &(step * step)));
-        // Half a second apart: twice the step's twist per second.
-        m.update(1.5, step * step * step);
+        // One more step half a second later: twice the step's twist per second.
+        m.update(1.5, step * step);
         let v = m.velocity().expect("two poses");
         assert!((v - se3::log(&step) * 2.0).norm() < 1e-9, "{v}");
     }
