@@ -166,14 +166,6 @@ fn pure_rotation_leaves_depth_unchanged() {
     assert_eq!(map, before);
 }
 
-/// The camera's velocity at frame `i` of `s` (a body twist per second): the central difference
-/// of the poses either side, which the renderer's path interpolates between.
-fn velocity(s: &Synthesizer, i: usize) -> nalgebra::Vector6<f64> {
-    let p = s.poses();
-    let fps = s.config().fps;
-    cnnslam_core::se3::log(&(p[i - 1].inverse() * p[i + 1])) * (fps / 2.0)
-}
-
 /// A rolling shutter read out over 30 ms: without the rows' poses, stereo's depth is biased
 /// where the camera's velocity at the keyframe and at the frame differ; with them, it is
 /// as good as a global shutter's.
@@ -203,8 +195,8 @@ fn rolling_shutter_stereo_uses_each_rows_pose() {
             let pose = s.poses()[i].inverse() * s.poses()[key_index];
             let rs = shutter.map(|readout_secs| RollingShutter {
                 readout_secs,
-                keyframe_velocity: velocity(s, key_index),
-                frame_velocity: velocity(s, i),
+                keyframe_velocity: s.velocity_at(key_index),
+                frame_velocity: s.velocity_at(i),
             });
             refine(
                 &mut map,

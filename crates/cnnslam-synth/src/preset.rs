@@ -245,6 +245,15 @@ impl Synthesizer {
             .collect()
     }
 
+    /// The camera's velocity at frame `index` (`0 < index < frames − 1`) as a body twist per
+    /// second `[v; ω]`: the central difference of the poses either side, which [`Self::pose_at`]
+    /// interpolates between.
+    #[must_use]
+    pub fn velocity_at(&self, index: usize) -> nalgebra::Vector6<f64> {
+        let p = &self.poses;
+        cnnslam_core::se3::log(&(p[index - 1].inverse() * p[index + 1])) * (self.config.fps / 2.0)
+    }
+
     /// `world_from_camera` `dt` seconds after frame `index`'s timestamp, interpolated along the
     /// path (extrapolated from the last or first step beyond its ends).
     #[must_use]

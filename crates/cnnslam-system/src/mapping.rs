@@ -27,6 +27,7 @@ use crate::config::SlamConfig;
 use crate::error::SystemError;
 use crate::events::{Event, KeyframeDepth, KeyframeRecord, KeyframeTiming, Refinement};
 use crate::messages::{PredictedKeyframe, TrackedFrame};
+use crate::motion::tracking_shutter;
 use cnnslam_map::{Keyframe, ParentEdge, StoredKeyframe, Thumbnail};
 use image::RgbImage;
 use nalgebra::Vector6;
@@ -265,7 +266,11 @@ impl Mapping<'_> {
                 parent: request.parent,
                 exact_depth: c.mapping.cnn && prediction.exact_inverse_depth_sigma.is_some(),
                 thumbnail: Thumbnail::of(&request.pyramid),
-                shutter: keyframe_shutter(self.config, self.readout_secs, request.velocity),
+                shutter: tracking_shutter(
+                    &self.config.tracker,
+                    self.readout_secs,
+                    request.velocity,
+                ),
             },
             &request.pyramid,
             &smoothed,
@@ -371,7 +376,7 @@ impl Mapping<'_> {
             c.smoothed = smooth(&c.map);
             c.keyframe = rebuilt(
                 self.config,
-                keyframe_shutter(self.config, self.readout_secs, c.velocity),
+                tracking_shutter(&self.config.tracker, self.readout_secs, c.velocity),
                 c,
             );
             // Each frame's share of the regularisation and the tracking points.
@@ -492,7 +497,7 @@ impl Mapping<'_> {
         };
         let keyframe = rebuilt(
             self.config,
-            keyframe_shutter(self.config, self.readout_secs, c.velocity),
+            tracking_shutter(&self.config.tracker, self.readout_secs, c.velocity),
             c,
         );
         // The graph thread ends only after mapping; a failed send means it failed already.
@@ -575,19 +580,6 @@ struct KeyframeMeta {
     thumbnail: Option<Thumbnail>,
     /// How its rows were exposed, if tracking is to unroll them.
     shutter: Option<ShutterMotion>,
-}
-
-/// A keyframe's rolling shutter for tracking, with its `velocity` (zero while unknown), if the
-/// camera has one and `[tracker] rolling_shutter` is on.
-fn keyframe_shutter(
-    config: &SlamConfig,
-    readout_secs: f64,
-    velocity: Option<Vector6<f64>>,
-) -> Option<ShutterMotion> {
-    (config.tracker.rolling_shutter && readout_secs > 0.0).then(|| ShutterMotion {
-        readout_secs,
-        velocity: velocity.unwrap_or_else(Vector6::zeros),
-    })
 }
 
 /// The current keyframe again, its tracking points made from its depth as it is now.

@@ -1,7 +1,23 @@
 //! The constant-velocity motion model that gives the tracker its initial guess.
 
 use cnnslam_core::{se3, se3::renormalized, Pose};
+use cnnslam_tracking::{ShutterMotion, TrackerConfig};
 use nalgebra::Vector6;
+
+/// How an image's rows moved for the tracker, with the camera's `velocity` then (zero while
+/// unknown), if the camera has a rolling shutter and `[tracker] rolling_shutter` is on: the
+/// frames' (from the prediction) and the keyframes' (unrolled once) alike.
+#[must_use]
+pub fn tracking_shutter(
+    config: &TrackerConfig,
+    readout_secs: f64,
+    velocity: Option<Vector6<f64>>,
+) -> Option<ShutterMotion> {
+    (config.rolling_shutter && readout_secs > 0.0).then(|| ShutterMotion {
+        readout_secs,
+        velocity: velocity.unwrap_or_else(Vector6::zeros),
+    })
+}
 
 /// Remembers the last two trusted camera poses (of frames that passed the tracker's checks) and
 /// the timestamps of their frames.

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Calibration, Frame, Intrinsics, Pose};
-use cnnslam_tracking::{Brightness, Plane, Pyramid, ShutterMotion};
+use cnnslam_tracking::{Brightness, Plane, Pyramid};
 use crossbeam_channel::{Receiver, Sender};
 use nalgebra::Vector6;
 use serde::Serialize;
@@ -21,7 +21,7 @@ use crate::error::SystemError;
 use crate::events::{Event, FrameResult};
 use crate::keyframe::{keyframe_score, predicted_score};
 use crate::messages::{KeyframeRequest, PoseUpdate, TrackedFrame};
-use crate::motion::MotionModel;
+use crate::motion::{tracking_shutter, MotionModel};
 use crate::track_frame::{FrameTracker, Start, Tracked};
 use cnnslam_map::{most_alike, Keyframe, ParentEdge, Thumbnail};
 
@@ -342,16 +342,11 @@ impl Tracking<'_> {
             self.config.tracker.finest_width,
         );
         // The frame's rows as the motion model expects them to have moved.
-        if self.config.tracker.rolling_shutter && self.readout_secs > 0.0 {
-            pyramid.shutter = Some(ShutterMotion {
-                readout_secs: self.readout_secs,
-                velocity: self
-                    .tracker
-                    .motion
-                    .velocity()
-                    .unwrap_or_else(Vector6::zeros),
-            });
-        }
+        pyramid.shutter = tracking_shutter(
+            &self.config.tracker,
+            self.readout_secs,
+            self.tracker.motion.velocity(),
+        );
         let has_depth = self.can_be_keyframe(&frame);
         if !has_depth {
             self.counts.frames_without_depth += 1;

@@ -322,13 +322,6 @@ fn information_predicts_the_scatter_of_estimates() {
     }
 }
 
-/// The camera's velocity at frame `i` of `s` (body twist per second): the central difference
-/// of the poses either side, which the renderer's path interpolates between.
-fn velocity(s: &Synthesizer, i: usize) -> Vector6<f64> {
-    let p = s.poses();
-    se3::log(&(p[i - 1].inverse() * p[i + 1])) * (s.config().fps / 2.0)
-}
-
 /// A rolling shutter read out over 30 ms: the keyframe's points unrolled from their rows'
 /// poses and the frame's points warped to the rows they land in track closer to the truth than
 /// one pose per image does.
@@ -352,7 +345,7 @@ fn a_rolling_shutter_is_tracked_row_by_row() {
         );
         let shutter = |i| ShutterMotion {
             readout_secs: READOUT,
-            velocity: velocity(&s, i),
+            velocity: s.velocity_at(i),
         };
         let unrolled = p.reference.clone().unrolled(&key_pyramid, &shutter(a));
         let mut frame = p.frame.clone();

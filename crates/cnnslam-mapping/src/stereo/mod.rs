@@ -225,18 +225,19 @@ pub fn refine(
             if y < 3 || y + 3 >= h {
                 return stats;
             }
-            let same_row = rows.as_ref().map(|r| r.geometry(y, y));
+            let by_rows = rows.as_ref().map(|r| (r, r.geometry(y, y)));
             for x in 3..w - 3 {
                 let prior = (rho_row[x] > 0.0).then(|| (rho_row[x], var_row[x]));
-                let observed = match (&rows, &same_row) {
-                    (Some(rows), Some(same_row)) => {
+                let observed = match &by_rows {
+                    Some((rows, same_row)) => {
+                        // `observe`'s first test, made before the pixel's own geometry.
                         let (gx, gy) = key.gradient(y * w + x);
                         if gx * gx + gy * gy < c.min_gradient * c.min_gradient {
                             continue;
                         }
                         observe_rolling(key, frame, rows, same_row, (x, y), prior, typical, c)
                     }
-                    _ => observe(key, frame, &g, x, y, prior, typical, c),
+                    None => observe(key, frame, &g, x, y, prior, typical, c),
                 };
                 match observed {
                     Err(Rejected::NotSearchable | Rejected::OutOfImage) => {}
