@@ -6,7 +6,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{cnnslam, json, s, synth_small as synth};
+use common::{cnnslam, json, manifest_dir, s, synth_small as synth};
 use serde_json::Value;
 
 const FRAMES: usize = 40;
@@ -14,7 +14,7 @@ const FRAMES: usize = 40;
 use common::mcap_python as python;
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(&manifest_dir()).join("../..")
 }
 
 use common::run_python as py;

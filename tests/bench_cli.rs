@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{cnnslam, json, s};
+use common::{cnnslam, json, manifest_dir, s};
 
 use std::fs;
 use std::path::Path;
@@ -217,7 +217,7 @@ fn bad_suites_and_arguments_are_clear_errors() {
 /// The shipped suites parse, with the cells docs/bench.md counts.
 #[test]
 fn the_shipped_suites_list_their_cells() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/bench");
+    let dir = Path::new(&manifest_dir()).join("../../configs/bench");
     for (name, cells) in [
         ("synthetic", 150),
         ("table51", 27),

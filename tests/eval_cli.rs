@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{cnnslam, s};
+use common::{cnnslam, manifest_dir, s};
 
 use std::fs;
 use std::path::Path;
@@ -208,7 +208,7 @@ fn bad_trajectories_get_clear_errors() {
 #[test]
 fn plots_are_written_and_never_overwrite() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let root = Path::new(&manifest_dir()).join("../..");
     let gt = root.join("configs/trajectories/freiburg1_xyz-groundtruth.txt");
     let est = root.join("tests/data/trajectories/freiburg1_xyz-ORB_kf_mono.txt");
     let plots = tmp.path().join("plots");

@@ -25,10 +25,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(&manifest_dir()).join("../..")
 }
 
 use common::evo_python;
+use common::manifest_dir;
 
 fn json_number(text: &str, key: &str) -> f64 {
     let v: serde_json::Value = serde_json::from_str(text).expect("json");

@@ -3,13 +3,13 @@
 
 mod common;
 
-use common::{cnnslam, files, json, s, synth_small as synth};
+use common::{cnnslam, files, json, manifest_dir, s, synth_small as synth};
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
 fn models() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+    Path::new(&manifest_dir()).join("../../models")
 }
 
 #[test]

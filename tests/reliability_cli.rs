@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Output};
 use std::time::{Duration, Instant};
 
-use common::{cnnslam, json, s, signal, spawn, synth_small as synth, wait_until};
+use common::{cnnslam, json, manifest_dir, s, signal, spawn, synth_small as synth, wait_until};
 
 fn finish(child: Child) -> (Option<i32>, String) {
     let Output { status, stderr, .. } = child.wait_with_output().expect("wait");
@@ -113,7 +113,7 @@ fn an_interrupted_run_keeps_every_frame_up_to_the_interrupt() {
     let evo = common::run_python(
         &common::evo_python(),
         &[
-            s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/evo_reference.py")),
+            s(&Path::new(&manifest_dir()).join("../../tests/evo_reference.py")),
             s(&seq.join("groundtruth.txt")),
             s(&run.join("trajectory.txt")),
             "se3",

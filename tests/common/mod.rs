@@ -9,6 +9,15 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::{Mutex, PoisonError};
 
+/// The directory of the package whose tests are running, as `cargo test` sets it when it runs
+/// them. Not `env!("CARGO_MANIFEST_DIR")`: a test binary that a shared target directory keeps
+/// from a clone elsewhere (CI's, a fresh clone's) would read that clone's files.
+pub fn manifest_dir() -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .expect("CARGO_MANIFEST_DIR: run the tests with cargo test")
+        .into()
+}
+
 /// Runs the `cnnslam` binary: (success, stdout, stderr).
 pub fn cnnslam(args: &[&str]) -> (bool, String, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_cnnslam"))
@@ -215,9 +224,7 @@ pub fn run_python(python: &Path, args: &[&str]) -> String {
 
 /// A JSON summary a test script prints about `file` (`tests/SCRIPT`).
 pub fn python_summary(python: &Path, script: &str, file: &Path) -> serde_json::Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests")
-        .join(script);
+    let script = Path::new(&manifest_dir()).join("../../tests").join(script);
     let out = run_python(python, &[s(&script), s(file)]);
     serde_json::from_str(&out).expect("summary json")
 }

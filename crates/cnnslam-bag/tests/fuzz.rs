@@ -9,7 +9,7 @@ use std::path::Path;
 
 use cnnslam_bag::{list_topics, BagOptions, BagSequence};
 use cnnslam_dataset::Sequence;
-use cnnslam_fuzz::{check, file, mutations};
+use cnnslam_fuzz::{check, file, manifest_dir, mutations};
 
 /// CDR (little-endian) as ROS 2 writes it: alignment counted from the body's start.
 #[derive(Default)]
@@ -134,7 +134,7 @@ fn all() {
 /// it made mcap 0.25's reader index past a slice (a panic). Now a corrupt-file error.
 #[test]
 fn a_chunk_the_mcap_reader_panics_on_is_a_corrupt_file() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/malformed-chunk.mcap");
+    let path = Path::new(&manifest_dir()).join("tests/data/malformed-chunk.mcap");
     let bytes = std::fs::read(&path).expect("fixture");
     read(&bytes);
     // Its summary is intact (the topics are listed from it); reading the messages fails.

@@ -4,10 +4,10 @@
 //! `CNNSLAM_FUZZ_SECONDS=600 cargo test --release -p cnnslam-bench --test fuzz -- --ignored`.
 
 use cnnslam_bench::Suite;
-use cnnslam_fuzz::{check, mutations};
+use cnnslam_fuzz::{check, manifest_dir, mutations};
 
 fn suite(name: &str) -> Vec<u8> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+    let path = std::path::Path::new(&manifest_dir())
         .join("../../configs/bench")
         .join(name);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))

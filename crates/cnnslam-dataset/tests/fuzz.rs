@@ -10,12 +10,12 @@ use cnnslam_dataset::{
     calibration_yaml, load_depth_raw, load_labels, load_rgb, open, parse_trajectory,
     read_calibration, read_list, read_ply, write_ply, Format, OpenOptions, PlyCloud, Sequence,
 };
-use cnnslam_fuzz::{check, file, mutations};
+use cnnslam_fuzz::{check, file, manifest_dir, mutations};
 
 const REAL: &str = "../../tests/data/real/rgbd_dataset_freiburg1_rpy_first16";
 
 fn fixture(relative: &str) -> Vec<u8> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(relative);
+    let path = Path::new(&manifest_dir()).join(relative);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
@@ -80,7 +80,7 @@ fn tum_folder(bytes: &[u8], replaced: &str) {
         file(&root, name, &content);
     }
     // The images themselves, linked (the folder layout is what is fuzzed).
-    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join(REAL);
+    let source = Path::new(&manifest_dir()).join(REAL);
     for sub in ["rgb", "depth"] {
         std::os::unix::fs::symlink(source.join(sub), root.join(sub)).expect("link");
     }

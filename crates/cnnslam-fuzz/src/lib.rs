@@ -19,6 +19,16 @@ use std::time::{Duration, Instant};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
+/// The directory of the package whose tests are running, as `cargo test` sets it when it runs
+/// them. Not `env!("CARGO_MANIFEST_DIR")`: a test binary that a shared target directory keeps
+/// from a clone elsewhere (CI's, a fresh clone's) would read that clone's files.
+#[must_use]
+pub fn manifest_dir() -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .expect("CARGO_MANIFEST_DIR: run the tests with cargo test")
+        .into()
+}
+
 /// The heap the whole test binary may hold at once.
 pub const HEAP_LIMIT: usize = 2 << 30;
 

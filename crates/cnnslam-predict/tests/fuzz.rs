@@ -15,7 +15,7 @@
 use std::path::Path;
 
 use cnnslam_core::{Frame, Intrinsics};
-use cnnslam_fuzz::{check, file, mutations};
+use cnnslam_fuzz::{check, file, manifest_dir, mutations};
 use cnnslam_predict::model_card::ModelCard;
 use cnnslam_predict::{DepthPredictor, FilePredictor};
 use npyz::WriterBuilder;
@@ -93,7 +93,7 @@ fn card(bytes: &[u8]) {
 }
 
 fn all() {
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/fcrn-small.toml");
+    let shipped = Path::new(&manifest_dir()).join("../../models/fcrn-small.toml");
     let shipped = std::fs::read(&shipped).expect("the shipped card");
     let settings = b"depth_scale = 5000\nf_train = 525.0\n".to_vec();
     let depth = npy(&[u64::from(H), u64::from(W)], &metres());
