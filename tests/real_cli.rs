@@ -7,11 +7,10 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{cnnslam, json, s};
+use common::{cnnslam, json, manifest_dir, s};
 
 fn clip() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/real/rgbd_dataset_freiburg1_rpy_first16")
+    Path::new(&manifest_dir()).join("../../tests/data/real/rgbd_dataset_freiburg1_rpy_first16")
 }
 
 /// Runs the clip with `depth`: (failed frames, keyframes, ATE SE(3) m, rotation ATE deg).
@@ -45,8 +44,11 @@ fn run(depth: &str) -> (u64, usize, f64, f64) {
     )
 }
 
-/// With the Kinect's depth (the upper bound): measured 0 failed frames, 3 keyframes, ATE
-/// 1.18 cm, rotation 1.10°.
+/// With the Kinect's depth (the upper bound), each row tracked at its own pose (TUM's cameras
+/// are read out over 25 ms; the frame's velocity that of the pose being estimated, each
+/// keyframe's settled by the frame after it): measured 0 failed frames, 4 keyframes, ATE
+/// 0.68 cm, rotation 0.88°. One pose per image gave 1.18 cm, 1.10°; rows moved at the motion
+/// model's velocity (session 21) 3.73 cm, 3.57°.
 #[test]
 fn real_frames_track_with_their_own_depth() {
     let (failures, keyframes, ate, rotation) = run("gt");
@@ -59,19 +61,21 @@ fn real_frames_track_with_their_own_depth() {
         "the camera turns 30°: one keyframe cannot hold"
     );
     assert!(
-        ate < 0.02 && rotation < 1.5,
+        ate < 0.01 && rotation < 1.05,
         "ATE {ate} m, rotation {rotation}°"
     );
 }
 
-/// With the shipped network's depth: measured 0 failed frames, ATE 1.57 cm, rotation 1.88°.
+/// With the shipped network's depth: measured 0 failed frames, ATE 2.01 cm, rotation 2.48°
+/// (one pose per image 1.69 cm, 1.97°: over these 16 frames the rows cost the network's depth
+/// half a degree; over the clip's 300 they gain it 1.7°, docs/real-data.md).
 #[test]
 fn real_frames_track_with_the_networks_depth() {
     let (failures, _, ate, rotation) = run("cnn");
     eprintln!("cnn: {failures} failed, ATE {ate:.4} m, rotation {rotation:.2}°");
     assert!(failures <= 1, "{failures} of 16 frames failed");
     assert!(
-        ate < 0.025 && rotation < 2.5,
+        ate < 0.025 && rotation < 3.0,
         "ATE {ate} m, rotation {rotation}°"
     );
 }

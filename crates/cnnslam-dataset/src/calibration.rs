@@ -322,7 +322,13 @@ mod tests {
         let text = "%YAML:1.0\n---\nCamera.type: \"PinHole\"\nCamera.fx: 517.306408\nCamera.fy: 516.469215\nCamera.cx: 318.643040\nCamera.cy: 255.313989\nCamera.k1: 0.262383\nCamera.k2: -0.953104\nCamera.p1: -0.005358\nCamera.p2: 0.002628\nCamera.k3: 1.163314\nCamera.width: 640\nCamera.height: 480\nDepthMapFactor: 5000.0\n";
         let c = read_calibration(&write(dir.path(), "orb.yaml", text)).expect("parses");
         // ORB-SLAM's settings have no readout time: a global shutter.
-        assert_eq!(c, TUM_FR1);
+        assert_eq!(
+            c,
+            Calibration {
+                rolling_shutter_secs: 0.0,
+                ..TUM_FR1
+            }
+        );
         let rolling = format!("{text}rolling_shutter_secs: 0.03\n");
         let c = read_calibration(&write(dir.path(), "orb-rs.yaml", &rolling)).expect("parses");
         assert!((c.rolling_shutter_secs - 0.03).abs() < 1e-12);
@@ -331,15 +337,20 @@ mod tests {
     #[test]
     fn ros_camera_info_and_toml() {
         let dir = tempfile::tempdir().expect("tmp");
+        // Neither gives a readout time: a global shutter.
+        let fr3_global = Calibration {
+            rolling_shutter_secs: 0.0,
+            ..TUM_FR3
+        };
         let ros = "image_width: 640\nimage_height: 480\ncamera_name: rgb\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [535.4, 0, 320.1, 0, 539.2, 247.6, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n";
         assert_eq!(
             read_calibration(&write(dir.path(), "ros.yaml", ros)).expect("ros"),
-            TUM_FR3
+            fr3_global
         );
         let toml = "fx = 535.4\nfy = 539.2\ncx = 320.1\ncy = 247.6\nwidth = 640\nheight = 480\ndistortion = [0, 0, 0, 0, 0]\ndepth_scale = 5000\n";
         assert_eq!(
             read_calibration(&write(dir.path(), "c.toml", toml)).expect("toml"),
-            TUM_FR3
+            fr3_global
         );
     }
 

@@ -18,7 +18,7 @@ use cnnslam_mapping::semantic::{accumulate_class_evidence, carry_evidence, Class
 use cnnslam_mapping::stereo::{refine, RefineStats, RollingShutter, StereoKeyframe};
 use cnnslam_mapping::{propagate_by, warp, DepthMap, InverseDepthMap};
 use cnnslam_predict::{most_probable, DepthValues, Prediction};
-use cnnslam_tracking::{KeyframeReference, Pyramid, ShutterMotion};
+use cnnslam_tracking::{velocity_since, KeyframeReference, Pyramid, ShutterMotion};
 use crossbeam_channel::{never, select, Receiver, Sender};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
@@ -50,9 +50,11 @@ struct Current {
     evidence: Option<Arc<ClassEvidence>>,
     predicted_labels: Option<Vec<u8>>,
     rgb: Arc<RgbImage>,
-    /// The camera's velocity when it was taken (for rolling-shutter stereo); when the tracker
-    /// had none (the first keyframe), the motion to the first frame that refines it.
+    /// The camera's velocity when it was taken (its rows' poses, for tracking and stereo):
+    /// the tracker's (the motion from the frame before it; none for the first keyframe) until
+    /// the first frame tracked against it settles it ([`keyframe_velocity`]).
     velocity: Option<Vector6<f64>>,
+    velocity_settled: bool,
     /// The last frame that refined it, and its timestamp.
     last_frame: (usize, f64),
     refine: bool,
@@ -299,6 +301,7 @@ impl Mapping<'_> {
             last_frame: (request.frame.index, request.frame.timestamp),
             refine,
             refinements: 0,
+            velocity_settled: false,
             stats: RefineStats::default(),
         });
         let fusion_secs = started.elapsed().as_secs_f64();
@@ -334,14 +337,18 @@ impl Mapping<'_> {
         };
         let before = c.refinements;
         let mut refined = Vec::new();
+        let first = frames.iter().find(|f| f.keyframe == c.keyframe.id);
+        let settling = first.filter(|_| !c.velocity_settled);
+        if let Some(first) = settling {
+            c.velocity = Some(keyframe_velocity(c.velocity, c.keyframe.timestamp, first));
+            c.velocity_settled = true;
+        }
         for frame in frames
             .iter()
             .filter(|f| f.keyframe == c.keyframe.id && c.refine)
         {
             let started = Instant::now();
-            let keyframe_velocity = *c
-                .velocity
-                .get_or_insert_with(|| velocity_between(c.keyframe.timestamp, frame));
+            let keyframe_velocity = c.velocity.unwrap_or_else(Vector6::zeros);
             let shutter = RollingShutter {
                 readout_secs: self.readout_secs,
                 keyframe_velocity,
@@ -370,6 +377,14 @@ impl Mapping<'_> {
                 searched: stats.searched,
                 fused: stats.fused,
             });
+        }
+        if settling.is_some() && refined.is_empty() {
+            // Not refined (exact depth), but its rows are moved by the settled velocity now.
+            c.keyframe = rebuilt(
+                self.config,
+                tracking_shutter(&self.config.tracker, self.readout_secs, c.velocity),
+                c,
+            );
         }
         if !refined.is_empty() {
             let started = Instant::now();
@@ -634,20 +649,33 @@ fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
     map
 }
 
-/// The keyframe camera's velocity from its motion to `frame`: the body twist
-/// `log(keyframe_from_frame)` over the time between them (zero if none passed).
-fn velocity_between(keyframe_time: f64, frame: &TrackedFrame) -> Vector6<f64> {
-    let dt = frame.timestamp - keyframe_time;
-    if dt > 0.0 {
-        cnnslam_core::se3::log(&frame.frame_from_keyframe.inverse()) / dt
-    } else {
-        Vector6::zeros()
-    }
+/// A keyframe camera's velocity from its motion before and after it: the mean of `before`
+/// (the tracker's, from the frame before; none for the first keyframe) and the motion to
+/// `first`, the first frame tracked against it,
+///
+/// ```text
+/// ξ_k = (ξ_before + log(T_k,first) / Δt) / 2
+/// ```
+///
+/// a central difference: each alone is half a frame late or early, and fr1/rpy turns at
+/// 100°/s (with the tracker's alone the tests' 16 frames of it ended at 3.7 cm instead of
+/// 0.7 cm with a 25 ms readout).
+fn keyframe_velocity(
+    before: Option<Vector6<f64>>,
+    keyframe_time: f64,
+    first: &TrackedFrame,
+) -> Vector6<f64> {
+    let after = velocity_since(
+        &Pose::identity(),
+        &first.frame_from_keyframe,
+        first.timestamp - keyframe_time,
+    );
+    before.map_or(after, |before| (before + after) * 0.5)
 }
 
 #[cfg(test)]
 mod tests {
-    use cnnslam_core::Frame;
+    use cnnslam_core::{se3, Frame};
     use cnnslam_predict::{DegradedGroundTruth, DepthPredictor};
     use cnnslam_synth::{preset, Synthesizer};
     use cnnslam_tracking::Plane;
@@ -655,6 +683,36 @@ mod tests {
 
     use super::*;
     use crate::messages::KeyframeRequest;
+
+    /// A camera turning ever faster about y, `θ(t) = ω₀ t + α t² / 2`: the motion before the
+    /// keyframe is half a frame late, that after it half a frame early, their mean is the
+    /// velocity at the keyframe's time.
+    #[test]
+    fn a_keyframes_velocity_is_the_central_difference() {
+        let (omega, alpha, dt) = (1.5, 20.0, 1.0 / 30.0);
+        let angle = |t: f64| omega * t + alpha * t * t / 2.0;
+        let turn = |a: f64| se3::exp(&Vector6::new(0.0, 0.0, 0.0, 0.0, a, 0.0));
+        // Backward difference over [−dt, 0]: ω₀ − α dt / 2.
+        let before = Vector6::new(0.0, 0.0, 0.0, 0.0, (angle(0.0) - angle(-dt)) / dt, 0.0);
+        let first = TrackedFrame {
+            frame_index: 1,
+            timestamp: 10.0 + dt,
+            keyframe: 0,
+            image: Plane::new(1, 1),
+            // world_from_keyframe = turn(0): the frame one step on, seen from the keyframe.
+            frame_from_keyframe: turn(angle(dt)).inverse(),
+            velocity: None,
+        };
+        let central = keyframe_velocity(Some(before), 10.0, &first);
+        assert!((central[4] - omega).abs() < 1e-9, "{central}");
+        assert!(central.fixed_rows::<3>(0).norm() < 1e-12);
+        // The first keyframe has only the motion after it.
+        let after = keyframe_velocity(None, 10.0, &first);
+        assert!(
+            (after[4] - (omega + alpha * dt / 2.0)).abs() < 1e-9,
+            "{after}"
+        );
+    }
 
     /// Frames that queued up behind the mapping thread are all taken, and the keyframe is
     /// regularised and handed to the tracker once for them, not once per frame.

@@ -1,7 +1,7 @@
 //! The constant-velocity motion model that gives the tracker its initial guess.
 
 use cnnslam_core::{se3, se3::renormalized, Pose};
-use cnnslam_tracking::{ShutterMotion, TrackerConfig};
+use cnnslam_tracking::{ShutterMotion, TrackerConfig, Velocity};
 use nalgebra::Vector6;
 
 /// How an image's rows moved for the tracker, with the camera's `velocity` then (zero while
@@ -15,7 +15,7 @@ pub fn tracking_shutter(
 ) -> Option<ShutterMotion> {
     (config.rolling_shutter && readout_secs > 0.0).then(|| ShutterMotion {
         readout_secs,
-        velocity: velocity.unwrap_or_else(Vector6::zeros),
+        velocity: Velocity::Known(velocity.unwrap_or_else(Vector6::zeros)),
     })
 }
 
@@ -67,6 +67,22 @@ impl MotionModel {
         }
     }
 
+    /// The velocity of a frame taken at `time` and tracked against a keyframe at
+    /// `world_from_keyframe`: that of the pose being estimated, from the last trusted pose
+    /// ([`Velocity::Since`]). None before two trusted poses: the first keyframe's velocity is
+    /// not known until a frame after it is, and a frame's rows moved against a keyframe's
+    /// that stay put would be wrong (on the tests' 16 frames of fr1/rpy the first frame
+    /// landed 4.7 cm off).
+    #[must_use]
+    pub fn velocity_since_last(&self, time: f64, world_from_keyframe: &Pose) -> Option<Velocity> {
+        let (last_time, world_from_last) = self.last?;
+        self.velocity()?;
+        (time > last_time).then(|| Velocity::Since {
+            earlier_from_keyframe: world_from_last.inverse() * world_from_keyframe,
+            seconds: time - last_time,
+        })
+    }
+
     /// Moves both remembered poses by `correction` (`new_world_from_old`), keeping the velocity
     /// between them.
     pub fn rebase(&mut self, correction: &Pose) {
@@ -110,6 +126,34 @@ mod tests {
         m.update(1.5, step * step);
         let v = m.velocity().expect("two poses");
         assert!((v - se3::log(&step) * 2.0).norm() < 1e-9, "{v}");
+    }
+
+    #[test]
+    fn a_frames_velocity_follows_its_estimate_from_the_last_trusted_pose() {
+        let step = Pose::from_parts(
+            Translation3::new(0.01, 0.0, 0.02),
+            UnitQuaternion::from_euler_angles(0.0, 0.02, 0.0),
+        );
+        let world_from_keyframe = Pose::from_parts(
+            Translation3::new(0.3, 0.1, -0.2),
+            UnitQuaternion::from_euler_angles(0.1, 0.0, 0.2),
+        );
+        let mut m = MotionModel::default();
+        m.update(0.0, world_from_keyframe);
+        // One trusted pose: no velocity, for the frame as for the first keyframe.
+        assert_eq!(m.velocity_since_last(1.0, &world_from_keyframe), None);
+        m.update(1.0, world_from_keyframe * step);
+        assert_eq!(m.velocity_since_last(1.0, &world_from_keyframe), None);
+        let since = m
+            .velocity_since_last(1.5, &world_from_keyframe)
+            .expect("two poses, later time");
+        // A frame estimated one step on in half a second moves at twice the step per second,
+        // whatever the motion model predicted.
+        let frame_from_keyframe = (step * step).inverse();
+        let v = since.at(&frame_from_keyframe);
+        assert!((v - se3::log(&step) * 2.0).norm() < 1e-9, "{v}");
+        let v = since.at(&step.inverse());
+        assert!(v.norm() < 1e-9, "{v}");
     }
 
     #[test]

@@ -2,9 +2,11 @@
 //! residuals: the motion model's guess, a recovery from other starts when that fails, and the
 //! plausibility of what comes out. Used by the tracking thread (and only there).
 
+use std::sync::Arc;
+
 use cnnslam_core::Pose;
 use cnnslam_tracking::{
-    rotated_starts, track, track_from_starts, Brightness, Pyramid, TrackResult,
+    rotated_starts, track, track_from_starts, Brightness, Pyramid, ShutterMotion, TrackResult,
 };
 
 use crate::config::SlamConfig;
@@ -104,6 +106,8 @@ impl FrameTracker {
         start: Start,
         config: &SlamConfig,
     ) -> Tracked {
+        let moving = self.rows_moving_with_estimate(pyramid, world_from_keyframe, start);
+        let pyramid = moving.as_ref().unwrap_or(pyramid);
         let (predicted, wide) = match start {
             Start::MotionModel(timestamp) => (self.motion.predict(timestamp), false),
             Start::Wide(world_from_frame) | Start::Anywhere(world_from_frame) => {
@@ -166,6 +170,32 @@ impl FrameTracker {
             jumped,
             recovered,
         }
+    }
+
+    /// The frame of `pyramid` with its rows moved at the velocity of the pose being estimated
+    /// against a keyframe at `world_from_keyframe` ([`MotionModel::velocity_since_last`]),
+    /// when its rows are moved at all and it follows the last trusted frame (the motion
+    /// model's start); none where the frame keeps its own velocity.
+    fn rows_moving_with_estimate(
+        &self,
+        pyramid: &Pyramid,
+        world_from_keyframe: Pose,
+        start: Start,
+    ) -> Option<Pyramid> {
+        let Start::MotionModel(timestamp) = start else {
+            return None;
+        };
+        let shutter = pyramid.shutter?;
+        let velocity = self
+            .motion
+            .velocity_since_last(timestamp, &world_from_keyframe)?;
+        Some(Pyramid {
+            levels: Arc::clone(&pyramid.levels),
+            shutter: Some(ShutterMotion {
+                velocity,
+                ..shutter
+            }),
+        })
     }
 
     /// The starts of a recovery, `frame_from_keyframe`, likeliest first: the motion model's

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Calibration, Frame, Intrinsics, Pose};
-use cnnslam_tracking::{Brightness, Plane, Pyramid};
+use cnnslam_tracking::{Brightness, Plane, Pyramid, Velocity};
 use crossbeam_channel::{Receiver, Sender};
 use nalgebra::Vector6;
 use serde::Serialize;
@@ -111,6 +111,8 @@ struct Tracking<'a> {
     intrinsics: Intrinsics,
     /// The camera's rolling-shutter readout time (0: global shutter).
     readout_secs: f64,
+    /// The last keyframe a frame was sent to mapping for (which settles its velocity).
+    settled_velocity: Option<usize>,
     deterministic: bool,
     /// A frame can become a keyframe only with a depth image (ground-truth depth sources).
     keyframes_need_depth: bool,
@@ -152,6 +154,7 @@ pub fn run(
         config,
         intrinsics: calibration.intrinsics,
         readout_secs: calibration.rolling_shutter_secs,
+        settled_velocity: None,
         deterministic,
         keyframes_need_depth,
         channels,
@@ -426,6 +429,9 @@ impl Tracking<'_> {
             self.untrusted_run += 1;
             self.counts.lost_frames += 1;
         }
+        if trusted {
+            self.settle_rows(&mut pyramid, &keyframe, &tracked, frame.timestamp);
+        }
         let mut decision = self.keyframe_decision(&keyframe, &tracked);
         if trusted && decision.needed && self.pending.is_none() && self.config.keyframes.reuse {
             // Before a new keyframe, an old one that sees this view better (the camera came
@@ -471,12 +477,17 @@ impl Tracking<'_> {
             return Ok(());
         }
         match self.refinement_target(&keyframe, result.pose, world_from_frame) {
-            Refines::Current(id, frame_from_keyframe) => self.send_for_refinement(
-                (frame.index, frame.timestamp),
-                id,
-                &pyramid,
-                (frame_from_keyframe, self.tracker.motion.velocity()),
-            )?,
+            Refines::Current(id, frame_from_keyframe) => {
+                // The first frame sent settles the keyframe's velocity (one that mapping had
+                // no room for outside lock-step leaves it as the tracker gave it).
+                self.settled_velocity = Some(id);
+                self.send_for_refinement(
+                    (frame.index, frame.timestamp),
+                    id,
+                    &pyramid,
+                    (frame_from_keyframe, self.tracker.motion.velocity()),
+                )?;
+            }
             Refines::Pending(frame_from_pending) if self.waiting.len() < WAITING_AT_MOST => {
                 self.waiting.push(WaitingFrame {
                     frame_index: frame.index,
@@ -689,7 +700,13 @@ impl Tracking<'_> {
         world_from_frame: Pose,
     ) -> Refines {
         if !self.config.mapping.refine || keyframe.exact_depth {
-            return Refines::Nothing;
+            // Not refined, but the first frame after a rolling-shutter keyframe settles its
+            // velocity (mapping's `keyframe_velocity`).
+            return if self.settles_velocity(keyframe) {
+                Refines::Current(keyframe.id, frame_from_keyframe)
+            } else {
+                Refines::Nothing
+            };
         }
         if let Some(pending) = self.pending {
             return self.poses.get(&pending).map_or(Refines::Nothing, |p| {
@@ -701,6 +718,36 @@ impl Tracking<'_> {
         } else {
             Refines::Nothing
         }
+    }
+
+    /// Gives the frame of `pyramid` the velocity of the pose `tracked` found against
+    /// `keyframe` (since the last trusted frame, as the motion model will have it once the
+    /// pose is accepted), for what tracks it again: an old keyframe that sees it better, or
+    /// the keyframe it waits for.
+    fn settle_rows(
+        &self,
+        pyramid: &mut Pyramid,
+        keyframe: &Keyframe,
+        tracked: &Tracked,
+        timestamp: f64,
+    ) {
+        let since = self
+            .tracker
+            .motion
+            .velocity_since_last(timestamp, &self.pose_of(keyframe));
+        if let (Some(shutter), Some(since)) = (pyramid.shutter.as_mut(), since) {
+            shutter.velocity = Velocity::Known(since.at(&tracked.result.pose));
+        }
+    }
+
+    /// Whether a frame tracked against `keyframe` now would be the first after it, with rows
+    /// to move: the newest keyframe, made, its velocity not yet settled.
+    fn settles_velocity(&self, keyframe: &Keyframe) -> bool {
+        self.config.tracker.rolling_shutter
+            && self.readout_secs > 0.0
+            && self.pending.is_none()
+            && self.next_id.checked_sub(1) == Some(keyframe.id)
+            && self.settled_velocity != Some(keyframe.id)
     }
 
     /// Once the keyframe they waited for is current, the frames trusted while it was being

@@ -43,7 +43,8 @@ pub struct TrackerConfig {
     pub affine_brightness: bool,
     /// Warp each point to the pose of the frame row it lands in, and the keyframe's points
     /// from their rows' poses, when the camera has a rolling shutter (its calibration's
-    /// `rolling_shutter_secs`), from the motion model's velocity.
+    /// `rolling_shutter_secs`), at the velocities the frame's [`crate::Pyramid::shutter`]
+    /// gives.
     pub rolling_shutter: bool,
 }
 

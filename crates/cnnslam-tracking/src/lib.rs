@@ -17,5 +17,5 @@ pub use config::TrackerConfig;
 pub use plane::Plane;
 pub use pyramid::{Level, Pyramid};
 pub use reference::{KeyframeReference, ReferencePoint};
-pub use shutter::{row_time, ShutterMotion};
+pub use shutter::{row_time, velocity_since, ShutterMotion, Velocity};
 pub use tracker::{rotated_starts, track, track_from_starts, Brightness, TrackResult};

@@ -183,7 +183,9 @@ struct LevelCamera {
     max_x: f32,
     max_y: f32,
     /// The frame's rolling shutter at this level: `τ = row · per_row + at_row_0`, and the
-    /// velocity `[v; ω]` that moves a point seen at `τ` by `−τ (v + ω × X)`.
+    /// velocity `[v; ω]` that moves a point seen at `τ` by `−τ (v + ω × X)`: the velocity at
+    /// `pose` ([`crate::Velocity::Since`] follows the estimate; the Jacobian leaves that
+    /// dependence out, a term of order `τ`, a few milliseconds).
     shutter: Option<LevelShutter>,
 }
 
@@ -204,7 +206,7 @@ impl LevelCamera {
         let shutter = shutter
             .filter(|s| s.readout_secs != 0.0 && rows > 1)
             .map(|s| {
-                let xi = s.velocity.map(|c| c as f32);
+                let xi = s.velocity.at(pose).map(|c| c as f32);
                 LevelShutter {
                     per_row: (s.readout_secs / (rows - 1) as f64) as f32,
                     at_row_0: (-0.5 * s.readout_secs) as f32,

@@ -1,5 +1,7 @@
 //! Image pyramids: grey levels, their gradients and per-level intrinsics.
 
+use std::sync::Arc;
+
 use cnnslam_core::Intrinsics;
 
 use crate::plane::Plane;
@@ -125,7 +127,9 @@ fn packed_with_gradients(image: &Plane) -> Vec<[f32; 4]> {
 /// Level 0 is the input; level k is 2^k times smaller.
 #[derive(Clone, Debug)]
 pub struct Pyramid {
-    pub levels: Vec<Level>,
+    /// Shared, so that a copy with another [`Pyramid::shutter`] (the same frame tracked
+    /// against another keyframe) costs nothing.
+    pub levels: Arc<[Level]>,
     /// How the camera moved while the image's rows were read out, when tracking is to take a
     /// rolling shutter into account (none: one pose for the whole image).
     pub shutter: Option<ShutterMotion>,
@@ -160,7 +164,7 @@ impl Pyramid {
             }
         }
         Self {
-            levels: out,
+            levels: out.into(),
             shutter: None,
         }
     }

@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 
 use crate::config::TrackerConfig;
 use crate::pyramid::Pyramid;
-use crate::shutter::{row_time, ShutterMotion};
+use crate::shutter::{row_time, shift_to_timestamp, ShutterMotion};
 
 /// One keyframe pixel used for tracking.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -135,20 +135,22 @@ impl KeyframeReference {
     /// The points moved from the poses of the keyframe's rows to its timestamp's: a
     /// rolling-shutter keyframe's pixel of row `y` is a ray of the camera at `τ(y)`
     /// ([`crate::row_time`]), and the tracker warps points with one pose per keyframe.
-    /// `pyramid` is the keyframe's (the levels' intrinsics and heights).
+    /// `pyramid` is the keyframe's (the levels' intrinsics and heights); its velocity is
+    /// `shutter`'s at the keyframe's own pose.
     #[must_use]
     pub fn unrolled(mut self, pyramid: &Pyramid, shutter: &ShutterMotion) -> Self {
         if shutter.readout_secs == 0.0 {
             return self;
         }
-        for (points, level) in self.levels.iter_mut().zip(&pyramid.levels) {
+        let velocity = shutter.velocity.at(&Pose::identity());
+        for (points, level) in self.levels.iter_mut().zip(pyramid.levels.iter()) {
             let k = &level.intrinsics;
             for p in points.iter_mut() {
                 let q = Vector3::from(p.point.map(f64::from));
                 let row = k.fy * q.y / q.z + k.cy;
                 let tau = row_time(shutter.readout_secs, row, level.image.height);
                 #[expect(clippy::cast_possible_truncation)]
-                let moved = shutter.shift_to_timestamp(&q, tau).map(|c| c as f32);
+                let moved = shift_to_timestamp(&q, &velocity, tau).map(|c| c as f32);
                 p.point = [moved.x, moved.y, moved.z];
             }
         }

@@ -14,7 +14,7 @@ use cnnslam_core::{se3, DepthImage, Pose};
 use cnnslam_synth::{preset, Synthesizer};
 use cnnslam_tracking::{
     rotated_starts, track, track_from_starts, Brightness, KeyframeReference, Plane, Pyramid,
-    ShutterMotion, TrackerConfig,
+    ShutterMotion, TrackerConfig, Velocity,
 };
 use nalgebra::Vector6;
 
@@ -345,7 +345,7 @@ fn a_rolling_shutter_is_tracked_row_by_row() {
         );
         let shutter = |i| ShutterMotion {
             readout_secs: READOUT,
-            velocity: s.velocity_at(i),
+            velocity: Velocity::Known(s.velocity_at(i)),
         };
         let unrolled = p.reference.clone().unrolled(&key_pyramid, &shutter(a));
         let mut frame = p.frame.clone();
