@@ -41,6 +41,11 @@ pub struct TrackerConfig {
     pub min_correlation: f64,
     /// Estimate an affine brightness change `a·I + b` between keyframe and frame.
     pub affine_brightness: bool,
+    /// With `affine_brightness`, how firmly each alignment holds the brightness change near
+    /// where it started (the last trusted frame's): the weight `λ_a` per residual in view of
+    /// the prior on the gain, `λ_a · 10⁻⁴` on the offset ([`crate::track`]'s
+    /// `brightness_prior`); 0: none.
+    pub brightness_prior: f64,
     /// Warp each point to the pose of the frame row it lands in, and the keyframe's points
     /// from their rows' poses, when the camera has a rolling shutter (its calibration's
     /// `rolling_shutter_secs`), at the velocities the frame's [`crate::Pyramid::shutter`]
@@ -67,6 +72,7 @@ impl Default for TrackerConfig {
             min_good_ratio: 0.5,
             min_correlation: 0.5,
             affine_brightness: false,
+            brightness_prior: 0.0,
             rolling_shutter: true,
         }
     }

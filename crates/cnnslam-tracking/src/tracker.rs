@@ -103,6 +103,43 @@ fn pose_information(h: &Mat8, affine: bool) -> Matrix6<f64> {
     }
 }
 
+/// The offset's prior weight as a share of the gain's: a gain step of 0.01 changes a
+/// mid-grey intensity (~100) by one level, as an offset step of 1 does.
+const OFFSET_PRIOR_SHARE: f64 = 1e-4;
+
+/// `lin` with a prior that holds the brightness change near `start` (DSO estimates its affine
+/// brightness against a prior too): over the `n` residuals in view, with
+/// `λ_a = config.brightness_prior`, `λ_b = λ_a · 10⁻⁴`,
+///
+/// ```text
+/// E += λ_a (a − a₀)² + λ_b (b − b₀)²        (the mean error)
+/// H_aa += n λ_a,  g_a += n λ_a (a − a₀),  H_bb += n λ_b,  g_b += n λ_b (b − b₀)
+/// ```
+///
+/// Unchanged without affine brightness or with a zero weight.
+fn brightness_prior(
+    mut lin: Linearisation,
+    brightness: Brightness,
+    start: Brightness,
+    config: &TrackerConfig,
+) -> Linearisation {
+    let lambda_a = config.brightness_prior;
+    if !config.affine_brightness || lambda_a <= 0.0 {
+        return lin;
+    }
+    let lambda_b = lambda_a * OFFSET_PRIOR_SHARE;
+    #[expect(clippy::cast_precision_loss)]
+    let n = lin.inside as f64;
+    let da = f64::from(brightness.a - start.a);
+    let db = f64::from(brightness.b - start.b);
+    lin.hessian[(6, 6)] += n * lambda_a;
+    lin.hessian[(7, 7)] += n * lambda_b;
+    lin.gradient[6] += n * lambda_a * da;
+    lin.gradient[7] += n * lambda_b * db;
+    lin.error += lambda_a * da * da + lambda_b * db * db;
+    lin
+}
+
 fn apply(step: &Vec8, pose: &Pose, brightness: Brightness) -> (Pose, Brightness) {
     let xi = Vector6::new(step[0], step[1], step[2], step[3], step[4], step[5]);
     #[expect(clippy::cast_possible_truncation)]
@@ -138,7 +175,11 @@ fn align_level(
     let points = &reference.chunks[level_index];
     let (mut pose, mut brightness) = start;
     let shutter = frame.shutter.as_ref();
-    let mut lin = linearise(points, level, &pose, (brightness, shutter), config);
+    let evaluate = |pose: &Pose, b: Brightness| {
+        let lin = linearise(points, level, pose, (b, shutter), config);
+        brightness_prior(lin, b, start.1, config)
+    };
+    let mut lin = evaluate(&pose, brightness);
     let (mut evaluations, mut iterations) = (1, 0);
     let mut lambda = 0.0;
     for _ in 0..max_iterations {
@@ -149,7 +190,7 @@ fn align_level(
                 break true;
             };
             let (new_pose, new_brightness) = apply(&step, &pose, brightness);
-            let new_lin = linearise(points, level, &new_pose, (new_brightness, shutter), config);
+            let new_lin = evaluate(&new_pose, new_brightness);
             evaluations += 1;
             if new_lin.error < lin.error {
                 let converged = new_lin.error / lin.error > config.convergence_ratio;
@@ -349,4 +390,61 @@ pub fn rotated_starts(start: &Pose, angle: f64) -> Vec<Pose> {
         }
     }
     starts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The prior's terms, by hand: 1000 residuals, a gain 0.02 and an offset 3 levels from the
+    /// start, `λ_a = 30`.
+    #[test]
+    fn the_brightness_prior_adds_its_terms() {
+        // A pose block of its own, so that the system can be solved.
+        let pose_block = Mat8::from_diagonal(&Vec8::from_column_slice(&[
+            1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0,
+        ]));
+        let lin = || Linearisation {
+            hessian: pose_block,
+            gradient: Vec8::zeros(),
+            error: 1.0,
+            good: 1000,
+            bad: 0,
+            inliers: 1000,
+            correlation: 1.0,
+            inside: 1000,
+        };
+        let start = Brightness { a: 1.0, b: 0.0 };
+        let now = Brightness { a: 1.02, b: 3.0 };
+        let config = TrackerConfig {
+            affine_brightness: true,
+            brightness_prior: 30.0,
+            ..TrackerConfig::default()
+        };
+        let held = brightness_prior(lin(), now, start, &config);
+        let da = f64::from(now.a - start.a);
+        assert!((held.hessian[(6, 6)] - 30_000.0).abs() < 1e-9);
+        assert!((held.hessian[(7, 7)] - 3.0).abs() < 1e-9);
+        assert!((held.gradient[6] - 30_000.0 * da).abs() < 1e-6);
+        assert!((held.gradient[7] - 9.0).abs() < 1e-9);
+        assert!((held.error - (1.0 + 30.0 * da * da + 0.003 * 9.0)).abs() < 1e-9);
+        // The step it alone would take goes back to the start.
+        let step = solve(&held, 0.0, true).expect("positive definite");
+        assert!(step[6] < 0.0 && step[7] < 0.0);
+        // Off without affine brightness or without a weight.
+        for config in [
+            TrackerConfig {
+                affine_brightness: false,
+                ..config.clone()
+            },
+            TrackerConfig {
+                brightness_prior: 0.0,
+                ..config.clone()
+            },
+        ] {
+            let same = brightness_prior(lin(), now, start, &config);
+            assert_eq!(same.hessian, pose_block);
+            assert!((same.error - 1.0).abs() < 1e-12);
+        }
+    }
 }

@@ -233,9 +233,11 @@ fn affine_brightness_absorbs_exposure_changes() {
             7,
         );
         let mut found = Vec::new();
-        for affine in [false, true] {
+        // Without, with affine brightness, and with it held by a firm prior where it started.
+        for (affine, prior) in [(false, 0.0), (true, 0.0), (true, 1e6)] {
             let config = TrackerConfig {
                 affine_brightness: affine,
+                brightness_prior: prior,
                 ..TrackerConfig::default()
             };
             let key = Pyramid::new(Plane::from_rgb(&keyframe.rgb), &k, config.pyramid_levels);
@@ -250,10 +252,17 @@ fn affine_brightness_absorbs_exposure_changes() {
                 &config,
             );
             found.push(errors(&r.pose, &truth).0);
-            if affine {
+            if affine && prior == 0.0 {
                 assert!(
                     (r.brightness.a - exposure).abs() < 0.1,
                     "gain {} for exposure {exposure}",
+                    r.brightness.a
+                );
+            }
+            if prior > 0.0 {
+                assert!(
+                    (r.brightness.a - 1.0).abs() < 0.01,
+                    "gain {} held by the prior",
                     r.brightness.a
                 );
             }
