@@ -658,8 +658,9 @@ fn exact(depth: &[f32], w: usize, h: usize, sigma: f32) -> InverseDepthMap {
 /// ```
 ///
 /// a central difference: each alone is half a frame late or early, and fr1/rpy turns at
-/// 100°/s (with the tracker's alone the tests' 16 frames of it ended at 3.7 cm instead of
-/// 0.7 cm with a 25 ms readout).
+/// 100°/s (the tracker's alone, with frames moved at the velocity of their estimates: the
+/// clip from five starts 1.67 cm with a 25 ms readout; settled, and so on, 1.26 cm;
+/// docs/real-data.md).
 fn keyframe_velocity(
     before: Option<Vector6<f64>>,
     keyframe_time: f64,
