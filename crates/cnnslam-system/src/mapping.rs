@@ -380,20 +380,12 @@ impl Mapping<'_> {
         }
         if settling.is_some() && refined.is_empty() {
             // Not refined (exact depth), but its rows are moved by the settled velocity now.
-            c.keyframe = rebuilt(
-                self.config,
-                tracking_shutter(&self.config.tracker, self.readout_secs, c.velocity),
-                c,
-            );
+            c.keyframe = rebuilt(self.config, self.readout_secs, c);
         }
         if !refined.is_empty() {
             let started = Instant::now();
             c.smoothed = smooth(&c.map);
-            c.keyframe = rebuilt(
-                self.config,
-                tracking_shutter(&self.config.tracker, self.readout_secs, c.velocity),
-                c,
-            );
+            c.keyframe = rebuilt(self.config, self.readout_secs, c);
             // Each frame's share of the regularisation and the tracking points.
             #[expect(clippy::cast_precision_loss)]
             let shared = started.elapsed().as_secs_f64() / refined.len() as f64;
@@ -510,11 +502,7 @@ impl Mapping<'_> {
         let Some(finished) = self.finished else {
             return;
         };
-        let keyframe = rebuilt(
-            self.config,
-            tracking_shutter(&self.config.tracker, self.readout_secs, c.velocity),
-            c,
-        );
+        let keyframe = rebuilt(self.config, self.readout_secs, c);
         // The graph thread ends only after mapping; a failed send means it failed already.
         let _ = finished.send(StoredKeyframe {
             keyframe,
@@ -597,8 +585,9 @@ struct KeyframeMeta {
     shutter: Option<ShutterMotion>,
 }
 
-/// The current keyframe again, its tracking points made from its depth as it is now.
-fn rebuilt(config: &SlamConfig, shutter: Option<ShutterMotion>, c: &Current) -> Arc<Keyframe> {
+/// The current keyframe again, its tracking points made from its depth as it is now and its
+/// rows unrolled at its velocity as it is now (with a readout of `readout_secs`).
+fn rebuilt(config: &SlamConfig, readout_secs: f64, c: &Current) -> Arc<Keyframe> {
     let k = &c.keyframe;
     let meta = KeyframeMeta {
         id: k.id,
@@ -608,7 +597,7 @@ fn rebuilt(config: &SlamConfig, shutter: Option<ShutterMotion>, c: &Current) -> 
         parent: k.parent,
         exact_depth: k.exact_depth,
         thumbnail: k.thumbnail.clone(),
-        shutter,
+        shutter: tracking_shutter(&config.tracker, readout_secs, c.velocity),
     };
     Arc::new(keyframe_from(config, meta, &c.pyramid, &c.smoothed))
 }

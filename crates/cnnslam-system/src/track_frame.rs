@@ -2,8 +2,6 @@
 //! residuals: the motion model's guess, a recovery from other starts when that fails, and the
 //! plausibility of what comes out. Used by the tracking thread (and only there).
 
-use std::sync::Arc;
-
 use cnnslam_core::Pose;
 use cnnslam_tracking::{
     rotated_starts, track, track_from_starts, Brightness, Pyramid, ShutterMotion, TrackResult,
@@ -189,13 +187,13 @@ impl FrameTracker {
         let velocity = self
             .motion
             .velocity_since_last(timestamp, &world_from_keyframe)?;
-        Some(Pyramid {
-            levels: Arc::clone(&pyramid.levels),
-            shutter: Some(ShutterMotion {
-                velocity,
-                ..shutter
-            }),
-        })
+        // The levels are shared: the copy costs no image.
+        let mut moving = pyramid.clone();
+        moving.shutter = Some(ShutterMotion {
+            velocity,
+            ..shutter
+        });
+        Some(moving)
     }
 
     /// The starts of a recovery, `frame_from_keyframe`, likeliest first: the motion model's
