@@ -354,10 +354,11 @@ impl Mapping<'_> {
                 keyframe_velocity,
                 frame_velocity: frame.velocity.unwrap_or(keyframe_velocity),
             };
+            let undone = frame.brightness.undone(&frame.image);
             let stats = refine(
                 &mut c.map,
                 &c.stereo,
-                &frame.image,
+                undone.as_ref().unwrap_or(&frame.image),
                 &self.intrinsics,
                 &frame.frame_from_keyframe,
                 self.config.stereo.rolling_shutter.then_some(&shutter),
@@ -668,7 +669,7 @@ mod tests {
     use cnnslam_core::{se3, Frame};
     use cnnslam_predict::{DegradedGroundTruth, DepthPredictor};
     use cnnslam_synth::{preset, Synthesizer};
-    use cnnslam_tracking::Plane;
+    use cnnslam_tracking::{Brightness, Plane};
     use crossbeam_channel::bounded;
 
     use super::*;
@@ -692,6 +693,7 @@ mod tests {
             // world_from_keyframe = turn(0): the frame one step on, seen from the keyframe.
             frame_from_keyframe: turn(angle(dt)).inverse(),
             velocity: None,
+            brightness: Brightness::default(),
         };
         let central = keyframe_velocity(Some(before), 10.0, &first);
         assert!((central[4] - omega).abs() < 1e-9, "{central}");
@@ -704,10 +706,14 @@ mod tests {
         );
     }
 
-    /// Frames that queued up behind the mapping thread are all taken, and the keyframe is
-    /// regularised and handed to the tracker once for them, not once per frame.
-    #[test]
-    fn waiting_frames_refine_the_keyframe_at_once() {
+    /// What mapping did with three frames of `office1` (320×240) queued behind a keyframe of
+    /// `--depth degraded-gt`: their images given the brightness change `shown` (`I_f = a·I + b`),
+    /// the tracker's estimate of it `told`. The refinements, the frames' times, and how many
+    /// keyframes mapping handed the tracker.
+    fn refine_queued_frames(
+        shown: Brightness,
+        told: Brightness,
+    ) -> (Vec<Refinement>, MappingTimes, usize) {
         let config = SlamConfig::defaults().expect("defaults");
         let mut synth = preset("office1").expect("preset");
         (synth.width, synth.height, synth.frames) = (Some(320), Some(240), 4);
@@ -764,28 +770,68 @@ mod tests {
         })
         .expect("keyframe");
         let queued = (1..4)
-            .map(|i| TrackedFrame {
-                frame_index: i,
-                timestamp: s.timestamp(i),
-                keyframe: 0,
-                image: Plane::from_rgb(&s.render_frame(i).rgb),
-                frame_from_keyframe: s.poses()[i].inverse() * s.poses()[0],
-                velocity: None,
+            .map(|i| {
+                let mut image = Plane::from_rgb(&s.render_frame(i).rgb);
+                for v in &mut image.data {
+                    *v = shown.a * *v + shown.b;
+                }
+                TrackedFrame {
+                    frame_index: i,
+                    timestamp: s.timestamp(i),
+                    keyframe: 0,
+                    image,
+                    frame_from_keyframe: s.poses()[i].inverse() * s.poses()[0],
+                    velocity: None,
+                    brightness: told,
+                }
             })
             .collect();
         m.refine(queued).expect("refined");
         let times = m.times;
         drop((keyframes, events));
-        assert_eq!(times.refinement.len(), 3);
-        let refined: Vec<usize> = events_rx
+        let refined = events_rx
             .iter()
             .filter_map(|e| match e {
-                Event::Refinement(r) => Some(r.frame_index),
+                Event::Refinement(r) => Some(r),
                 _ => None,
             })
             .collect();
-        assert_eq!(refined, [1, 2, 3]);
+        (refined, times, keyframes_rx.iter().count())
+    }
+
+    /// Frames that queued up behind the mapping thread are all taken, and the keyframe is
+    /// regularised and handed to the tracker once for them, not once per frame.
+    #[test]
+    fn waiting_frames_refine_the_keyframe_at_once() {
+        let same = Brightness::default();
+        let (refined, times, keyframes) = refine_queued_frames(same, same);
+        assert_eq!(times.refinement.len(), 3);
+        let frames: Vec<usize> = refined.iter().map(|r| r.frame_index).collect();
+        assert_eq!(frames, [1, 2, 3]);
         // The new keyframe, then its refined version.
-        assert_eq!(keyframes_rx.iter().count(), 2);
+        assert_eq!(keyframes, 2);
+    }
+
+    /// Frames 30 % brighter and 12 levels darker than the keyframe (an exposure step): stereo
+    /// told the change by the tracker matches them as it matches the unchanged frames; not
+    /// told, it loses nearly half of its matches (1511 of 2741 fused).
+    #[test]
+    fn stereo_undoes_the_tracked_brightness_change() {
+        let fused = |(refined, _, _): (Vec<Refinement>, MappingTimes, usize)| -> usize {
+            refined.iter().map(|r| r.fused).sum()
+        };
+        let same = Brightness::default();
+        let step = Brightness { a: 1.3, b: -12.0 };
+        let unchanged = fused(refine_queued_frames(same, same));
+        let told = fused(refine_queued_frames(step, step));
+        let not_told = fused(refine_queued_frames(step, same));
+        assert!(unchanged > 1000, "{unchanged} observations fused");
+        #[expect(clippy::cast_precision_loss)]
+        let share = |n: usize| n as f64 / unchanged as f64;
+        assert!(
+            (share(told) - 1.0).abs() < 0.01,
+            "{told} against {unchanged}"
+        );
+        assert!(share(not_told) < 0.7, "{not_told} against {unchanged}");
     }
 }

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use cnnslam_core::{Frame, Pose};
 use cnnslam_map::ParentEdge;
 use cnnslam_predict::{PredictError, Prediction};
-use cnnslam_tracking::{Plane, Pyramid};
+use cnnslam_tracking::{Brightness, Plane, Pyramid};
 use nalgebra::Vector6;
 
 /// A frame that is to become a keyframe, with what the tracker already computed for it.
@@ -35,6 +35,9 @@ pub struct TrackedFrame {
     pub frame_from_keyframe: Pose,
     /// As [`KeyframeRequest::velocity`].
     pub velocity: Option<Vector6<f64>>,
+    /// The brightness change the tracker estimated from the keyframe to the frame (none
+    /// without affine brightness), undone before stereo compares them.
+    pub brightness: Brightness,
 }
 
 /// A keyframe request with its prediction (or why there is none).

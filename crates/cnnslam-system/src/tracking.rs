@@ -486,6 +486,7 @@ impl Tracking<'_> {
                     id,
                     &pyramid,
                     (frame_from_keyframe, self.tracker.motion.velocity()),
+                    result.brightness,
                 )?;
             }
             Refines::Pending(frame_from_pending) if self.waiting.len() < WAITING_AT_MOST => {
@@ -781,7 +782,7 @@ impl Tracking<'_> {
             {
                 let at = (w.frame_index, w.timestamp);
                 let pose = (result.pose, w.velocity);
-                self.send_for_refinement(at, keyframe.id, &w.pyramid, pose)?;
+                self.send_for_refinement(at, keyframe.id, &w.pyramid, pose, result.brightness)?;
             } else {
                 self.counts.skipped_refinements += 1;
             }
@@ -798,6 +799,7 @@ impl Tracking<'_> {
         keyframe: usize,
         pyramid: &Pyramid,
         (frame_from_keyframe, velocity): (Pose, Option<Vector6<f64>>),
+        brightness: Brightness,
     ) -> Result<(), SystemError> {
         let Some(level0) = pyramid.levels.first() else {
             return Ok(());
@@ -809,6 +811,7 @@ impl Tracking<'_> {
             image: level0.image.clone(),
             frame_from_keyframe,
             velocity,
+            brightness,
         };
         if self.deterministic {
             self.channels

@@ -5,6 +5,7 @@ use nalgebra::{Matrix2, Matrix6, Vector6};
 
 use crate::config::TrackerConfig;
 use crate::linearise::{linearise, Linearisation, Mat8, Vec8};
+use crate::plane::Plane;
 use crate::pyramid::Pyramid;
 use crate::reference::KeyframeReference;
 
@@ -18,6 +19,24 @@ pub struct Brightness {
 impl Default for Brightness {
     fn default() -> Self {
         Self { a: 1.0, b: 0.0 }
+    }
+}
+
+impl Brightness {
+    /// The frame's intensities brought back to the keyframe's exposure, `(I_frame − b) / a`:
+    /// what stereo compares with the keyframe, so that the frames of an exposure change
+    /// match as those around it do (DSO compares its points across the same affine change).
+    /// `None` when there is no change to undo.
+    #[must_use]
+    pub fn undone(&self, frame: &Plane) -> Option<Plane> {
+        if *self == Self::default() || !(self.a > 0.0) {
+            return None;
+        }
+        let mut out = frame.clone();
+        for v in &mut out.data {
+            *v = (*v - self.b) / self.a;
+        }
+        Some(out)
     }
 }
 
@@ -395,6 +414,26 @@ pub fn rotated_starts(start: &Pose, angle: f64) -> Vec<Pose> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A frame 1.25× as bright as the keyframe and 8 levels darker, `I_f = 1.25 I_k − 8`,
+    /// brought back to the keyframe's exposure; no change gives nothing to undo.
+    #[test]
+    fn undone_brightness_restores_the_keyframe_exposure() {
+        let keyframe = [0.0f32, 40.0, 100.0, 255.0];
+        let change = Brightness { a: 1.25, b: -8.0 };
+        let frame = Plane {
+            width: 2,
+            height: 2,
+            data: keyframe.iter().map(|v| 1.25 * v - 8.0).collect(),
+        };
+        let undone = change.undone(&frame).expect("a change to undo");
+        assert_eq!((undone.width, undone.height), (2, 2));
+        for (u, k) in undone.data.iter().zip(keyframe) {
+            assert!((u - k).abs() < 1e-4, "{u} against {k}");
+        }
+        assert!(Brightness::default().undone(&frame).is_none());
+        assert!(Brightness { a: 0.0, b: 1.0 }.undone(&frame).is_none());
+    }
 
     /// The prior's terms, by hand: 1000 residuals, a gain 0.02 and an offset 3 levels from the
     /// start, `λ_a = 30`.
