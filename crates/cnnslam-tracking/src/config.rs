@@ -41,6 +41,10 @@ pub struct TrackerConfig {
     pub min_correlation: f64,
     /// Estimate an affine brightness change `a·I + b` between keyframe and frame.
     pub affine_brightness: bool,
+    /// With `affine_brightness`, estimate the offset `b` as well as the gain `a`; without it
+    /// the change is a gain alone, as an exposure change is in gamma-encoded intensities
+    /// (`(e·L)^(1/γ) = e^(1/γ) · L^(1/γ)`) until they clip.
+    pub brightness_offset: bool,
     /// With `affine_brightness`, how firmly each alignment holds the brightness change near
     /// where it started (the last trusted frame's): the weight `λ_a` per residual in view of
     /// the prior on the gain, `λ_a · 10⁻⁴` on the offset ([`crate::track`]'s
@@ -72,6 +76,7 @@ impl Default for TrackerConfig {
             min_good_ratio: 0.5,
             min_correlation: 0.5,
             affine_brightness: false,
+            brightness_offset: true,
             brightness_prior: 0.0,
             rolling_shutter: true,
         }

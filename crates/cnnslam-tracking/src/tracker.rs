@@ -29,7 +29,7 @@ impl Brightness {
     /// `None` when there is no change to undo.
     #[must_use]
     pub fn undone(&self, frame: &Plane) -> Option<Plane> {
-        if *self == Self::default() || !(self.a > 0.0) {
+        if *self == Self::default() || self.a.is_nan() || self.a <= 0.0 {
             return None;
         }
         let mut out = frame.clone();
@@ -80,27 +80,36 @@ pub struct TrackResult {
 }
 
 /// Solves `(H + λ diag H) δ = −g`; the brightness rows are pinned when it is not estimated.
-fn solve(lin: &Linearisation, lambda: f64, affine: bool) -> Option<Vec8> {
+fn solve(lin: &Linearisation, lambda: f64, free: usize) -> Option<Vec8> {
     let mut h = lin.hessian;
     let mut g = lin.gradient;
     for i in 0..8 {
         h[(i, i)] *= 1.0 + lambda;
     }
-    if !affine {
-        for i in 6..8 {
-            for j in 0..8 {
-                h[(i, j)] = 0.0;
-                h[(j, i)] = 0.0;
-            }
-            h[(i, i)] = 1.0;
-            g[i] = 0.0;
+    for i in 6 + free..8 {
+        for j in 0..8 {
+            h[(i, j)] = 0.0;
+            h[(j, i)] = 0.0;
         }
+        h[(i, i)] = 1.0;
+        g[i] = 0.0;
     }
     h.cholesky().map(|c| -c.solve(&g))
 }
 
+/// How many brightness parameters an alignment estimates: none, the gain `a`, or the gain and
+/// the offset `b` (they come in that order after the pose's six).
+fn free_brightness(config: &TrackerConfig) -> usize {
+    match (config.affine_brightness, config.brightness_offset) {
+        (false, _) => 0,
+        (true, false) => 1,
+        (true, true) => 2,
+    }
+}
+
 /// The pose block of the information of an alignment whose Hessian over pose and brightness
-/// is `h`. With brightness estimated it is the Schur complement
+/// is `h`, `free` brightness parameters estimated ([`free_brightness`]). With brightness
+/// estimated it is the Schur complement
 ///
 /// ```text
 /// Λ = H_pp − H_pb H_bb⁻¹ H_bp
@@ -109,16 +118,27 @@ fn solve(lin: &Linearisation, lambda: f64, affine: bool) -> Option<Vec8> {
 /// (the pose's information once the brightness is free to absorb what it can); without, the
 /// pose block `H_pp`.
 #[must_use]
-fn pose_information(h: &Mat8, affine: bool) -> Matrix6<f64> {
+fn pose_information(h: &Mat8, free: usize) -> Matrix6<f64> {
     let pp: Matrix6<f64> = h.fixed_view::<6, 6>(0, 0).into_owned();
-    if !affine {
-        return pp;
-    }
-    let pb = h.fixed_view::<6, 2>(0, 6).into_owned();
-    let bb: Matrix2<f64> = h.fixed_view::<2, 2>(6, 6).into_owned();
-    match bb.try_inverse() {
-        Some(inv) => pp - pb * inv * pb.transpose(),
-        None => pp,
+    match free {
+        0 => pp,
+        1 => {
+            let pa = h.fixed_view::<6, 1>(0, 6).into_owned();
+            let aa = h[(6, 6)];
+            if aa > 0.0 {
+                pp - pa * pa.transpose() / aa
+            } else {
+                pp
+            }
+        }
+        _ => {
+            let pb = h.fixed_view::<6, 2>(0, 6).into_owned();
+            let bb: Matrix2<f64> = h.fixed_view::<2, 2>(6, 6).into_owned();
+            match bb.try_inverse() {
+                Some(inv) => pp - pb * inv * pb.transpose(),
+                None => pp,
+            }
+        }
     }
 }
 
@@ -205,7 +225,7 @@ fn align_level(
         iterations += 1;
         let mut tries = 0;
         let converged = loop {
-            let Some(step) = solve(&lin, lambda, config.affine_brightness) else {
+            let Some(step) = solve(&lin, lambda, free_brightness(config)) else {
                 break true;
             };
             let (new_pose, new_brightness) = apply(&step, &pose, brightness);
@@ -290,7 +310,7 @@ pub fn track(
     }
     let (pose, brightness) = estimate;
     let information = last.as_ref().map_or_else(Matrix6::zeros, |(l, _)| {
-        pose_information(&l.hessian, config.affine_brightness)
+        pose_information(&l.hessian, free_brightness(config))
     });
     let (good, bad, inliers, error, pixels, inside, points, correlation) =
         last.map_or((0, 0, 0, f64::INFINITY, 1, 0, 1, 0.0), |(l, i)| {
@@ -468,7 +488,7 @@ mod tests {
         assert!((held.gradient[7] - 9.0).abs() < 1e-9);
         assert!((held.error - (1.0 + 30.0 * da * da + 0.003 * 9.0)).abs() < 1e-9);
         // The step it alone would take goes back to the start.
-        let step = solve(&held, 0.0, true).expect("positive definite");
+        let step = solve(&held, 0.0, 2).expect("positive definite");
         assert!(step[6] < 0.0 && step[7] < 0.0);
         // Off without affine brightness or without a weight.
         for config in [
@@ -485,5 +505,43 @@ mod tests {
             assert_eq!(same.hessian, pose_block);
             assert!((same.error - 1.0).abs() < 1e-12);
         }
+    }
+
+    /// A gain without an offset (`brightness_offset = false`): the step leaves the offset
+    /// alone, and the pose's information is the Schur complement over the gain only, by hand.
+    #[test]
+    fn a_gain_alone_leaves_the_offset() {
+        let mut hessian = Mat8::identity() * 4.0;
+        // The gain correlates with the first pose parameter, the offset with the second.
+        (hessian[(0, 6)], hessian[(6, 0)]) = (2.0, 2.0);
+        (hessian[(1, 7)], hessian[(7, 1)]) = (1.0, 1.0);
+        let lin = Linearisation {
+            hessian,
+            gradient: Vec8::from_element(1.0),
+            error: 1.0,
+            good: 10,
+            bad: 0,
+            inliers: 10,
+            correlation: 1.0,
+            inside: 10,
+        };
+        let config = |offset| TrackerConfig {
+            affine_brightness: true,
+            brightness_offset: offset,
+            ..TrackerConfig::default()
+        };
+        assert_eq!(free_brightness(&config(true)), 2);
+        assert_eq!(free_brightness(&config(false)), 1);
+        assert_eq!(free_brightness(&TrackerConfig::default()), 0);
+        let gain_only = solve(&lin, 0.0, 1).expect("positive definite");
+        assert!(gain_only[6] != 0.0);
+        assert!(gain_only[7] == 0.0);
+        assert!(solve(&lin, 0.0, 2).expect("positive definite")[7] != 0.0);
+        // Λ_00 = 4 − 2·2/4 = 3 with the gain eliminated; the offset's tie to pose 1 stays out.
+        let info = pose_information(&lin.hessian, 1);
+        assert!((info[(0, 0)] - 3.0).abs() < 1e-12);
+        assert!((info[(1, 1)] - 4.0).abs() < 1e-12);
+        let both = pose_information(&lin.hessian, 2);
+        assert!((both[(1, 1)] - 3.75).abs() < 1e-12);
     }
 }
