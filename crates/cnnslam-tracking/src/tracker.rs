@@ -86,15 +86,24 @@ fn solve(lin: &Linearisation, lambda: f64, free: usize) -> Option<Vec8> {
     for i in 0..8 {
         h[(i, i)] *= 1.0 + lambda;
     }
+    let h = pinned(h, free);
+    for v in g.iter_mut().skip(6 + free) {
+        *v = 0.0;
+    }
+    h.cholesky().map(|c| -c.solve(&g))
+}
+
+/// `h` with the brightness parameters after the first `free` pinned: their rows and columns
+/// zero but for a unit diagonal, so that they neither move nor tie to the others.
+fn pinned(mut h: Mat8, free: usize) -> Mat8 {
     for i in 6 + free..8 {
         for j in 0..8 {
             h[(i, j)] = 0.0;
             h[(j, i)] = 0.0;
         }
         h[(i, i)] = 1.0;
-        g[i] = 0.0;
     }
-    h.cholesky().map(|c| -c.solve(&g))
+    h
 }
 
 /// How many brightness parameters an alignment estimates: none, the gain `a`, or the gain and
@@ -108,37 +117,24 @@ fn free_brightness(config: &TrackerConfig) -> usize {
 }
 
 /// The pose block of the information of an alignment whose Hessian over pose and brightness
-/// is `h`, `free` brightness parameters estimated ([`free_brightness`]). With brightness
-/// estimated it is the Schur complement
+/// is `h`, `free` brightness parameters estimated ([`free_brightness`]): the Schur complement
 ///
 /// ```text
 /// Λ = H_pp − H_pb H_bb⁻¹ H_bp
 /// ```
 ///
-/// (the pose's information once the brightness is free to absorb what it can); without, the
-/// pose block `H_pp`.
+/// (the pose's information once the estimated brightness is free to absorb what it can),
+/// over `h` with the parameters not estimated pinned, which adds nothing for them: without
+/// brightness it is the pose block `H_pp`.
 #[must_use]
 fn pose_information(h: &Mat8, free: usize) -> Matrix6<f64> {
+    let h = pinned(*h, free);
     let pp: Matrix6<f64> = h.fixed_view::<6, 6>(0, 0).into_owned();
-    match free {
-        0 => pp,
-        1 => {
-            let pa = h.fixed_view::<6, 1>(0, 6).into_owned();
-            let aa = h[(6, 6)];
-            if aa > 0.0 {
-                pp - pa * pa.transpose() / aa
-            } else {
-                pp
-            }
-        }
-        _ => {
-            let pb = h.fixed_view::<6, 2>(0, 6).into_owned();
-            let bb: Matrix2<f64> = h.fixed_view::<2, 2>(6, 6).into_owned();
-            match bb.try_inverse() {
-                Some(inv) => pp - pb * inv * pb.transpose(),
-                None => pp,
-            }
-        }
+    let pb = h.fixed_view::<6, 2>(0, 6).into_owned();
+    let bb: Matrix2<f64> = h.fixed_view::<2, 2>(6, 6).into_owned();
+    match bb.try_inverse() {
+        Some(inv) => pp - pb * inv * pb.transpose(),
+        None => pp,
     }
 }
 
