@@ -217,3 +217,54 @@ fn rolling_shutter_stereo_uses_each_rows_pose() {
     assert!(aware > blind + 0.05, "{aware:.3} against {blind:.3}");
     assert!(aware > global - 0.05, "{aware:.3} against {global:.3}");
 }
+
+/// The median of `ln(ρ / ρ_true)` over the pixels stereo changed: a scale error of the refined
+/// map (positive: too near).
+fn median_log_ratio(before: &InverseDepthMap, after: &InverseDepthMap, truth: &[f32]) -> f32 {
+    let mut logs: Vec<f32> = (0..truth.len())
+        .filter(|&i| truth[i] > 0.0 && after.inverse_depth[i] != before.inverse_depth[i])
+        .filter(|&i| after.inverse_depth[i] > 0.0)
+        .map(|i| (after.inverse_depth[i] / truth[i]).ln())
+        .collect();
+    assert!(!logs.is_empty(), "stereo changed nothing");
+    logs.sort_by(f32::total_cmp);
+    logs[logs.len() / 2]
+}
+
+/// With true poses, stereo moves a prior 10 % off towards the truth's scale, and as far whether
+/// the five samples are compared as they are or with their means removed (`zero_mean`): the
+/// matching itself has no scale bias. (With tracked poses the zero-mean setting has lost metric
+/// scale on translating renders, docs/real-data.md; this says where that does not come from.)
+#[test]
+fn zero_mean_matching_takes_the_same_scale() {
+    let others: Vec<usize> = (1..=15).map(|i| 2 * i).collect();
+    let p = pair("living1", &others);
+    let (w, h) = (p.key.image.width, p.key.image.height);
+    for factor in [0.9f32, 1.1] {
+        let [plain, zero_mean] = [false, true].map(|zero_mean| {
+            let c = StereoConfig {
+                zero_mean,
+                ..StereoConfig::default()
+            };
+            let before = prior(&p.truth, factor, 0.15, w, h);
+            let mut map = before.clone();
+            for (frame, pose) in p.frames.iter().zip(&p.frame_from_key) {
+                refine(&mut map, &p.key, frame, &p.k, pose, None, &c);
+            }
+            median_log_ratio(&before, &map, &p.truth)
+        });
+        println!(
+            "prior x{factor}: median log ratio {plain:.4} as they are, {zero_mean:.4} zero-mean"
+        );
+        for now in [plain, zero_mean] {
+            assert!(
+                now.abs() < 0.5 * factor.ln().abs(),
+                "prior x{factor}: {now:.4}"
+            );
+        }
+        assert!(
+            (plain - zero_mean).abs() < 0.01,
+            "prior x{factor}: {plain:.4} against {zero_mean:.4}"
+        );
+    }
+}
