@@ -37,6 +37,21 @@ fn synth(out: &Path, extra: &[&str]) {
     );
 }
 
+/// `cnnslam synth` of one office1 frame into `out`, whatever comes of it.
+fn one_frame(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "synth",
+        "--preset",
+        "office1",
+        "--frames",
+        "1",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ];
+    args.extend_from_slice(extra);
+    cnnslam(&args)
+}
+
 /// The same frames, rendered in-process.
 fn expected() -> Synthesizer {
     let mut config = preset("office1").expect("preset");
@@ -118,15 +133,7 @@ fn synth_is_deterministic_and_never_overwrites() {
         );
     }
     let before = std::fs::read(a.join("rgb.txt")).expect("rgb.txt");
-    let o = cnnslam(&[
-        "synth",
-        "--preset",
-        "office1",
-        "--frames",
-        "1",
-        "--out",
-        a.to_str().expect("utf-8"),
-    ]);
+    let o = one_frame(&a, &[]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("not empty"));
     assert_eq!(std::fs::read(a.join("rgb.txt")).expect("rgb.txt"), before);
@@ -169,5 +176,49 @@ fn realistic_renders_have_a_real_cameras_faults() {
             "frame {i}: the sensor misses edges"
         );
         assert_eq!(fa.world_from_camera, fb.world_from_camera, "the same path");
+    }
+}
+
+/// `--surface-detail` puts clutter on every surface: the same room, path, depth and labels,
+/// with more image gradient (the mean horizontal difference of the grey image at least half
+/// again the plain render's); a value outside 0–4 is refused with the flag's name.
+#[test]
+fn surface_detail_adds_gradients_and_nothing_else() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (plain, detailed) = (tmp.path().join("plain"), tmp.path().join("detail"));
+    synth(&plain, &[]);
+    synth(&detailed, &["--surface-detail", "1"]);
+    let (a, b) = (
+        open(&plain, &OpenOptions::default()).expect("plain"),
+        open(&detailed, &OpenOptions::default()).expect("detailed"),
+    );
+    let gradient = |rgb: &image::RgbImage| {
+        let grey = |x: u32, y: u32| {
+            let p = rgb.get_pixel(x, y).0;
+            f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2])
+        };
+        let mut sum = 0.0;
+        for y in 0..rgb.height() {
+            for x in 1..rgb.width() {
+                sum += (grey(x, y) - grey(x - 1, y)).abs() / 3.0;
+            }
+        }
+        sum / f64::from((rgb.width() - 1) * rgb.height())
+    };
+    for i in 0..4 {
+        let (fa, fb) = (a.frame(i).expect("frame"), b.frame(i).expect("frame"));
+        let (ga, gb) = (gradient(&fa.rgb), gradient(&fb.rgb));
+        assert!(gb > 1.5 * ga, "frame {i}: gradient {gb:.2} against {ga:.2}");
+        assert_eq!(fa.depth, fb.depth, "frame {i}: the same geometry");
+        assert_eq!(fa.labels, fb.labels, "frame {i}: the same classes");
+    }
+    for bad in ["-1", "5", "NaN"] {
+        let o = one_frame(
+            &tmp.path().join("bad"),
+            &[&format!("--surface-detail={bad}")],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{bad} accepted");
+        assert!(err.contains("--surface-detail"), "{bad}: {err}");
     }
 }

@@ -68,6 +68,10 @@ pub struct SynthArgs {
     /// exposure, JPEG, Kinect-like depth (docs/real-data.md); on top of the preset's settings.
     #[arg(long)]
     pub realistic: bool,
+    /// Clutter and grime on every surface, 0 (the materials alone) to 4: at 1 the `rpy`
+    /// preset's image gradients come within reach of fr1/rpy's (docs/real-data.md).
+    #[arg(long, value_name = "AMOUNT")]
+    pub surface_detail: Option<f32>,
     /// List the presets and exit.
     #[arg(long)]
     pub list: bool,
@@ -111,6 +115,12 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
     if args.realistic {
         config.render = config.render.realistic();
         config.name = format!("{}-realistic", config.name);
+    }
+    if let Some(amount) = args.surface_detail {
+        if !(amount.is_finite() && (0.0..=4.0).contains(&amount)) {
+            bail!("--surface-detail must be between 0 and 4, got {amount}");
+        }
+        config.render.surface_detail = amount;
     }
     Ok(config)
 }

@@ -130,6 +130,12 @@ impl SynthConfig {
         if self.trajectory.kind == PathKind::Replay && self.trajectory.file.is_none() {
             return Err(fail("a replay trajectory needs `file`".into()));
         }
+        let detail = self.render.surface_detail;
+        if !(detail.is_finite() && (0.0..=4.0).contains(&detail)) {
+            return Err(fail(format!(
+                "render.surface_detail must be between 0 and 4, got {detail}"
+            )));
+        }
         Ok(())
     }
 
@@ -495,4 +501,26 @@ pub fn embedded_trajectory(file: &str) -> Option<&'static str> {
         .iter()
         .find(|(n, _)| *n == file)
         .map(|(_, t)| *t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A clutter amount outside 0–4 (or not a number) is a config error naming the key and
+    /// the file; the presets' own 0 passes.
+    #[test]
+    fn surface_detail_out_of_range_is_refused() {
+        let mut config = preset("office0").expect("preset");
+        assert!(config.validate("office0.toml").is_ok());
+        for bad in [-0.1, 4.5, f32::NAN] {
+            config.render.surface_detail = bad;
+            let err = config.validate("office0.toml").expect_err("refused");
+            let text = err.to_string();
+            assert!(
+                text.contains("surface_detail") && text.contains("office0.toml"),
+                "{text}"
+            );
+        }
+    }
 }

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{Ray, Vec3};
 use crate::scene::{Scene, SurfaceHit};
 use crate::sensor::{AutoExposure, KinectDepth};
+use crate::texture::surface_detail;
 
 /// How frames are rendered.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -48,6 +49,9 @@ pub struct RenderConfig {
     pub lens_blur_px: f32,
     /// Colour images pass through JPEG at this quality (0: not).
     pub jpeg_quality: u8,
+    /// Clutter and grime on every surface, as a real room has ([`crate::texture::surface_detail`]'s
+    /// `amount`; 0: the materials alone).
+    pub surface_detail: f32,
     /// Depth as a Kinect-like sensor measures it instead of exact.
     pub kinect_depth: KinectDepth,
     /// The colour images of the frames from this time (seconds) for `blackout_secs` are black,
@@ -71,6 +75,7 @@ impl Default for RenderConfig {
             auto_exposure: AutoExposure::default(),
             lens_blur_px: 0.0,
             jpeg_quality: 0,
+            surface_detail: 0.0,
             kinect_depth: KinectDepth::default(),
             blackout_start_secs: 0.0,
             blackout_secs: 0.0,
@@ -396,7 +401,13 @@ fn shade_pixel(
     for (hit, direction) in samples.iter().flatten() {
         let lights =
             shared.unwrap_or_else(|| lit_by(scene, hit, direction, config.shadows, blockers));
-        let sample = shade(scene, hit, direction, &lights, 1.0 / camera.fx);
+        let sample = shade(
+            scene,
+            hit,
+            (direction, 1.0 / camera.fx),
+            &lights,
+            config.surface_detail,
+        );
         for c in 0..3 {
             radiance[c] += sample[c] * inv_samples;
         }
@@ -477,22 +488,25 @@ fn facing(hit: &SurfaceHit, direction: &Vec3) -> Vec3 {
     }
 }
 
-/// Lambertian radiance of a hit: `albedo · (ambient + Σ_lit I · max(0, n·l) / d²)`.
+/// Lambertian radiance of a hit: `albedo · (ambient + Σ_lit I · max(0, n·l) / d²)`, the
+/// albedo with `detail` of clutter on it ([`surface_detail`]).
 ///
 /// Texture detail is filtered to the pixel's footprint on the surface,
 /// `distance · pixel_angle / |cos incidence|` (the slant capped at 4×).
 fn shade(
     scene: &Scene,
     hit: &SurfaceHit,
-    direction: &Vec3,
+    (direction, pixel_angle): (&Vec3, f32),
     lit: &[bool; MAX_LIGHTS],
-    pixel_angle: f32,
+    detail: f32,
 ) -> [f32; 3] {
     let normal = facing(hit, direction);
     let length = direction.norm();
     let cos = (normal.dot(direction).abs() / length).max(0.25);
     let footprint = hit.t * length * pixel_angle / cos;
     let albedo = scene.materials[usize::from(hit.material)].albedo(hit.uv, footprint);
+    let clutter = surface_detail(hit.uv, hit.surface_id, footprint, detail);
+    let albedo = albedo.map(|a| a * clutter);
     let mut irradiance = scene.ambient;
     for (light, _) in scene.lights.iter().zip(lit).filter(|(_, l)| **l) {
         let to_light = light.position - hit.point;

@@ -358,9 +358,99 @@ fn window(size: [f32; 2], uv: Vector2<f32>) -> Rgb {
     }
 }
 
+/// Cell sizes (metres) of the two layers of clutter of [`surface_detail`]: sheets, labels and
+/// boxes of a lived-in desk at the coarse one, print and small objects at the fine one.
+const CLUTTER_CELLS: [f32; 2] = [0.3, 0.1];
+
+/// One layer of clutter: in each square cell of `cell` metres a rectangle (with probability
+/// 0.7) of its own brightness factor in [0.4, 1.6) on the surface's; 1 outside it. Fades to
+/// its mean, about 1, where the cells are too small for the pixel `footprint`.
+fn clutter(uv: Vector2<f32>, cell: f32, seed: u32, footprint: f32) -> f32 {
+    let (cx, cy) = ((uv.x / cell).floor(), (uv.y / cell).floor());
+    let (fx, fy) = (uv.x / cell - cx, uv.y / cell - cy);
+    #[expect(clippy::cast_possible_truncation)]
+    let (ix, iy) = (cx as i32, cy as i32);
+    let at = |k: u32| hash(ix, iy, seed.wrapping_mul(31).wrapping_add(k));
+    let (x0, y0) = (0.05 + 0.35 * at(1), 0.05 + 0.35 * at(2));
+    let (x1, y1) = (x0 + 0.15 + 0.45 * at(3), y0 + 0.15 + 0.45 * at(4));
+    let inside = at(0) < 0.6 && (x0..x1).contains(&fx) && (y0..y1).contains(&fy);
+    let value = if inside {
+        (4.0 * at(5) - 2.4).exp2()
+    } else {
+        1.0
+    };
+    band_limited(value, 1.0, 1.0 / cell, footprint)
+}
+
+/// The brightness factor of the clutter and grime that real rooms have on every surface
+/// (`cnnslam synth --realistic`: the procedural materials alone have a quarter of the
+/// gradients of fr1/rpy's desk, docs/real-data.md): two layers of [`clutter`] and a mottling,
+/// mixed in by `amount` (0: none, factor 1):
+///
+/// ```text
+/// f = max(0, 1 + amount · (clutter₀.₂₄ · clutter₀.₀₅ · (0.7 + 0.6 · fbm₁₅) − 1))
+/// ```
+///
+/// `seed` tells surfaces apart, `footprint` (metres) band-limits it like the materials.
+#[must_use]
+pub fn surface_detail(uv: Vector2<f32>, seed: u32, footprint: f32, amount: f32) -> f32 {
+    if amount <= 0.0 {
+        return 1.0;
+    }
+    let mottle = 0.8 + 0.4 * fbm(uv, 15.0, 4, seed ^ 0x5eed, footprint);
+    let layers = CLUTTER_CELLS
+        .iter()
+        .zip(0u32..)
+        .map(|(&cell, k)| clutter(uv, cell, seed.wrapping_add(k * 977), footprint))
+        .product::<f32>();
+    (1.0 + amount * (layers * mottle - 1.0)).max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A clutter rectangle by hand: cell (0, 0) of seed 1 at 0.24 m, its corners from the
+    /// hashes, its factor inside and 1 outside; finer than the pixels it fades to 1.
+    #[test]
+    fn clutter_draws_a_rectangle_per_cell_by_its_hashes() {
+        let (cell, seed) = (0.24, 1u32);
+        let at = |k: u32| hash(0, 0, seed.wrapping_mul(31).wrapping_add(k));
+        let (x0, y0) = (0.05 + 0.35 * at(1), 0.05 + 0.35 * at(2));
+        let (x1, y1) = (x0 + 0.15 + 0.45 * at(3), y0 + 0.15 + 0.45 * at(4));
+        let middle = Vector2::new(0.5 * (x0 + x1) * cell, 0.5 * (y0 + y1) * cell);
+        let expected = if at(0) < 0.7 { 0.4 + 1.2 * at(5) } else { 1.0 };
+        assert_eq!(clutter(middle, cell, seed, 0.001), expected);
+        let outside = Vector2::new(0.5 * x0 * cell, 0.5 * y0 * cell);
+        assert_eq!(clutter(outside, cell, seed, 0.001), 1.0);
+        // Half a cell per pixel: the rectangle is not resolved and fades to the mean.
+        assert_eq!(clutter(middle, cell, seed, cell * 0.5), 1.0);
+        assert_eq!(surface_detail(middle, seed, 0.001, 0.0), 1.0);
+    }
+
+    /// Over many cells the detail varies by about a third, keeps the mean brightness, and
+    /// scales with `amount`.
+    #[test]
+    fn surface_detail_varies_and_keeps_the_mean() {
+        let stats = |amount: f32| {
+            let vals: Vec<f32> = (0..40_000)
+                .map(|i| {
+                    #[expect(clippy::cast_precision_loss)]
+                    let uv = Vector2::new((i % 200) as f32 * 0.011, (i / 200) as f32 * 0.013);
+                    surface_detail(uv, 7, 0.001, amount)
+                })
+                .collect();
+            let mean = vals.iter().sum::<f32>() / 40_000.0;
+            let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / 40_000.0).sqrt();
+            (mean, sd)
+        };
+        let (mean, sd) = stats(1.0);
+        assert!((mean - 1.0).abs() < 0.05, "mean {mean}");
+        assert!((0.25..0.5).contains(&sd), "spread {sd}");
+        let (half_mean, half_sd) = stats(0.5);
+        assert!((half_mean - 1.0).abs() < 0.03, "mean {half_mean}");
+        assert!((half_sd / sd - 0.5).abs() < 0.01, "{half_sd} vs {sd}");
+    }
 
     #[test]
     fn noise_is_in_range_and_deterministic() {
