@@ -68,8 +68,9 @@ pub struct SynthArgs {
     /// exposure, JPEG, Kinect-like depth (docs/real-data.md); on top of the preset's settings.
     #[arg(long)]
     pub realistic: bool,
-    /// Clutter and grime on every surface, 0 (the materials alone) to 4: at 1 the `rpy`
-    /// preset's image gradients come within reach of fr1/rpy's (docs/real-data.md).
+    /// Clutter and grime on every surface, 0 (the materials alone) to 4; `--realistic` puts 1,
+    /// at which the `rpy` preset's image gradients come within reach of fr1/rpy's
+    /// (docs/real-data.md).
     #[arg(long, value_name = "AMOUNT")]
     pub surface_detail: Option<f32>,
     /// List the presets and exit.

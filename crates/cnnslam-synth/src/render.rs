@@ -87,11 +87,17 @@ impl RenderConfig {
     /// The effects of a real hand-held RGB-D camera like the Kinect of the TUM benchmark, on
     /// top of this config: 30 ms exposure, a rolling shutter read out over 25 ms, optics
     /// blurring by 0.7 px, auto exposure (lag 0.25 s, sixth-stop steps), JPEG at quality 85,
-    /// Kinect-like depth, sensor noise of 2 levels. Measured against the fr1/rpy clip in
-    /// docs/real-data.md.
+    /// Kinect-like depth, sensor noise of 2 levels, and the clutter of a lived-in room
+    /// ([`REALISTIC_SURFACE_DETAIL`] unless this config has its own). Measured against the
+    /// fr1/rpy clip in docs/real-data.md.
     #[must_use]
     pub fn realistic(self) -> Self {
         Self {
+            surface_detail: if self.surface_detail > 0.0 {
+                self.surface_detail
+            } else {
+                REALISTIC_SURFACE_DETAIL
+            },
             noise_sigma: self.noise_sigma.max(2.0),
             exposure_secs: 0.03,
             rolling_shutter_secs: 0.025,
@@ -115,6 +121,11 @@ impl RenderConfig {
         self.exposure_secs > 0.0 || self.rolling_shutter_secs > 0.0
     }
 }
+
+/// The clutter of `--realistic` renders ([`RenderConfig::surface_detail`]): the share of
+/// textured pixels of the `rpy` render comes to fr1/rpy's with it (0.29 against 0.35, 0.07
+/// without; docs/real-data.md).
+pub const REALISTIC_SURFACE_DETAIL: f32 = 1.0;
 
 /// One rendered view with its exact ground truth.
 #[derive(Clone, Debug)]
@@ -538,6 +549,20 @@ pub fn srgb_encode(linear: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `realistic()` adds the clutter where the config has none, and keeps a config's own
+    /// amount (a preset file's, or 0 set afterwards by `--surface-detail 0`).
+    #[test]
+    fn realistic_adds_clutter_unless_set() {
+        let plain = RenderConfig::default();
+        assert_eq!(plain.surface_detail, 0.0);
+        assert_eq!(plain.realistic().surface_detail, REALISTIC_SURFACE_DETAIL);
+        let own = RenderConfig {
+            surface_detail: 0.4,
+            ..RenderConfig::default()
+        };
+        assert_eq!(own.realistic().surface_detail, 0.4);
+    }
 
     /// An impulse spreads into the normalised Gaussian: along an axis the value one pixel off
     /// is `exp(−1 / (2σ²))` of the centre's, the total is kept, and a flat image stays flat
