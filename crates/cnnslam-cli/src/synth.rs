@@ -8,7 +8,8 @@ use clap::{Args, ValueEnum};
 use cnnslam_core::{Calibration, Pose};
 use cnnslam_dataset::{parse_trajectory, read_calibration, Layout, SequenceWriter};
 use cnnslam_synth::{
-    embedded_trajectory, preset, PathKind, RenderedFrame, SynthConfig, Synthesizer, PRESETS,
+    embedded_trajectory, preset, valid_surface_detail, PathKind, RenderedFrame, SynthConfig,
+    Synthesizer, PRESETS,
 };
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -118,7 +119,7 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
         config.name = format!("{}-realistic", config.name);
     }
     if let Some(amount) = args.surface_detail {
-        if !(amount.is_finite() && (0.0..=4.0).contains(&amount)) {
+        if !valid_surface_detail(amount) {
             bail!("--surface-detail must be between 0 and 4, got {amount}");
         }
         config.render.surface_detail = amount;

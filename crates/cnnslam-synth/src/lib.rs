@@ -27,5 +27,5 @@ pub use scene::{Decal, Light, Object, Scene, ShellSurface};
 pub use sensor::{
     auto_exposure, jpeg_round_trip, kinect_depth, srgb_decode, AutoExposure, KinectDepth,
 };
-pub use texture::Material;
+pub use texture::{valid_surface_detail, Material};
 pub use trajectory::{interpolate, look_at, PathKind, TrajectoryConfig};

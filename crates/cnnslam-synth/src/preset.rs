@@ -131,7 +131,7 @@ impl SynthConfig {
             return Err(fail("a replay trajectory needs `file`".into()));
         }
         let detail = self.render.surface_detail;
-        if !(detail.is_finite() && (0.0..=4.0).contains(&detail)) {
+        if !crate::texture::valid_surface_detail(detail) {
             return Err(fail(format!(
                 "render.surface_detail must be between 0 and 4, got {detail}"
             )));

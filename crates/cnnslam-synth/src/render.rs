@@ -415,8 +415,9 @@ fn shade_pixel(
         let sample = shade(
             scene,
             hit,
-            (direction, 1.0 / camera.fx),
+            direction,
             &lights,
+            1.0 / camera.fx,
             config.surface_detail,
         );
         for c in 0..3 {
@@ -507,8 +508,9 @@ fn facing(hit: &SurfaceHit, direction: &Vec3) -> Vec3 {
 fn shade(
     scene: &Scene,
     hit: &SurfaceHit,
-    (direction, pixel_angle): (&Vec3, f32),
+    direction: &Vec3,
     lit: &[bool; MAX_LIGHTS],
+    pixel_angle: f32,
     detail: f32,
 ) -> [f32; 3] {
     let normal = facing(hit, direction);

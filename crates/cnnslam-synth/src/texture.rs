@@ -358,13 +358,21 @@ fn window(size: [f32; 2], uv: Vector2<f32>) -> Rgb {
     }
 }
 
-/// Cell sizes (metres) of the two layers of clutter of [`surface_detail`]: sheets, labels and
-/// boxes of a lived-in desk at the coarse one, print and small objects at the fine one.
+/// Whether `amount` is one [`surface_detail`] takes: a number from 0 to 4 (beyond, most of
+/// a surface would clip to black). The one check of the config key and the command-line flag.
+#[must_use]
+pub fn valid_surface_detail(amount: f32) -> bool {
+    amount.is_finite() && (0.0..=4.0).contains(&amount)
+}
+
+/// Cell sizes (metres) of the two layers of clutter of [`surface_detail`]: sheets and boxes
+/// of a lived-in desk at the coarse one, labels and small objects at the fine one.
 const CLUTTER_CELLS: [f32; 2] = [0.3, 0.1];
 
 /// One layer of clutter: in each square cell of `cell` metres a rectangle (with probability
-/// 0.7) of its own brightness factor in [0.4, 1.6) on the surface's; 1 outside it. Fades to
-/// its mean, about 1, where the cells are too small for the pixel `footprint`.
+/// 0.6) of its own brightness factor on the surface's, `2^(4h − 2.4)` for a hash `h` in [0, 1)
+/// (log-uniform in 0.19–3.0); 1 outside it. Fades to 1 where the cells are too small for the
+/// pixel `footprint`.
 fn clutter(uv: Vector2<f32>, cell: f32, seed: u32, footprint: f32) -> f32 {
     let (cx, cy) = ((uv.x / cell).floor(), (uv.y / cell).floor());
     let (fx, fy) = (uv.x / cell - cx, uv.y / cell - cy);
@@ -388,7 +396,7 @@ fn clutter(uv: Vector2<f32>, cell: f32, seed: u32, footprint: f32) -> f32 {
 /// mixed in by `amount` (0: none, factor 1):
 ///
 /// ```text
-/// f = max(0, 1 + amount · (clutter₀.₂₄ · clutter₀.₀₅ · (0.7 + 0.6 · fbm₁₅) − 1))
+/// f = max(0, 1 + amount · (clutter₀.₃ · clutter₀.₁ · (0.8 + 0.4 · fbm₁₅) − 1))
 /// ```
 ///
 /// `seed` tells surfaces apart, `footprint` (metres) band-limits it like the materials.
@@ -410,22 +418,25 @@ pub fn surface_detail(uv: Vector2<f32>, seed: u32, footprint: f32, amount: f32) 
 mod tests {
     use super::*;
 
-    /// A clutter rectangle by hand: cell (0, 0) of seed 1 at 0.24 m, its corners from the
-    /// hashes, its factor inside and 1 outside; finer than the pixels it fades to 1.
+    /// A clutter rectangle by hand: cell (0, 0) at 0.24 m. Seed 3 draws a rectangle there
+    /// (its first hash 0.303 < 0.6) of factor `2^(4 · 0.7928 − 2.4) = 1.7070`; outside it, and
+    /// anywhere in the cell of seed 1 (first hash 0.727: none), the factor is 1; finer than the
+    /// pixels it fades to 1.
     #[test]
     fn clutter_draws_a_rectangle_per_cell_by_its_hashes() {
-        let (cell, seed) = (0.24, 1u32);
-        let at = |k: u32| hash(0, 0, seed.wrapping_mul(31).wrapping_add(k));
+        let cell = 0.24;
+        let at = |k: u32| hash(0, 0, 3u32.wrapping_mul(31).wrapping_add(k));
         let (x0, y0) = (0.05 + 0.35 * at(1), 0.05 + 0.35 * at(2));
         let (x1, y1) = (x0 + 0.15 + 0.45 * at(3), y0 + 0.15 + 0.45 * at(4));
         let middle = Vector2::new(0.5 * (x0 + x1) * cell, 0.5 * (y0 + y1) * cell);
-        let expected = if at(0) < 0.7 { 0.4 + 1.2 * at(5) } else { 1.0 };
-        assert_eq!(clutter(middle, cell, seed, 0.001), expected);
+        let inside = clutter(middle, cell, 3, 0.001);
+        assert!((inside - 1.7070).abs() < 1e-3, "{inside}");
         let outside = Vector2::new(0.5 * x0 * cell, 0.5 * y0 * cell);
-        assert_eq!(clutter(outside, cell, seed, 0.001), 1.0);
+        assert_eq!(clutter(outside, cell, 3, 0.001), 1.0);
+        assert_eq!(clutter(middle, cell, 1, 0.001), 1.0);
         // Half a cell per pixel: the rectangle is not resolved and fades to the mean.
-        assert_eq!(clutter(middle, cell, seed, cell * 0.5), 1.0);
-        assert_eq!(surface_detail(middle, seed, 0.001, 0.0), 1.0);
+        assert_eq!(clutter(middle, cell, 3, cell * 0.5), 1.0);
+        assert_eq!(surface_detail(middle, 3, 0.001, 0.0), 1.0);
     }
 
     /// Over many cells the detail varies by about a third, keeps the mean brightness, and
