@@ -4,7 +4,7 @@
 resolution (the level the tracker works on), the share of its pixels with a gradient of at
 least 5 (the tracker's minimum), a sharpness index (the mean squared gradient at full
 resolution over that at half resolution in the same units: 2 for one-pixel steps, 1 for edges
-blurred over several pixels), the share of saturated pixels and the frame-to-frame change of
+blurred over several pixels), the share of saturated pixels (grey 254 or 255) and the frame-to-frame change of
 mean brightness; and, given a run folder, the tracker's good ratio, inlier ratio and
 correlation from its tracking.txt. Each as median, 10th and 90th percentile.
 
@@ -68,7 +68,8 @@ def main():
         stats["gradient"].append(g_half.mean())
         stats["textured"].append((g_half >= 5).mean())
         stats["sharpness"].append((g_full ** 2).mean() / max((g_half ** 2).mean() / 4, 1e-9))
-        stats["saturated"].append((img >= 254.5).mean())
+        # Clipped at the top code: 255 in the renders, 254 in the TUM Kinect's images.
+        stats["saturated"].append((img >= 253.5).mean())
         mean = img.mean()
         if last_mean is not None:
             stats["brightness_step"].append(abs(mean - last_mean))

@@ -222,3 +222,58 @@ fn surface_detail_adds_gradients_and_nothing_else() {
         assert!(err.contains("--surface-detail"), "{bad}: {err}");
     }
 }
+
+/// `--daylight` lights the view out of the windows (office1 has one in view from frame 0):
+/// the glass clips to white where the plain render has no clipped pixel, with the same depth
+/// and labels; with `--realistic` the auto exposure meters the bright window and darkens the
+/// rest of the frame (median grey at most 0.95 of the painted window's). Values outside 0–100
+/// are refused with the flag's name.
+#[test]
+fn daylight_clips_the_windows_and_auto_exposure_follows() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let dir = |name: &str| tmp.path().join(name);
+    synth(&dir("plain"), &[]);
+    synth(&dir("daylight"), &["--daylight", "4"]);
+    synth(&dir("real-painted"), &["--realistic", "--daylight", "0"]);
+    synth(&dir("real"), &["--realistic"]);
+    let read = |name: &str| open(&dir(name), &OpenOptions::default()).expect(name);
+    let (plain, lit) = (read("plain"), read("daylight"));
+    let (painted, real) = (read("real-painted"), read("real"));
+    let clipped = |rgb: &image::RgbImage| {
+        let n = rgb
+            .pixels()
+            .filter(|p| p.0.iter().all(|&c| c == 255))
+            .count();
+        f64::from(u32::try_from(n).expect("fits")) / f64::from(rgb.width() * rgb.height())
+    };
+    let median_grey = |rgb: &image::RgbImage| {
+        let mut grey: Vec<u32> = rgb
+            .pixels()
+            .map(|p| p.0.iter().map(|&c| u32::from(c)).sum())
+            .collect();
+        grey.sort_unstable();
+        grey[grey.len() / 2]
+    };
+    for i in 0..4 {
+        let (fp, fl) = (plain.frame(i).expect("frame"), lit.frame(i).expect("frame"));
+        assert_eq!(clipped(&fp.rgb), 0.0, "frame {i}");
+        assert!(clipped(&fl.rgb) > 0.01, "frame {i}: {}", clipped(&fl.rgb));
+        assert_eq!(fp.depth, fl.depth, "frame {i}: the same geometry");
+        assert_eq!(fp.labels, fl.labels, "frame {i}: the same classes");
+        let (a, b) = (
+            painted.frame(i).expect("frame"),
+            real.frame(i).expect("frame"),
+        );
+        let (ma, mb) = (median_grey(&a.rgb), median_grey(&b.rgb));
+        assert!(
+            f64::from(mb) <= 0.95 * f64::from(ma),
+            "frame {i}: median {mb} against {ma}"
+        );
+    }
+    for bad in ["-1", "101", "inf"] {
+        let o = one_frame(&dir("bad"), &[&format!("--daylight={bad}")]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{bad} accepted");
+        assert!(err.contains("--daylight"), "{bad}: {err}");
+    }
+}

@@ -8,8 +8,8 @@ use clap::{Args, ValueEnum};
 use cnnslam_core::{Calibration, Pose};
 use cnnslam_dataset::{parse_trajectory, read_calibration, Layout, SequenceWriter};
 use cnnslam_synth::{
-    embedded_trajectory, preset, valid_surface_detail, PathKind, RenderedFrame, SynthConfig,
-    Synthesizer, PRESETS,
+    embedded_trajectory, preset, valid_daylight, valid_surface_detail, PathKind, RenderedFrame,
+    SynthConfig, Synthesizer, PRESETS,
 };
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -74,6 +74,11 @@ pub struct SynthArgs {
     /// (docs/real-data.md).
     #[arg(long, value_name = "AMOUNT")]
     pub surface_detail: Option<f32>,
+    /// Radiance of the view out of the windows (0: painted windows, lit by the room);
+    /// `--realistic` puts 4, several times the walls, so that auto exposure swings and the
+    /// glass clips as in real rooms (docs/real-data.md).
+    #[arg(long, value_name = "RADIANCE")]
+    pub daylight: Option<f32>,
     /// List the presets and exit.
     #[arg(long)]
     pub list: bool,
@@ -123,6 +128,12 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
             bail!("--surface-detail must be between 0 and 4, got {amount}");
         }
         config.render.surface_detail = amount;
+    }
+    if let Some(daylight) = args.daylight {
+        if !valid_daylight(daylight) {
+            bail!("--daylight must be between 0 and 100, got {daylight}");
+        }
+        config.render.daylight = daylight;
     }
     Ok(config)
 }

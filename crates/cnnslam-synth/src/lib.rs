@@ -21,7 +21,8 @@ pub use preset::{
     embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS,
 };
 pub use render::{
-    gaussian_blur, render, render_moving, srgb_encode, RenderConfig, RenderedFrame, Shutter,
+    gaussian_blur, render, render_moving, srgb_encode, valid_daylight, RenderConfig, RenderedFrame,
+    Shutter,
 };
 pub use scene::{Decal, Light, Object, Scene, ShellSurface};
 pub use sensor::{

@@ -136,6 +136,12 @@ impl SynthConfig {
                 "render.surface_detail must be between 0 and 4, got {detail}"
             )));
         }
+        let daylight = self.render.daylight;
+        if !crate::render::valid_daylight(daylight) {
+            return Err(fail(format!(
+                "render.daylight must be between 0 and 100, got {daylight}"
+            )));
+        }
         Ok(())
     }
 
@@ -223,10 +229,11 @@ impl Synthesizer {
             return (0..n).map(drift).collect();
         }
         let small = self.intrinsics.resized(40, 30);
+        // The scene as the frames show it (clutter, daylight, vignetting), without the noise.
         let meter = RenderConfig {
             supersample: false,
             noise_sigma: 0.0,
-            ..RenderConfig::default()
+            ..*r
         };
         let metered: Vec<f32> = (0..n)
             .map(|i| {
@@ -522,5 +529,22 @@ mod tests {
                 "{text}"
             );
         }
+    }
+
+    /// So is a daylight below 0, above 100 or not a number.
+    #[test]
+    fn daylight_out_of_range_is_refused() {
+        let mut config = preset("office0").expect("preset");
+        for bad in [-1.0, 101.0, f32::INFINITY, f32::NAN] {
+            config.render.daylight = bad;
+            let err = config.validate("office0.toml").expect_err("refused");
+            let text = err.to_string();
+            assert!(
+                text.contains("daylight") && text.contains("office0.toml"),
+                "{text}"
+            );
+        }
+        config.render.daylight = 4.0;
+        assert!(config.validate("office0.toml").is_ok());
     }
 }

@@ -52,6 +52,11 @@ pub struct RenderConfig {
     /// Clutter and grime on every surface, as a real room has ([`crate::texture::surface_detail`]'s
     /// `amount`; 0: the materials alone).
     pub surface_detail: f32,
+    /// Radiance of the view out of the windows, as an irradiance on the sky's albedo (the units
+    /// of [`crate::scene::Light::intensity`] at 1 m; 0: windows are painted and lit by the
+    /// room like any wall). Daylight makes real rooms' brightness range: a window in view is
+    /// many times brighter than the walls, so auto exposure swings and the glass clips.
+    pub daylight: f32,
     /// Depth as a Kinect-like sensor measures it instead of exact.
     pub kinect_depth: KinectDepth,
     /// The colour images of the frames from this time (seconds) for `blackout_secs` are black,
@@ -76,6 +81,7 @@ impl Default for RenderConfig {
             lens_blur_px: 0.0,
             jpeg_quality: 0,
             surface_detail: 0.0,
+            daylight: 0.0,
             kinect_depth: KinectDepth::default(),
             blackout_start_secs: 0.0,
             blackout_secs: 0.0,
@@ -97,6 +103,11 @@ impl RenderConfig {
                 self.surface_detail
             } else {
                 REALISTIC_SURFACE_DETAIL
+            },
+            daylight: if self.daylight > 0.0 {
+                self.daylight
+            } else {
+                REALISTIC_DAYLIGHT
             },
             noise_sigma: self.noise_sigma.max(2.0),
             exposure_secs: 0.03,
@@ -126,6 +137,17 @@ impl RenderConfig {
 /// textured pixels of the `rpy` render comes to fr1/rpy's with it (0.29 against 0.35, 0.07
 /// without; docs/real-data.md).
 pub const REALISTIC_SURFACE_DETAIL: f32 = 1.0;
+
+/// The daylight of `--realistic` renders ([`RenderConfig::daylight`]).
+pub const REALISTIC_DAYLIGHT: f32 = 4.0;
+
+/// Whether `daylight` is one [`RenderConfig::daylight`] takes: a number from 0 to 100 (a
+/// hundred times the lamps' irradiance on a near wall is already an open door to the sun).
+/// The one check of the config key and the command-line flag.
+#[must_use]
+pub fn valid_daylight(daylight: f32) -> bool {
+    daylight.is_finite() && (0.0..=100.0).contains(&daylight)
+}
 
 /// One rendered view with its exact ground truth.
 #[derive(Clone, Debug)]
@@ -419,6 +441,7 @@ fn shade_pixel(
             &lights,
             1.0 / camera.fx,
             config.surface_detail,
+            config.daylight,
         );
         for c in 0..3 {
             radiance[c] += sample[c] * inv_samples;
@@ -501,7 +524,8 @@ fn facing(hit: &SurfaceHit, direction: &Vec3) -> Vec3 {
 }
 
 /// Lambertian radiance of a hit: `albedo · (ambient + Σ_lit I · max(0, n·l) / d²)`, the
-/// albedo with `detail` of clutter on it ([`surface_detail`]).
+/// albedo with `detail` of clutter on it ([`surface_detail`]); through a window's glass,
+/// `albedo · daylight` when `daylight` is on.
 ///
 /// Texture detail is filtered to the pixel's footprint on the surface,
 /// `distance · pixel_angle / |cos incidence|` (the slant capped at 4×).
@@ -512,12 +536,17 @@ fn shade(
     lit: &[bool; MAX_LIGHTS],
     pixel_angle: f32,
     detail: f32,
+    daylight: f32,
 ) -> [f32; 3] {
     let normal = facing(hit, direction);
     let length = direction.norm();
     let cos = (normal.dot(direction).abs() / length).max(0.25);
     let footprint = hit.t * length * pixel_angle / cos;
-    let albedo = scene.materials[usize::from(hit.material)].albedo(hit.uv, footprint);
+    let material = &scene.materials[usize::from(hit.material)];
+    let albedo = material.albedo(hit.uv, footprint);
+    if daylight > 0.0 && material.shows_daylight(hit.uv) {
+        return albedo.map(|a| a * daylight);
+    }
     let clutter = surface_detail(hit.uv, hit.surface_id, footprint, detail);
     let albedo = albedo.map(|a| a * clutter);
     let mut irradiance = scene.ambient;
@@ -552,10 +581,10 @@ pub fn srgb_encode(linear: f32) -> f32 {
 mod tests {
     use super::*;
 
-    /// `realistic()` adds the clutter where the config has none, and keeps a config's own
-    /// amount (a preset file's, or 0 set afterwards by `--surface-detail 0`).
+    /// `realistic()` adds the clutter and the daylight where the config has none, and keeps a
+    /// config's own (a preset file's, or 0 set afterwards by `--surface-detail 0`).
     #[test]
-    fn realistic_adds_clutter_unless_set() {
+    fn realistic_adds_clutter_and_daylight_unless_set() {
         let plain = RenderConfig::default();
         assert_eq!(plain.surface_detail, 0.0);
         assert_eq!(plain.realistic().surface_detail, REALISTIC_SURFACE_DETAIL);
@@ -564,6 +593,62 @@ mod tests {
             ..RenderConfig::default()
         };
         assert_eq!(own.realistic().surface_detail, 0.4);
+        assert_eq!(plain.daylight, 0.0);
+        assert_eq!(plain.realistic().daylight, REALISTIC_DAYLIGHT);
+        let dark = RenderConfig {
+            daylight: 1.5,
+            ..RenderConfig::default()
+        };
+        assert_eq!(dark.realistic().daylight, 1.5);
+    }
+
+    /// Daylight lights a window's glass alone: on the pane the radiance is the sky's albedo
+    /// times the daylight instead of times the room's light, on the frame and on the wall
+    /// beside it nothing changes. By hand: no lamps, ambient 0.2, so the frame (albedo 0.8)
+    /// gives 0.16 either way and the pane 4 / 0.2 = 20 times more with daylight 4.
+    #[test]
+    fn daylight_lights_the_glass_alone() {
+        use crate::scene::{Decal, ShellSurface};
+        use crate::texture::Material;
+        use nalgebra::Vector2;
+        let scene = Scene::new(
+            Vec3::new(4.0, 4.0, 3.0),
+            vec![
+                Material::Paint {
+                    color: [0.5, 0.5, 0.5],
+                },
+                Material::Window { size: [1.2, 1.2] },
+            ],
+            [0; 6],
+            vec![Decal {
+                wall: ShellSurface::WallSouth,
+                min: Vector2::new(1.0, 1.0),
+                max: Vector2::new(2.2, 2.2),
+                material: 1,
+            }],
+            Vec::new(),
+            Vec::new(),
+            [0.2, 0.2, 0.2],
+        );
+        let camera = Vec3::new(2.0, 2.0, 1.6);
+        let radiance = |x: f32, daylight: f32| {
+            let ray = Ray::new(camera, Vec3::new(x, 0.0, 1.6) - camera);
+            let hit = scene.intersect(&ray).expect("the wall");
+            let lit = [false; MAX_LIGHTS];
+            shade(&scene, &hit, &ray.direction, &lit, 1e-3, 0.0, daylight)
+        };
+        // Glass at 0.3 m into the window (a quarter of its width), frame at 0.02 m.
+        let (pane, pane_lit) = (radiance(1.3, 0.0), radiance(1.3, 4.0));
+        for c in 0..3 {
+            assert!(
+                (pane_lit[c] / pane[c] - 20.0).abs() < 1e-3,
+                "{pane:?} {pane_lit:?}"
+            );
+        }
+        let frame = radiance(1.02, 4.0);
+        assert!((frame[0] - 0.16).abs() < 1e-6 && (frame[2] - 0.156).abs() < 1e-6);
+        assert_eq!(frame, radiance(1.02, 0.0));
+        assert_eq!(radiance(0.5, 4.0), radiance(0.5, 0.0));
     }
 
     /// An impulse spreads into the normalised Gaussian: along an axis the value one pixel off

@@ -211,6 +211,13 @@ impl Material {
             Self::Window { size } => window(*size, uv),
         }
     }
+
+    /// Whether the point `uv` is the outside seen through a window's glass, which daylight
+    /// lights rather than the room's lamps ([`crate::RenderConfig::daylight`]).
+    #[must_use]
+    pub fn shows_daylight(&self, uv: Vector2<f32>) -> bool {
+        matches!(self, Self::Window { size } if window_pane(*size, uv))
+    }
 }
 
 fn wood(
@@ -342,6 +349,22 @@ fn poster(
 }
 
 fn window(size: [f32; 2], uv: Vector2<f32>) -> Rgb {
+    if window_pane(size, uv) {
+        // Sky: brighter towards the top, with soft clouds.
+        let cloud = fbm(uv, 1.5, 3, 42, 0.0);
+        mix(
+            [0.55, 0.7, 0.95],
+            [0.95, 0.95, 0.97],
+            cloud * 0.7 + uv.y / size[1] * 0.2,
+        )
+    } else {
+        [0.8, 0.8, 0.78]
+    }
+}
+
+/// Whether `uv` of a window `size` metres across is glass (the sky seen through it) rather
+/// than its frame: a border and a middle bar 4 % of the size wide.
+fn window_pane(size: [f32; 2], uv: Vector2<f32>) -> bool {
     let (x, y) = (uv.x / size[0], uv.y / size[1]);
     let frame = 0.04;
     let on_frame = x < frame
@@ -349,13 +372,7 @@ fn window(size: [f32; 2], uv: Vector2<f32>) -> Rgb {
         || y < frame
         || y > 1.0 - frame
         || (x - 0.5).abs() < frame * 0.5;
-    if on_frame {
-        [0.8, 0.8, 0.78]
-    } else {
-        // Sky: brighter towards the top, with soft clouds.
-        let cloud = fbm(uv, 1.5, 3, 42, 0.0);
-        mix([0.55, 0.7, 0.95], [0.95, 0.95, 0.97], cloud * 0.7 + y * 0.2)
-    }
+    !on_frame
 }
 
 /// Whether `amount` is one [`surface_detail`] takes: a number from 0 to 4 (beyond, most of
