@@ -92,10 +92,11 @@ impl Default for RenderConfig {
 impl RenderConfig {
     /// The effects of a real hand-held RGB-D camera like the Kinect of the TUM benchmark, on
     /// top of this config: 30 ms exposure, a rolling shutter read out over 25 ms, optics
-    /// blurring by 0.7 px, auto exposure (lag 0.25 s, sixth-stop steps), JPEG at quality 85,
-    /// Kinect-like depth, sensor noise of 2 levels, and the clutter of a lived-in room
-    /// ([`REALISTIC_SURFACE_DETAIL`] unless this config has its own). Measured against the
-    /// fr1/rpy clip in docs/real-data.md.
+    /// blurring by 0.7 px, auto exposure (by default lag 0.25 s, sixth-stop steps), JPEG at
+    /// quality 85, Kinect-like depth, sensor noise of 2 levels, the clutter of a lived-in room
+    /// and daylight through the windows ([`REALISTIC_SURFACE_DETAIL`], [`REALISTIC_DAYLIGHT`]
+    /// unless this config has its own). The auto exposure and the depth sensor are this
+    /// config's own, switched on. Measured against the fr1/rpy clip in docs/real-data.md.
     #[must_use]
     pub fn realistic(self) -> Self {
         Self {
@@ -115,12 +116,12 @@ impl RenderConfig {
             lens_blur_px: 0.7,
             auto_exposure: AutoExposure {
                 enabled: true,
-                ..AutoExposure::default()
+                ..self.auto_exposure
             },
             jpeg_quality: 85,
             kinect_depth: KinectDepth {
                 enabled: true,
-                ..KinectDepth::default()
+                ..self.kinect_depth
             },
             ..self
         }
@@ -582,9 +583,10 @@ mod tests {
     use super::*;
 
     /// `realistic()` adds the clutter and the daylight where the config has none, and keeps a
-    /// config's own (a preset file's, or 0 set afterwards by `--surface-detail 0`).
+    /// config's own (a preset file's, or 0 set afterwards by `--surface-detail 0`); it turns
+    /// the config's own auto exposure and depth sensor on.
     #[test]
-    fn realistic_adds_clutter_and_daylight_unless_set() {
+    fn realistic_keeps_a_configs_own_settings() {
         let plain = RenderConfig::default();
         assert_eq!(plain.surface_detail, 0.0);
         assert_eq!(plain.realistic().surface_detail, REALISTIC_SURFACE_DETAIL);
@@ -600,6 +602,27 @@ mod tests {
             ..RenderConfig::default()
         };
         assert_eq!(dark.realistic().daylight, 1.5);
+        // A preset's own auto exposure (its lag, its steps) is switched on, not replaced.
+        let fine = RenderConfig {
+            auto_exposure: AutoExposure {
+                step_stops: 0.0,
+                time_constant_secs: 0.1,
+                ..AutoExposure::default()
+            },
+            ..RenderConfig::default()
+        };
+        let on = fine.realistic().auto_exposure;
+        assert!(on.enabled && on.step_stops == 0.0 && on.time_constant_secs == 0.1);
+        assert_eq!(plain.realistic().auto_exposure.step_stops, 1.0 / 6.0);
+        let shifted = RenderConfig {
+            kinect_depth: KinectDepth {
+                shift_px: [2, 0],
+                ..KinectDepth::default()
+            },
+            ..RenderConfig::default()
+        };
+        let depth = shifted.realistic().kinect_depth;
+        assert!(depth.enabled && depth.shift_px == [2, 0]);
     }
 
     /// Daylight lights a window's glass alone: on the pane the radiance is the sky's albedo
