@@ -4,8 +4,8 @@
 resolution (the level the tracker works on), the share of its pixels with a gradient of at
 least 5 (the tracker's minimum), a sharpness index (the mean squared gradient at full
 resolution over that at half resolution in the same units: 2 for one-pixel steps, 1 for edges
-blurred over several pixels), the share of saturated pixels (grey 254 or 255) and the frame-to-frame change of
-mean brightness; and, given a run folder, the tracker's good ratio, inlier ratio and
+blurred over several pixels), the share of saturated pixels (grey 254 or 255) and the
+frame-to-frame change of mean brightness; and, given a run folder, the tracker's good ratio, inlier ratio and
 correlation from its tracking.txt. Each as median, 10th and 90th percentile.
 
     python3 datasets-scripts/sequence_stats.py SEQUENCE_DIR [RUN_DIR] [--every N]

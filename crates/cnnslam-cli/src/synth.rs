@@ -3,12 +3,12 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, ValueEnum};
 use cnnslam_core::{Calibration, Pose};
 use cnnslam_dataset::{parse_trajectory, read_calibration, Layout, SequenceWriter};
 use cnnslam_synth::{
-    embedded_trajectory, preset, valid_daylight, valid_surface_detail, PathKind, RenderedFrame,
+    check_daylight, check_surface_detail, embedded_trajectory, preset, PathKind, RenderedFrame,
     SynthConfig, Synthesizer, PRESETS,
 };
 
@@ -124,15 +124,11 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
         config.name = format!("{}-realistic", config.name);
     }
     if let Some(amount) = args.surface_detail {
-        if !valid_surface_detail(amount) {
-            bail!("--surface-detail must be between 0 and 4, got {amount}");
-        }
+        check_surface_detail(amount).map_err(|why| anyhow!("--surface-detail {why}"))?;
         config.render.surface_detail = amount;
     }
     if let Some(daylight) = args.daylight {
-        if !valid_daylight(daylight) {
-            bail!("--daylight must be between 0 and 100, got {daylight}");
-        }
+        check_daylight(daylight).map_err(|why| anyhow!("--daylight {why}"))?;
         config.render.daylight = daylight;
     }
     Ok(config)
@@ -221,7 +217,7 @@ pub fn write_sequence(
     drop(tx);
     writer_thread
         .join()
-        .map_err(|_| anyhow::anyhow!("the writer thread panicked"))??;
+        .map_err(|_| anyhow!("the writer thread panicked"))??;
     #[expect(clippy::cast_precision_loss)]
     Ok((written, written as f64 / start.elapsed().as_secs_f64()))
 }

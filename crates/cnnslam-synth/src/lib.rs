@@ -21,12 +21,12 @@ pub use preset::{
     embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS,
 };
 pub use render::{
-    gaussian_blur, render, render_moving, srgb_encode, valid_daylight, RenderConfig, RenderedFrame,
-    Shutter,
+    check_daylight, check_surface_detail, gaussian_blur, render, render_moving, srgb_encode,
+    RenderConfig, RenderedFrame, Shutter,
 };
 pub use scene::{Decal, Light, Object, Scene, ShellSurface};
 pub use sensor::{
     auto_exposure, jpeg_round_trip, kinect_depth, srgb_decode, AutoExposure, KinectDepth,
 };
-pub use texture::{valid_surface_detail, Material};
+pub use texture::Material;
 pub use trajectory::{interpolate, look_at, PathKind, TrajectoryConfig};

@@ -130,18 +130,10 @@ impl SynthConfig {
         if self.trajectory.kind == PathKind::Replay && self.trajectory.file.is_none() {
             return Err(fail("a replay trajectory needs `file`".into()));
         }
-        let detail = self.render.surface_detail;
-        if !crate::texture::valid_surface_detail(detail) {
-            return Err(fail(format!(
-                "render.surface_detail must be between 0 and 4, got {detail}"
-            )));
-        }
-        let daylight = self.render.daylight;
-        if !crate::render::valid_daylight(daylight) {
-            return Err(fail(format!(
-                "render.daylight must be between 0 and 100, got {daylight}"
-            )));
-        }
+        crate::render::check_surface_detail(self.render.surface_detail)
+            .map_err(|why| fail(format!("render.surface_detail {why}")))?;
+        crate::render::check_daylight(self.render.daylight)
+            .map_err(|why| fail(format!("render.daylight {why}")))?;
         Ok(())
     }
 

@@ -100,16 +100,8 @@ impl RenderConfig {
     #[must_use]
     pub fn realistic(self) -> Self {
         Self {
-            surface_detail: if self.surface_detail > 0.0 {
-                self.surface_detail
-            } else {
-                REALISTIC_SURFACE_DETAIL
-            },
-            daylight: if self.daylight > 0.0 {
-                self.daylight
-            } else {
-                REALISTIC_DAYLIGHT
-            },
+            surface_detail: own_or(self.surface_detail, REALISTIC_SURFACE_DETAIL),
+            daylight: own_or(self.daylight, REALISTIC_DAYLIGHT),
             noise_sigma: self.noise_sigma.max(2.0),
             exposure_secs: 0.03,
             rolling_shutter_secs: 0.025,
@@ -134,6 +126,15 @@ impl RenderConfig {
     }
 }
 
+/// A config's own amount of an effect, or `realistic` where it has none (0).
+fn own_or(own: f32, realistic: f32) -> f32 {
+    if own > 0.0 {
+        own
+    } else {
+        realistic
+    }
+}
+
 /// The clutter of `--realistic` renders ([`RenderConfig::surface_detail`]): the share of
 /// textured pixels of the `rpy` render comes to fr1/rpy's with it (0.29 against 0.35, 0.07
 /// without; docs/real-data.md).
@@ -142,12 +143,32 @@ pub const REALISTIC_SURFACE_DETAIL: f32 = 1.0;
 /// The daylight of `--realistic` renders ([`RenderConfig::daylight`]).
 pub const REALISTIC_DAYLIGHT: f32 = 4.0;
 
+/// Whether `amount` is one [`RenderConfig::surface_detail`] takes: a number from 0 to 4
+/// (beyond, most of a surface would clip to black). The one check of the config key and the
+/// command-line flag, and its message: `Err("must be between 0 and 4, got …")`.
+///
+/// # Errors
+/// When it is not.
+pub fn check_surface_detail(amount: f32) -> Result<(), String> {
+    within(amount, 0.0, 4.0)
+}
+
 /// Whether `daylight` is one [`RenderConfig::daylight`] takes: a number from 0 to 100 (a
-/// hundred times the lamps' irradiance on a near wall is already an open door to the sun).
-/// The one check of the config key and the command-line flag.
-#[must_use]
-pub fn valid_daylight(daylight: f32) -> bool {
-    daylight.is_finite() && (0.0..=100.0).contains(&daylight)
+/// hundred times the lamps' irradiance on a near wall is already an open door to the sun),
+/// as [`check_surface_detail`] is for the clutter.
+///
+/// # Errors
+/// When it is not.
+pub fn check_daylight(daylight: f32) -> Result<(), String> {
+    within(daylight, 0.0, 100.0)
+}
+
+fn within(value: f32, low: f32, high: f32) -> Result<(), String> {
+    if value.is_finite() && (low..=high).contains(&value) {
+        Ok(())
+    } else {
+        Err(format!("must be between {low} and {high}, got {value}"))
+    }
 }
 
 /// One rendered view with its exact ground truth.

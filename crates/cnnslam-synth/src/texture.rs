@@ -375,13 +375,6 @@ fn window_pane(size: [f32; 2], uv: Vector2<f32>) -> bool {
     !on_frame
 }
 
-/// Whether `amount` is one [`surface_detail`] takes: a number from 0 to 4 (beyond, most of
-/// a surface would clip to black). The one check of the config key and the command-line flag.
-#[must_use]
-pub fn valid_surface_detail(amount: f32) -> bool {
-    amount.is_finite() && (0.0..=4.0).contains(&amount)
-}
-
 /// Cell sizes (metres) of the two layers of clutter of [`surface_detail`]: sheets and boxes
 /// of a lived-in desk at the coarse one, labels and small objects at the fine one.
 const CLUTTER_CELLS: [f32; 2] = [0.3, 0.1];
