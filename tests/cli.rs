@@ -176,3 +176,41 @@ fn synth_random_views_of_several_rooms() {
     let b = fs::read_to_string(out.join("room-001/groundtruth.txt")).expect("gt");
     assert_ne!(a.lines().last(), b.lines().last(), "rooms differ");
 }
+
+/// `--view-down`/`--view-up`/`--view-roll` widen the spread of `--views`: refused without
+/// `--views` and out of range (naming the flags, nothing written); a wider spread gives other
+/// poses than the default for the same seed.
+#[test]
+fn synth_view_spread_flags() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let run = |name: &str, extra: &[&str]| {
+        let out = tmp.path().join(name);
+        let mut args = vec![
+            "synth", "--preset", "office0", "--width", "32", "--height", "24", "--out",
+        ];
+        let path = out.to_str().expect("utf-8").to_owned();
+        args.push(&path);
+        args.extend_from_slice(extra);
+        let (ok, _, err) = cnnslam(&args);
+        (ok, err, out)
+    };
+    let (ok, err, out) = run("no-views", &["--view-roll", "30"]);
+    assert!(!ok && err.contains("--views"), "{err}");
+    assert!(!out.exists());
+    let (ok, err, out) = run("steep", &["--views", "2", "--view-down", "90"]);
+    assert!(
+        !ok && err.contains("--view-down") && err.contains("85°"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let (ok, err, narrow) = run("narrow", &["--views", "4"]);
+    assert!(ok, "{err}");
+    let (ok, err, wide) = run(
+        "wide",
+        &["--views", "4", "--view-down", "75", "--view-roll", "45"],
+    );
+    assert!(ok, "{err}");
+    let poses =
+        |dir: &std::path::Path| fs::read_to_string(dir.join("groundtruth.txt")).expect("gt");
+    assert_ne!(poses(&narrow), poses(&wide));
+}

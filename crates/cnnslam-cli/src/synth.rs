@@ -9,7 +9,7 @@ use cnnslam_core::{Calibration, Pose};
 use cnnslam_dataset::{parse_trajectory, read_calibration, Layout, SequenceWriter};
 use cnnslam_synth::{
     check_daylight, check_surface_detail, embedded_trajectory, preset, PathKind, RenderedFrame,
-    SynthConfig, Synthesizer, PRESETS,
+    SynthConfig, Synthesizer, ViewSpread, PRESETS,
 };
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -59,6 +59,16 @@ pub struct SynthArgs {
     /// Render this many random views of the room instead of the camera path (training data).
     #[arg(long)]
     pub views: Option<usize>,
+    /// With --views: the steepest look down of a view, degrees (default 46).
+    #[arg(long, value_name = "DEG", requires = "views")]
+    pub view_down: Option<f64>,
+    /// With --views: the steepest look up of a view, degrees (default 11).
+    #[arg(long, value_name = "DEG", requires = "views")]
+    pub view_up: Option<f64>,
+    /// With --views: the largest roll of a view either way, degrees (default 5.7; hand-held
+    /// cameras roll far more, fr1/rpy ±45°).
+    #[arg(long, value_name = "DEG", requires = "views")]
+    pub view_roll: Option<f64>,
     /// Render this many rooms (seeds seed, seed+1, …) into OUT/room-000, OUT/room-001, …
     #[arg(long, default_value_t = 1)]
     pub rooms: usize,
@@ -132,6 +142,22 @@ pub fn build_config(args: &SynthArgs) -> Result<SynthConfig> {
         config.render.daylight = daylight;
     }
     Ok(config)
+}
+
+/// The spread of `--views` from `--view-down`, `--view-up` and `--view-roll` (degrees); the
+/// default's own radians where a flag is not given, so that earlier training sets render again
+/// exactly.
+fn view_spread(args: &SynthArgs) -> Result<ViewSpread> {
+    let default = ViewSpread::default();
+    let spread = ViewSpread {
+        max_down: args.view_down.map_or(default.max_down, f64::to_radians),
+        max_up: args.view_up.map_or(default.max_up, f64::to_radians),
+        max_roll: args.view_roll.map_or(default.max_roll, f64::to_radians),
+    };
+    spread
+        .check()
+        .map_err(|why| anyhow!("--view-down/--view-up/--view-roll: {why}"))?;
+    Ok(spread)
 }
 
 /// The stamped trajectory a replay path follows: `--trajectory`, or the preset's file (embedded
@@ -250,6 +276,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     if args.rooms == 0 || args.views == Some(0) {
         bail!("--rooms and --views must be at least 1");
     }
+    let spread = view_spread(args)?;
     let config = build_config(args)?;
     let replay = replay_source(&config, args.trajectory.as_deref())?;
     let layout = match args.layout {
@@ -277,7 +304,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         if let Some(views) = args.views {
             // The views' own seed differs from the room's so that rooms and views vary independently.
             let views_seed = synth.config().seed ^ 0x005e_ed0f_7e57;
-            synth = synth.with_random_views(views, views_seed);
+            synth = synth.with_random_views(views, views_seed, &spread);
         }
         let c = synth.config();
         let s = synth.scene();

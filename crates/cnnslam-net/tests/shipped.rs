@@ -14,7 +14,7 @@ use cnnslam_core::Frame;
 use cnnslam_eval::{ConfusionMatrix, DepthAccumulator};
 use cnnslam_net::OnnxNetwork;
 use cnnslam_predict::{most_probable, DepthPredictor};
-use cnnslam_synth::{preset, Synthesizer};
+use cnnslam_synth::{preset, Synthesizer, ViewSpread};
 use image::{GrayImage, ImageBuffer, Luma};
 
 #[test]
@@ -26,7 +26,7 @@ fn the_shipped_network_predicts_fresh_held_out_views() {
         config.seed = seed;
         let synth = Synthesizer::new(config, None)
             .expect("room")
-            .with_random_views(2, seed);
+            .with_random_views(2, seed, &ViewSpread::default());
         let k = synth.intrinsics();
         for i in 0..synth.poses().len() {
             let r = synth.render_frame(i);

@@ -18,7 +18,8 @@ mod trajectory;
 pub use geometry::{Aabb, Ray, Shape, Vec3};
 pub use layout::{RoomConfig, RoomKind};
 pub use preset::{
-    embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, PRESETS,
+    embedded_trajectory, preset, CameraModel, SynthConfig, SynthError, Synthesizer, ViewSpread,
+    PRESETS,
 };
 pub use render::{
     check_daylight, check_surface_detail, gaussian_blur, render, render_moving, srgb_encode,

@@ -153,6 +153,55 @@ impl SynthConfig {
     }
 }
 
+/// How far random training views ([`Synthesizer::random_views`]) turn from a level camera,
+/// radians. Hand-held cameras roll and look steeply down at desks (fr1/rpy: roll within ±45°,
+/// down to 73°; docs/model.md), which the default spread leaves out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewSpread {
+    /// Steepest look down below the horizon.
+    pub max_down: f64,
+    /// Steepest look up above it.
+    pub max_up: f64,
+    /// Largest roll about the optical axis, either way.
+    pub max_roll: f64,
+}
+
+impl Default for ViewSpread {
+    /// The spread of the first training sets: 46° down to 11° up, roll within ±5.7°.
+    fn default() -> Self {
+        Self {
+            max_down: 0.8,
+            max_up: 0.2,
+            max_roll: 0.1,
+        }
+    }
+}
+
+impl ViewSpread {
+    /// `Err` with what is wrong: angles must be finite, at most 85° down or up (the camera
+    /// must not look straight along the vertical, where its heading is undefined), the range
+    /// of elevations not empty, and the roll at most 90°.
+    pub fn check(&self) -> Result<(), String> {
+        let limit = 85f64.to_radians();
+        if ![self.max_down, self.max_up, self.max_roll]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Err("view angles must be finite".into());
+        }
+        if self.max_down.abs() > limit || self.max_up.abs() > limit {
+            return Err("views may look at most 85° down or up".into());
+        }
+        if -self.max_down >= self.max_up {
+            return Err("the views' elevation range is empty (down must lie below up)".into());
+        }
+        if !(0.0..=std::f64::consts::FRAC_PI_2).contains(&self.max_roll) {
+            return Err("the views' roll must be 0° to 90°".into());
+        }
+        Ok(())
+    }
+}
+
 /// A generated room and camera path, ready to render frame by frame.
 #[derive(Clone, Debug)]
 pub struct Synthesizer {
@@ -362,11 +411,12 @@ impl Synthesizer {
     }
 
     /// Random camera poses inside the room, for network training data: clear of furniture by
-    /// 0.3 m, at 0.6 m to 0.5 m below the ceiling, looking in a random direction between 45°
-    /// down and 11° up with a little roll, and never at a surface closer than 0.6 m along the
-    /// optical axis. Deterministic in `seed`; fewer than `count` only if the room is too cramped.
+    /// 0.3 m, at 0.6 m to 0.5 m below the ceiling, looking in a random direction within
+    /// `spread` (by default between 46° down and 11° up with a little roll), and never at a
+    /// surface closer than 0.6 m along the optical axis. Deterministic in `seed`; fewer than
+    /// `count` only if the room is too cramped.
     #[must_use]
-    pub fn random_views(&self, count: usize, seed: u64) -> Vec<Pose> {
+    pub fn random_views(&self, count: usize, seed: u64, spread: &ViewSpread) -> Vec<Pose> {
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
         let s = self.scene.size.map(f64::from);
         let mut views = Vec::with_capacity(count);
@@ -380,10 +430,11 @@ impl Synthesizer {
             );
             let (a, e): (f64, f64) = (
                 rng.random_range(0.0..std::f64::consts::TAU),
-                rng.random_range(-0.8..0.2),
+                rng.random_range(-spread.max_down..spread.max_up),
             );
             let dir = trajectory::direction(a, e);
-            let view = trajectory::look_at(eye, eye + dir, rng.random_range(-0.1..0.1));
+            let roll = rng.random_range(-spread.max_roll..=spread.max_roll);
+            let view = trajectory::look_at(eye, eye + dir, roll);
             #[expect(clippy::cast_possible_truncation)]
             let (eye32, axis32) = (
                 eye.map(|v| v as f32),
@@ -404,8 +455,8 @@ impl Synthesizer {
     /// Replaces the camera path by `count` random views (see [`Self::random_views`]); frames
     /// are then independent training views, stamped at the preset's rate.
     #[must_use]
-    pub fn with_random_views(mut self, count: usize, seed: u64) -> Self {
-        self.poses = self.random_views(count, seed);
+    pub fn with_random_views(mut self, count: usize, seed: u64, spread: &ViewSpread) -> Self {
+        self.poses = self.random_views(count, seed, spread);
         self.config.frames = self.poses.len();
         self
     }

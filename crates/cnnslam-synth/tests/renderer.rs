@@ -12,7 +12,7 @@
 use cnnslam_core::{Intrinsics, SemanticClass};
 use cnnslam_synth::{
     look_at, preset, render, Material, Object, RenderConfig, Scene, Shape, Synthesizer, Vec3,
-    PRESETS,
+    ViewSpread, PRESETS,
 };
 use nalgebra::Vector3;
 
@@ -326,12 +326,12 @@ fn random_views_for_training_data() {
     config.height = Some(48);
     let synth = Synthesizer::new(config.clone(), None)
         .expect("synth")
-        .with_random_views(40, 99);
+        .with_random_views(40, 99, &ViewSpread::default());
     assert_eq!(synth.poses().len(), 40);
     assert_eq!(synth.config().frames, 40);
     let again = Synthesizer::new(config, None)
         .expect("synth")
-        .with_random_views(40, 99);
+        .with_random_views(40, 99, &ViewSpread::default());
     assert_eq!(synth.poses(), again.poses());
     let scene = synth.scene();
     for (i, pose) in synth.poses().iter().enumerate() {
@@ -345,6 +345,72 @@ fn random_views_for_training_data() {
             "view {i} faces a surface too close"
         );
     }
+}
+
+/// A wider spread of training views (a hand-held camera's roll and steep looks down): every
+/// view's elevation and roll within the spread, and the spread used, views beyond the default's
+/// 5.7° of roll and 46° down; the default spread keeps within its own.
+#[test]
+fn random_views_within_their_spread() {
+    let mut config = preset("office2").expect("preset");
+    config.width = Some(32);
+    config.height = Some(24);
+    let elevation_and_roll = |spread: &ViewSpread| -> Vec<(f64, f64)> {
+        Synthesizer::new(config.clone(), None)
+            .expect("synth")
+            .with_random_views(200, 7, spread)
+            .poses()
+            .iter()
+            .map(|p| {
+                let axis = p.rotation * Vector3::z();
+                let right = p.rotation * Vector3::x();
+                (axis.z.asin(), right.z.asin())
+            })
+            .collect()
+    };
+    let wide = ViewSpread {
+        max_down: 75f64.to_radians(),
+        max_up: 0.2,
+        max_roll: 45f64.to_radians(),
+    };
+    for spread in [ViewSpread::default(), wide] {
+        let views = elevation_and_roll(&spread);
+        assert_eq!(views.len(), 200);
+        for &(e, r) in &views {
+            assert!(
+                e >= -spread.max_down - 1e-9 && e <= spread.max_up + 1e-9,
+                "elevation {e}"
+            );
+            assert!(r.abs() <= spread.max_roll + 1e-9, "roll {r}");
+        }
+        let (steep, rolled) = (
+            views.iter().filter(|v| v.0 < -0.85).count(),
+            views.iter().filter(|v| v.1.abs() > 0.15).count(),
+        );
+        if spread == wide {
+            assert!(steep > 10 && rolled > 50, "{steep} steep, {rolled} rolled");
+        } else {
+            assert_eq!((steep, rolled), (0, 0));
+        }
+    }
+    let bad = ViewSpread {
+        max_down: -0.3,
+        max_up: -0.4,
+        max_roll: 0.1,
+    };
+    assert!(bad.check().is_err_and(|why| why.contains("empty")));
+    assert!(ViewSpread {
+        max_roll: 2.0,
+        ..wide
+    }
+    .check()
+    .is_err());
+    assert!(ViewSpread {
+        max_up: 1.6,
+        ..wide
+    }
+    .check()
+    .is_err());
 }
 
 /// The camera of the moving-shutter tests: at (2, 1.5, 1.25) looking along +x at the box,
