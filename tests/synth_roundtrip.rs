@@ -226,7 +226,8 @@ fn surface_detail_adds_gradients_and_nothing_else() {
 /// `--daylight` lights the view out of the windows (office1 has one in view from frame 0):
 /// the glass clips to white where the plain render has no clipped pixel, with the same depth
 /// and labels; with `--realistic` the auto exposure meters the bright window and darkens the
-/// rest of the frame (median grey at most 0.95 of the painted window's). Values outside 0–100
+/// rest of the frame (median grey at most 0.95 of the painted window's), and its Kinect-like
+/// depth has a hole on the glass, which the painted window does not. Values outside 0–100
 /// are refused with the flag's name.
 #[test]
 fn daylight_clips_the_windows_and_auto_exposure_follows() {
@@ -268,6 +269,33 @@ fn daylight_clips_the_windows_and_auto_exposure_follows() {
         assert!(
             f64::from(mb) <= 0.95 * f64::from(ma),
             "frame {i}: median {mb} against {ma}"
+        );
+        // The glass (white in the daylit render, nowhere else): the Kinect-like depth of
+        // `--realistic` measures nothing there, the painted window's is measured.
+        let (a_depth, b_depth) = (a.depth.expect("depth"), b.depth.expect("depth"));
+        let glass: Vec<(u32, u32)> = fl
+            .rgb
+            .enumerate_pixels()
+            .filter(|(_, _, p)| p.0.iter().all(|&c| c == 255))
+            .map(|(x, y, _)| (x, y))
+            .collect();
+        let unmeasured = |d: &cnnslam_core::DepthImage| {
+            let n = glass
+                .iter()
+                .filter(|&&(x, y)| d.get_pixel(x, y).0[0] == 0.0)
+                .count();
+            let share = |k: usize| f64::from(u32::try_from(k).expect("fits"));
+            share(n) / share(glass.len())
+        };
+        assert!(
+            unmeasured(&b_depth) > 0.97,
+            "frame {i}: {} of the glass measured",
+            1.0 - unmeasured(&b_depth)
+        );
+        assert!(
+            unmeasured(&a_depth) < 0.3,
+            "frame {i}: {}",
+            unmeasured(&a_depth)
         );
     }
     for bad in ["-1", "101", "inf"] {

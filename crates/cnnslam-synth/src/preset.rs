@@ -398,7 +398,7 @@ impl Synthesizer {
             frame.rgb = jpeg_round_trip(&frame.rgb, r.jpeg_quality);
         }
         if r.kinect_depth.enabled {
-            frame.depth = kinect_depth(&frame.depth, &r.kinect_depth, noise_seed);
+            frame.depth = kinect_depth(&frame.depth, &frame.daylit, &r.kinect_depth, noise_seed);
         }
         let t = self.timestamp(index);
         if r.blackout_secs > 0.0

@@ -178,6 +178,11 @@ pub struct RenderedFrame {
     /// Depth along the optical axis, metres.
     pub depth: DepthImage,
     pub labels: LabelImage,
+    /// Row-major, one per pixel: whether the pixel sees daylight through a window pane
+    /// ([`RenderConfig::daylight`] above 0). Glass lets a structured-light sensor's pattern
+    /// through and sunlight drowns it, so a Kinect-like sensor measures nothing there
+    /// ([`crate::kinect_depth`]).
+    pub daylit: Vec<bool>,
 }
 
 /// How the camera moves while a frame is exposed: a real camera's shutter stays open for
@@ -319,12 +324,14 @@ fn render_frame(
     let mut light = vec![[0f32; 3]; w * h];
     let mut depth = vec![0f32; w * h];
     let mut labels = vec![LABEL_NONE; w * h];
+    let mut daylit = vec![false; w * h];
     light
         .par_chunks_mut(w)
         .zip(depth.par_chunks_mut(w))
         .zip(labels.par_chunks_mut(w))
+        .zip(daylit.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(row, ((light_row, depth_row), label_row))| {
+        .for_each(|(row, (((light_row, depth_row), label_row), daylit_row))| {
             let mut blockers = [None; MAX_LIGHTS];
             // The cameras this row is exposed from (the frame's own without a shutter).
             let moving: Vec<Camera> = shutter.map_or_else(Vec::new, |s| {
@@ -356,6 +363,8 @@ fn render_frame(
                 if let Some(hit) = &centre {
                     depth_row[col] = hit.t;
                     label_row[col] = hit.class.id();
+                    daylit_row[col] = config.daylight > 0.0
+                        && scene.materials[usize::from(hit.material)].shows_daylight(hit.uv);
                 }
                 let (du, dv) = (u - cx, v - cy);
                 let gain = exposure * (1.0 - config.vignetting * (du * du + dv * dv) / max_r2);
@@ -394,6 +403,7 @@ fn render_frame(
         rgb: RgbImage::from_raw(wu, hu, rgb).unwrap_or_else(|| RgbImage::new(wu, hu)),
         depth: DepthImage::from_raw(wu, hu, depth).unwrap_or_else(|| DepthImage::new(wu, hu)),
         labels: LabelImage::from_raw(wu, hu, labels).unwrap_or_else(|| LabelImage::new(wu, hu)),
+        daylit,
     }
 }
 

@@ -139,10 +139,17 @@ impl Default for KinectDepth {
 /// d = f b / z + n,  n ~ N(0, σ_d²),   z' = f b / (s · round(d / s))
 /// ```
 ///
-/// with no measurement (0) outside `[min_depth, max_depth]`, beside depth edges, and where the
-/// shifted image has no pixel. Deterministic in `seed`.
+/// with no measurement (0) outside `[min_depth, max_depth]`, beside depth edges, where the
+/// shifted image has no pixel, and on the pixels `blind` marks (row-major; window glass in
+/// daylight, [`crate::RenderedFrame::daylit`]; shorter than the image: the rest are seen).
+/// Deterministic in `seed`.
 #[must_use]
-pub fn kinect_depth(depth: &DepthImage, sensor: &KinectDepth, seed: u64) -> DepthImage {
+pub fn kinect_depth(
+    depth: &DepthImage,
+    blind: &[bool],
+    sensor: &KinectDepth,
+    seed: u64,
+) -> DepthImage {
     let (w, h) = (depth.width() as usize, depth.height() as usize);
     #[expect(clippy::cast_precision_loss)]
     let fb = sensor.focal_baseline * w as f32 / 640.0;
@@ -167,7 +174,8 @@ pub fn kinect_depth(depth: &DepthImage, sensor: &KinectDepth, seed: u64) -> Dept
             #[expect(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
             let i = from_y as usize * w + from_x as usize;
             let zi = z[i];
-            if !(sensor.min_depth..=sensor.max_depth).contains(&zi)
+            if blind.get(i).copied().unwrap_or(false)
+                || !(sensor.min_depth..=sensor.max_depth).contains(&zi)
                 || [i - 1, i + 1, i - w, i + w].iter().any(|&j| edge(i, j))
             {
                 continue;
@@ -248,7 +256,7 @@ mod tests {
                 6.0
             }])
         });
-        let out = kinect_depth(&depth, &sensor, 1);
+        let out = kinect_depth(&depth, &[], &sensor, 1);
         let at = |x: u32| out.get_pixel(x, 4).0[0];
         assert!((at(100) - 2.0).abs() < 1e-5, "{}", at(100));
         assert!((at(400) - 43.5 / 21.625).abs() < 1e-5, "{}", at(400));
@@ -257,6 +265,7 @@ mod tests {
         assert_eq!(at(599), 0.0, "beside the step to 6 m");
         let shifted = kinect_depth(
             &depth,
+            &[],
             &KinectDepth {
                 shift_px: [3, 0],
                 ..sensor
@@ -270,6 +279,15 @@ mod tests {
             "the hole moved with it"
         );
         assert_eq!(shifted_at(2), 0.0, "no pixel to come from");
+        let mut blind = vec![false; (w * h) as usize];
+        blind[(4 * w + 100) as usize] = true;
+        let blinded = kinect_depth(&depth, &blind, &sensor, 1);
+        assert_eq!(blinded.get_pixel(100, 4).0[0], 0.0, "a blind pixel");
+        assert_eq!(
+            blinded.get_pixel(101, 4).0[0],
+            at(101),
+            "its neighbour as before"
+        );
     }
 
     /// A flat grey image and a smooth ramp survive JPEG nearly unchanged; a one-pixel
