@@ -28,6 +28,67 @@ pub fn berhu(prediction: Tensor<4>, target: Tensor<4>, valid: Tensor<4>) -> Tens
     quadratic.mask_where(small, magnitude).sum() / count
 }
 
+/// The smallest depth, metres, whose logarithm [`log_gradient_matching`] takes: a prediction
+/// or target below it counts as this.
+const LOG_DEPTH_FLOOR: f32 = 1e-3;
+
+/// Multi-scale gradient matching of log depth (MegaDepth's scale-invariant gradient loss; not
+/// in the dissertation, an option of the trainer):
+///
+/// ```text
+/// R = log d̂ − log d,   L = Σ_s Σ_{pairs at scale s} (|∂x R_s| + |∂y R_s|) / N_s
+/// ```
+///
+/// over horizontally and vertically neighbouring pixels that both have depth (`valid`), at
+/// `scales` scales, each taking every second pixel of the one before. A prediction off by one
+/// scale factor everywhere costs nothing: it asks for the shape (edges, slopes, which of two
+/// surfaces is nearer) that BerHu on metric depth weighs little against the far pixels' errors.
+#[must_use]
+pub fn log_gradient_matching(
+    prediction: Tensor<4>,
+    target: Tensor<4>,
+    valid: Tensor<4>,
+    scales: usize,
+) -> Tensor<1> {
+    let residual = (prediction.clamp_min(LOG_DEPTH_FLOOR).log()
+        - target.clamp_min(LOG_DEPTH_FLOOR).log())
+        * valid.clone();
+    let (mut r, mut v) = (residual, valid);
+    let mut total = Tensor::<1>::zeros([1], &r.device());
+    for _ in 0..scales {
+        let [_, _, h, w] = r.dims();
+        let mut sum = Tensor::<1>::zeros([1], &r.device());
+        let mut pairs = 0.0f32;
+        if w >= 2 {
+            let both =
+                v.clone().slice(s![.., .., .., 1..w]) * v.clone().slice(s![.., .., .., ..w - 1]);
+            let dx = (r.clone().slice(s![.., .., .., 1..w])
+                - r.clone().slice(s![.., .., .., ..w - 1]))
+            .abs();
+            pairs += both.clone().sum().into_scalar::<f32>();
+            sum = sum + (dx * both).sum();
+        }
+        if h >= 2 {
+            let both =
+                v.clone().slice(s![.., .., 1..h, ..]) * v.clone().slice(s![.., .., ..h - 1, ..]);
+            let dy = (r.clone().slice(s![.., .., 1..h, ..])
+                - r.clone().slice(s![.., .., ..h - 1, ..]))
+            .abs();
+            pairs += both.clone().sum().into_scalar::<f32>();
+            sum = sum + (dy * both).sum();
+        }
+        if pairs > 0.0 {
+            total = total + sum / pairs;
+        }
+        if h < 2 && w < 2 {
+            break;
+        }
+        r = r.slice(s![.., .., ..;2, ..;2]);
+        v = v.slice(s![.., .., ..;2, ..;2]);
+    }
+    total
+}
+
 /// Cross-entropy of the class logits (`[n, classes]`), weighted per pixel (FCRN's softmax
 /// loss, dissertation §4.3, with class balancing):
 ///
@@ -94,6 +155,36 @@ mod tests {
         for (a, b) in g.iter().zip(expected) {
             assert!((a - b).abs() < 1e-5, "{g:?}");
         }
+    }
+
+    fn image(values: &[f32], h: usize, w: usize, device: &Device) -> Tensor<4> {
+        Tensor::from_data(TensorData::new(values.to_vec(), [1, 1, h, w]), device)
+    }
+
+    /// A 2×3 prediction `[[1, 2, 4], [1, 1, 1]]` against depth 1 everywhere: log residuals
+    /// `[[0, ln 2, ln 4], [0, 0, 0]]`. Scale 1: horizontal steps ln 2, ln 2, 0, 0 and vertical
+    /// ones 0, ln 2, 2 ln 2 over 7 pairs; scale 2 keeps pixels (0, 0) and (0, 2), one step of
+    /// 2 ln 2. Without depth at (0, 2) its three pairs drop out: 2 ln 2 over 5 pairs, and
+    /// nothing at scale 2. Scaling the prediction changes nothing.
+    #[test]
+    fn log_gradient_matching_by_hand() {
+        let device = Device::flex();
+        let prediction = image(&[1.0, 2.0, 4.0, 1.0, 1.0, 1.0], 2, 3, &device);
+        let target = image(&[1.0; 6], 2, 3, &device);
+        let all = image(&[1.0; 6], 2, 3, &device);
+        let ln2 = 2f32.ln();
+        let value = |p: Tensor<4>, v: Tensor<4>, scales: usize| {
+            log_gradient_matching(p, target.clone(), v, scales).into_scalar::<f32>()
+        };
+        let one = value(prediction.clone(), all.clone(), 1);
+        assert!((one - 5.0 * ln2 / 7.0).abs() < 1e-5, "{one}");
+        let two = value(prediction.clone(), all.clone(), 2);
+        assert!((two - (5.0 * ln2 / 7.0 + 2.0 * ln2)).abs() < 1e-5, "{two}");
+        let hole = image(&[1.0, 1.0, 0.0, 1.0, 1.0, 1.0], 2, 3, &device);
+        let holed = value(prediction.clone(), hole, 2);
+        assert!((holed - 2.0 * ln2 / 5.0).abs() < 1e-5, "{holed}");
+        let scaled = value(prediction * 3.7, all, 2);
+        assert!((scaled - two).abs() < 1e-5, "{scaled} against {two}");
     }
 
     #[test]

@@ -68,7 +68,7 @@ struct Args {
         conflicts_with_all = [
             "data", "holdout", "out", "resume", "batch", "lr", "halve_every", "class_weight",
             "task", "base_channels", "crop_width", "crop_height", "seed", "real", "real_every",
-            "class_balance", "camera_effects"
+            "class_balance", "camera_effects", "gradient_loss"
         ]
     )]
     continue_run: Option<PathBuf>,
@@ -85,6 +85,11 @@ struct Args {
     /// Weight of the class loss against the depth loss.
     #[arg(long, default_value_t = 0.5)]
     class_weight: f32,
+    /// Weight of the gradient matching of log depth (`loss::log_gradient_matching`, over four
+    /// scales) added to BerHu in the depth loss: the shape of the depth, whatever its scale.
+    /// 0 (the default): BerHu alone, as FCRN.
+    #[arg(long, default_value_t = 0.0)]
+    gradient_loss: f32,
     /// What to train: both heads on the shared network (`both`), or one alone (`depth`,
     /// `labels`: two separate networks, for the comparison of docs/model.md).
     #[arg(long, value_enum, default_value = "both")]
@@ -184,6 +189,12 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
     {
         bail!("--crop-width and --crop-height must be multiples of 32, --batch at least 1");
     }
+    if !(args.gradient_loss.is_finite() && args.gradient_loss >= 0.0) {
+        bail!(
+            "--gradient-loss must be 0 or more, got {}",
+            args.gradient_loss
+        );
+    }
     let views = load_all(&args.data)?;
     let holdout = load_all(&args.holdout)?;
     let mut real = Vec::new();
@@ -246,14 +257,17 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         Task::Both => Weights {
             depth: 1.0,
             classes: args.class_weight,
+            gradient: args.gradient_loss,
         },
         Task::Depth => Weights {
             depth: 1.0,
             classes: 0.0,
+            gradient: args.gradient_loss,
         },
         Task::Labels => Weights {
             depth: 0.0,
             classes: 1.0,
+            gradient: 0.0,
         },
     };
     let mut trainer = Trainer::new(model, weights);

@@ -3,7 +3,7 @@
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 
-use crate::loss::{berhu, masked_cross_entropy};
+use crate::loss::{berhu, log_gradient_matching, masked_cross_entropy};
 use crate::model::{Fcrn, FcrnOutput};
 
 /// A batch: images at the network's input resolution, targets at its output resolution (half).
@@ -37,12 +37,32 @@ pub struct Losses {
 pub struct Weights {
     pub depth: f32,
     pub classes: f32,
+    /// Of [`log_gradient_matching`] against BerHu within the depth loss (0: BerHu alone).
+    pub gradient: f32,
 }
 
-/// BerHu on depth and cross-entropy on the classes (dissertation §4.3).
+/// The scales of [`log_gradient_matching`]: the output's resolution and three halvings (144×112
+/// down to 18×14 for the default crop), as MegaDepth uses four.
+pub const GRADIENT_SCALES: usize = 4;
+
+/// BerHu on depth (with `weights.gradient` above 0, plus that much of the gradient matching of
+/// log depth) and cross-entropy on the classes (dissertation §4.3).
 #[must_use]
 pub fn losses(output: FcrnOutput, batch: &Batch, weights: Weights) -> Losses {
-    let depth = berhu(output.depth, batch.depth.clone(), batch.valid.clone());
+    let mut depth = berhu(
+        output.depth.clone(),
+        batch.depth.clone(),
+        batch.valid.clone(),
+    );
+    if weights.gradient > 0.0 {
+        let shape = log_gradient_matching(
+            output.depth,
+            batch.depth.clone(),
+            batch.valid.clone(),
+            GRADIENT_SCALES,
+        );
+        depth = depth + shape * weights.gradient;
+    }
     let [b, c, h, w] = output.logits.dims();
     let logits = output.logits.permute([0, 2, 3, 1]).reshape([b * h * w, c]);
     let targets = batch.labels.clone().reshape([b * h * w]);
@@ -155,6 +175,7 @@ mod tests {
             Weights {
                 depth: 1.0,
                 classes: 1.0,
+                gradient: 0.5,
             },
         );
         let batch = tiny_batch(&device);

@@ -39,6 +39,7 @@ fn trained_network(config: &FcrnConfig) -> Fcrn {
     let weights = Weights {
         depth: 1.0,
         classes: 0.5,
+        gradient: 0.0,
     };
     let mut trainer = Trainer::new(config.init(&device), weights);
     let batch = Batch {

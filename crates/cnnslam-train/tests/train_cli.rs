@@ -118,6 +118,19 @@ fn trains_scores_and_refuses_to_overwrite() {
     // No rooms: a clear error naming the folder.
     let (ok, err) = train(&["--data", &s(tmp.path()), "--out", &s(&tmp.path().join("x"))]);
     assert!(!ok && err.contains("no sequence folders"), "{err}");
+    // A negative weight of the gradient loss is refused before anything is read or written.
+    let (ok, err) = train(&[
+        "--data",
+        &s(tmp.path()),
+        "--out",
+        &s(&tmp.path().join("y")),
+        "--gradient-loss=-1",
+    ]);
+    assert!(
+        !ok && err.contains("--gradient-loss must be 0 or more"),
+        "{err}"
+    );
+    assert!(!tmp.path().join("y").exists());
 }
 
 #[test]
