@@ -363,8 +363,7 @@ fn render_frame(
                 if let Some(hit) = &centre {
                     depth_row[col] = hit.t;
                     label_row[col] = hit.class.id();
-                    daylit_row[col] = config.daylight > 0.0
-                        && scene.materials[usize::from(hit.material)].shows_daylight(hit.uv);
+                    daylit_row[col] = sees_daylight(scene, hit, config.daylight);
                 }
                 let (du, dv) = (u - cx, v - cy);
                 let gain = exposure * (1.0 - config.vignetting * (du * du + dv * dv) / max_r2);
@@ -555,6 +554,13 @@ fn facing(hit: &SurfaceHit, direction: &Vec3) -> Vec3 {
     }
 }
 
+/// Whether `hit` is on a window's glass with `daylight` on: the outside it shows is lit by the
+/// daylight ([`shade`]), and a structured-light sensor sees nothing there
+/// ([`RenderedFrame::daylit`]).
+fn sees_daylight(scene: &Scene, hit: &SurfaceHit, daylight: f32) -> bool {
+    daylight > 0.0 && scene.materials[usize::from(hit.material)].shows_daylight(hit.uv)
+}
+
 /// Lambertian radiance of a hit: `albedo · (ambient + Σ_lit I · max(0, n·l) / d²)`, the
 /// albedo with `detail` of clutter on it ([`surface_detail`]); through a window's glass,
 /// `albedo · daylight` when `daylight` is on.
@@ -574,9 +580,8 @@ fn shade(
     let length = direction.norm();
     let cos = (normal.dot(direction).abs() / length).max(0.25);
     let footprint = hit.t * length * pixel_angle / cos;
-    let material = &scene.materials[usize::from(hit.material)];
-    let albedo = material.albedo(hit.uv, footprint);
-    if daylight > 0.0 && material.shows_daylight(hit.uv) {
+    let albedo = scene.materials[usize::from(hit.material)].albedo(hit.uv, footprint);
+    if sees_daylight(scene, hit, daylight) {
         return albedo.map(|a| a * daylight);
     }
     let clutter = surface_detail(hit.uv, hit.surface_id, footprint, detail);

@@ -57,26 +57,8 @@ pub fn log_gradient_matching(
     let mut total = Tensor::<1>::zeros([1], &r.device());
     for _ in 0..scales {
         let [_, _, h, w] = r.dims();
-        let mut sum = Tensor::<1>::zeros([1], &r.device());
-        let mut pairs = 0.0f32;
-        if w >= 2 {
-            let both =
-                v.clone().slice(s![.., .., .., 1..w]) * v.clone().slice(s![.., .., .., ..w - 1]);
-            let dx = (r.clone().slice(s![.., .., .., 1..w])
-                - r.clone().slice(s![.., .., .., ..w - 1]))
-            .abs();
-            pairs += both.clone().sum().into_scalar::<f32>();
-            sum = sum + (dx * both).sum();
-        }
-        if h >= 2 {
-            let both =
-                v.clone().slice(s![.., .., 1..h, ..]) * v.clone().slice(s![.., .., ..h - 1, ..]);
-            let dy = (r.clone().slice(s![.., .., 1..h, ..])
-                - r.clone().slice(s![.., .., ..h - 1, ..]))
-            .abs();
-            pairs += both.clone().sum().into_scalar::<f32>();
-            sum = sum + (dy * both).sum();
-        }
+        let (across, down) = (neighbour_steps(&r, &v, 3), neighbour_steps(&r, &v, 2));
+        let (sum, pairs) = (across.0 + down.0, across.1 + down.1);
         if pairs > 0.0 {
             total = total + sum / pairs;
         }
@@ -87,6 +69,21 @@ pub fn log_gradient_matching(
         v = v.slice(s![.., .., ..;2, ..;2]);
     }
     total
+}
+
+/// `Σ |R(i+1) − R(i)|` over the neighbours along dimension `dim` of `r` that both have depth
+/// (`v`), and how many such pairs there are: one axis of [`log_gradient_matching`].
+fn neighbour_steps(r: &Tensor<4>, v: &Tensor<4>, dim: usize) -> (Tensor<1>, f32) {
+    let n = r.dims()[dim];
+    if n < 2 {
+        return (Tensor::zeros([1], &r.device()), 0.0);
+    }
+    let ahead = |t: &Tensor<4>| t.clone().narrow(dim, 1, n - 1);
+    let behind = |t: &Tensor<4>| t.clone().narrow(dim, 0, n - 1);
+    let both = ahead(v) * behind(v);
+    let steps = (ahead(r) - behind(r)).abs();
+    let pairs = both.clone().sum().into_scalar::<f32>();
+    ((steps * both).sum(), pairs)
 }
 
 /// Cross-entropy of the class logits (`[n, classes]`), weighted per pixel (FCRN's softmax
