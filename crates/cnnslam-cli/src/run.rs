@@ -78,7 +78,8 @@ pub struct RunArgs {
     /// throughput, not accuracy).
     #[arg(long, value_enum, default_value = "lock-step")]
     pub mode: ModeArg,
-    /// Estimate affine brightness changes (overrides the config).
+    /// Estimate affine brightness changes from the first frame (the config's
+    /// `[tracking] auto_exposure` can switch it on at the first exposure change instead).
     #[arg(long)]
     pub affine_brightness: bool,
     /// Stop after this many frames.
@@ -449,10 +450,10 @@ as first estimated, before the pose graph moved any keyframe"
         &format!("{header}\nkeyframe poses (ids, parents and points in run.json)"),
     )?;
 
-    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset inlier_ratio correlation lost\n");
+    let mut csv = String::from("# per frame: index timestamp keyframe ok good_ratio good_share usage iterations keyframe_score gain offset inlier_ratio correlation lost intensity_ratio\n");
     for f in &output.frames {
         csv.push_str(&format!(
-            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4} {:.4} {:.3} {:.4} {:.4} {}\n",
+            "{} {:.6} {} {} {:.4} {:.4} {:.4} {} {:.4} {:.4} {:.3} {:.4} {:.4} {} {:.4}\n",
             f.index,
             f.timestamp,
             f.keyframe,
@@ -466,7 +467,8 @@ as first estimated, before the pose graph moved any keyframe"
             f.brightness_offset,
             f.inlier_ratio,
             f.correlation,
-            u8::from(f.lost)
+            u8::from(f.lost),
+            f.intensity_ratio
         ));
     }
     write_atomic(&args.out.join("tracking.txt"), csv.as_bytes())?;

@@ -92,6 +92,11 @@ pub struct TrackingConfig {
     pub relocalise_after: usize,
     pub relocalise_candidates: usize,
     pub relocalise_correlation: f64,
+    /// A camera with auto exposure: once a trusted frame's mean intensity at the tracked points
+    /// differs from its keyframe's by more than this share (either way), the tracker estimates
+    /// an affine brightness change from the next frame on, and stereo matches those frames
+    /// zero-mean at the keyframe's exposure. 0: never (only `tracker.affine_brightness`).
+    pub auto_exposure: f64,
 }
 
 /// The pose graph (`[graph]`, ALGORITHM.md §5).
@@ -253,6 +258,12 @@ impl SlamConfig {
                 ));
             }
         }
+        let auto = self.tracking.auto_exposure;
+        if !(auto.is_finite() && auto >= 0.0) {
+            return Err(format!(
+                "tracking.auto_exposure must be 0 (off) or a positive share, got {auto}"
+            ));
+        }
         if self.read_ahead == 0 {
             return Err("read_ahead must be at least 1".into());
         }
@@ -304,5 +315,10 @@ mod tests {
         let e = SlamConfig::from_toml("[tracker]\nhuber = 1\n", "mine.toml", &d)
             .expect_err("unknown key");
         assert!(e.to_string().contains("huber"), "{e}");
+        for bad in ["-0.1", "nan", "inf"] {
+            let e = SlamConfig::from_toml(&format!("[tracking]\nauto_exposure = {bad}\n"), "c", &d)
+                .expect_err("bad share");
+            assert!(e.to_string().contains("tracking.auto_exposure"), "{e}");
+        }
     }
 }

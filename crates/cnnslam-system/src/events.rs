@@ -35,6 +35,9 @@ pub struct FrameResult {
     /// normalised cross-correlation of keyframe and frame intensities at the tracked points.
     pub inlier_ratio: f64,
     pub correlation: f64,
+    /// The frame's mean intensity over the keyframe's at the tracked points (an exposure
+    /// change, whatever the brightness model; `tracking.auto_exposure`).
+    pub intensity_ratio: f64,
     /// Share of the keyframe's points inside this frame.
     pub usage: f64,
     pub iterations: usize,
@@ -237,6 +240,7 @@ impl FrameResult {
             good_share: 1.0,
             inlier_ratio: 1.0,
             correlation: 1.0,
+            intensity_ratio: 1.0,
             usage: 1.0,
             iterations: 0,
             residual: 0.0,
@@ -269,6 +273,7 @@ impl FrameResult {
             good_share: r.good_share,
             inlier_ratio: r.inlier_ratio,
             correlation: r.correlation,
+            intensity_ratio: r.intensity_ratio,
             usage: r.usage,
             iterations: r.iterations,
             residual: r.error,

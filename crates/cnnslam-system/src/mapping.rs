@@ -15,7 +15,7 @@ use cnnslam_mapping::correction::carry_correction;
 use cnnslam_mapping::fusion::{focal_rescale, fuse_keyframe_depth, rescale, scale_offset};
 use cnnslam_mapping::regularise::{fill_holes, smooth};
 use cnnslam_mapping::semantic::{accumulate_class_evidence, carry_evidence, ClassEvidence};
-use cnnslam_mapping::stereo::{refine, RefineStats, RollingShutter, StereoKeyframe};
+use cnnslam_mapping::stereo::{refine, RefineStats, RollingShutter, StereoConfig, StereoKeyframe};
 use cnnslam_mapping::{propagate_by, warp, DepthMap, InverseDepthMap};
 use cnnslam_predict::{most_probable, DepthValues, Prediction};
 use cnnslam_tracking::{velocity_since, KeyframeReference, Pyramid, ShutterMotion};
@@ -343,6 +343,13 @@ impl Mapping<'_> {
             c.velocity = Some(keyframe_velocity(c.velocity, c.keyframe.timestamp, first));
             c.velocity_settled = true;
         }
+        // Frames whose exposure change the tracker estimated are compared zero-mean, at the
+        // keyframe's exposure: what undoing the change leaves (its estimate's error) is
+        // mostly an offset.
+        let zero_mean = StereoConfig {
+            zero_mean: true,
+            ..self.config.stereo.clone()
+        };
         for frame in frames
             .iter()
             .filter(|f| f.keyframe == c.keyframe.id && c.refine)
@@ -354,7 +361,7 @@ impl Mapping<'_> {
                 keyframe_velocity,
                 frame_velocity: frame.velocity.unwrap_or(keyframe_velocity),
             };
-            let undone = frame.brightness.undone(&frame.image);
+            let undone = frame.brightness.and_then(|b| b.undone(&frame.image));
             let stats = refine(
                 &mut c.map,
                 &c.stereo,
@@ -362,7 +369,11 @@ impl Mapping<'_> {
                 &self.intrinsics,
                 &frame.frame_from_keyframe,
                 self.config.stereo.rolling_shutter.then_some(&shutter),
-                &self.config.stereo,
+                if frame.brightness.is_some() {
+                    &zero_mean
+                } else {
+                    &self.config.stereo
+                },
             );
             c.stats += stats;
             c.refinements += 1;
@@ -693,7 +704,7 @@ mod tests {
             // world_from_keyframe = turn(0): the frame one step on, seen from the keyframe.
             frame_from_keyframe: turn(angle(dt)).inverse(),
             velocity: None,
-            brightness: Brightness::default(),
+            brightness: None,
         };
         let central = keyframe_velocity(Some(before), 10.0, &first);
         assert!((central[4] - omega).abs() < 1e-9, "{central}");
@@ -708,11 +719,11 @@ mod tests {
 
     /// What mapping did with three frames of `office1` (320×240) queued behind a keyframe of
     /// `--depth degraded-gt`: their images given the brightness change `shown` (`I_f = a·I + b`),
-    /// the tracker's estimate of it `told`. The refinements, the frames' times, and how many
-    /// keyframes mapping handed the tracker.
+    /// the tracker's estimate of it `told` (none: not estimated). The refinements, the frames'
+    /// times, and how many keyframes mapping handed the tracker.
     fn refine_queued_frames(
         shown: Brightness,
-        told: Brightness,
+        told: Option<Brightness>,
     ) -> (Vec<Refinement>, MappingTimes, usize) {
         let config = SlamConfig::defaults().expect("defaults");
         let mut synth = preset("office1").expect("preset");
@@ -803,8 +814,7 @@ mod tests {
     /// regularised and handed to the tracker once for them, not once per frame.
     #[test]
     fn waiting_frames_refine_the_keyframe_at_once() {
-        let same = Brightness::default();
-        let (refined, times, keyframes) = refine_queued_frames(same, same);
+        let (refined, times, keyframes) = refine_queued_frames(Brightness::default(), None);
         assert_eq!(times.refinement.len(), 3);
         let frames: Vec<usize> = refined.iter().map(|r| r.frame_index).collect();
         assert_eq!(frames, [1, 2, 3]);
@@ -813,8 +823,8 @@ mod tests {
     }
 
     /// Frames 30 % brighter and 12 levels darker than the keyframe (an exposure step): stereo
-    /// told the change by the tracker matches them as it matches the unchanged frames; not
-    /// told, it loses nearly half of its matches (1511 of 2741 fused).
+    /// told the change by the tracker matches them as it matches unchanged frames told no
+    /// change (both zero-mean); not told, it loses nearly half of its matches.
     #[test]
     fn stereo_undoes_the_tracked_brightness_change() {
         let fused = |(refined, _, _): (Vec<Refinement>, MappingTimes, usize)| -> usize {
@@ -822,9 +832,9 @@ mod tests {
         };
         let same = Brightness::default();
         let step = Brightness { a: 1.3, b: -12.0 };
-        let unchanged = fused(refine_queued_frames(same, same));
-        let told = fused(refine_queued_frames(step, step));
-        let not_told = fused(refine_queued_frames(step, same));
+        let unchanged = fused(refine_queued_frames(same, Some(same)));
+        let told = fused(refine_queued_frames(step, Some(step)));
+        let not_told = fused(refine_queued_frames(step, None));
         assert!(unchanged > 1000, "{unchanged} observations fused");
         #[expect(clippy::cast_precision_loss)]
         let share = |n: usize| n as f64 / unchanged as f64;

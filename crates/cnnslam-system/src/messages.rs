@@ -36,8 +36,8 @@ pub struct TrackedFrame {
     /// As [`KeyframeRequest::velocity`].
     pub velocity: Option<Vector6<f64>>,
     /// The brightness change the tracker estimated from the keyframe to the frame (none
-    /// without affine brightness), undone before stereo compares them.
-    pub brightness: Brightness,
+    /// without affine brightness), undone before stereo compares them zero-mean.
+    pub brightness: Option<Brightness>,
 }
 
 /// A keyframe request with its prediction (or why there is none).

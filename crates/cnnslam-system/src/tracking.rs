@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cnnslam_core::{Calibration, Frame, Intrinsics, Pose};
-use cnnslam_tracking::{Brightness, Plane, Pyramid, Velocity};
+use cnnslam_tracking::{Brightness, Plane, Pyramid, TrackResult, Velocity};
 use crossbeam_channel::{Receiver, Sender};
 use nalgebra::Vector6;
 use serde::Serialize;
@@ -59,6 +59,9 @@ pub struct TrackingCounts {
     /// again against a keyframe after it had been lost.
     pub lost_frames: usize,
     pub relocalisations: usize,
+    /// The frame whose exposure change switched affine brightness on
+    /// (`tracking.auto_exposure`); none if it never did.
+    pub auto_exposure_from: Option<usize>,
 }
 
 /// Which keyframe a trusted frame refines.
@@ -106,8 +109,10 @@ struct WaitingFrame {
 /// machine); later ones are counted as skipped refinements.
 const WAITING_AT_MOST: usize = 16;
 
-struct Tracking<'a> {
-    config: &'a SlamConfig,
+struct Tracking {
+    /// The run's settings; `tracker.affine_brightness` switches on when the camera shows
+    /// auto exposure ([`Tracking::watch_exposure`]).
+    config: SlamConfig,
     intrinsics: Intrinsics,
     /// The camera's rolling-shutter readout time (0: global shutter).
     readout_secs: f64,
@@ -151,7 +156,7 @@ pub fn run(
     channels: TrackingChannels,
 ) -> Result<TrackingCounts, SystemError> {
     let mut t = Tracking {
-        config,
+        config: config.clone(),
         intrinsics: calibration.intrinsics,
         readout_secs: calibration.rolling_shutter_secs,
         settled_velocity: None,
@@ -182,7 +187,7 @@ pub fn run(
     Ok(t.counts)
 }
 
-impl Tracking<'_> {
+impl Tracking {
     /// Takes what mapping sent: a refined version of the current keyframe replaces it, the
     /// pending new keyframe becomes current. `block` waits for one message; otherwise only
     /// what has arrived is taken.
@@ -384,17 +389,27 @@ impl Tracking<'_> {
             self.pose_of(&keyframe),
             &pyramid,
             frame.timestamp,
-            self.config,
+            &self.config,
         );
+        if self.watch_exposure(frame.index, &tracked.result) {
+            // Its exposure changed: tracked again, now with the brightness change estimated.
+            tracked = self.tracker.track_next(
+                &keyframe,
+                self.pose_of(&keyframe),
+                &pyramid,
+                frame.timestamp,
+                &self.config,
+            );
+        }
         if tracked.recovered {
             self.counts.recovered += 1;
         }
-        if !tracked.trusted(self.config) && self.pending.is_some() {
+        if !tracked.trusted(&self.config) && self.pending.is_some() {
             if let Some(again) = self.against_pending(&keyframe, &pyramid, frame.timestamp)? {
                 (keyframe, tracked) = again;
             }
         }
-        if !tracked.trusted(self.config) && self.pending.is_none() {
+        if !tracked.trusted(&self.config) && self.pending.is_none() {
             if let Some(again) = self.fall_back(&keyframe, &pyramid, frame.timestamp)? {
                 (keyframe, tracked) = again;
             }
@@ -422,7 +437,7 @@ impl Tracking<'_> {
                 }
             }
         }
-        let trusted = tracked.trusted(self.config);
+        let trusted = tracked.trusted(&self.config);
         if trusted {
             self.untrusted_run = 0;
         } else {
@@ -469,7 +484,7 @@ impl Tracking<'_> {
         );
         reported.lost = !trusted;
         self.emit(reported)?;
-        if !tracked.trusted(self.config) {
+        if !tracked.trusted(&self.config) {
             return Ok(());
         }
         if self.pending.is_none() && decision.needed && has_depth {
@@ -533,7 +548,7 @@ impl Tracking<'_> {
             self.pose_of(&fresh),
             pyramid,
             timestamp,
-            self.config,
+            &self.config,
         );
         Ok(Some((fresh, again)))
     }
@@ -560,7 +575,7 @@ impl Tracking<'_> {
             Some(last.parent),
         )?;
         let again = self.against_pending(keyframe, pyramid, timestamp)?;
-        if again.as_ref().is_some_and(|(_, t)| t.trusted(self.config)) {
+        if again.as_ref().is_some_and(|(_, t)| t.trusted(&self.config)) {
             self.counts.recovered_by_fallback += 1;
         }
         Ok(again)
@@ -568,7 +583,7 @@ impl Tracking<'_> {
 
     /// Whether `tracked` is good enough to end a lost track.
     fn relocalised(&self, tracked: &Tracked) -> bool {
-        tracked.trusted(self.config)
+        tracked.trusted(&self.config)
             && tracked.result.ok
             && tracked.result.correlation >= self.config.tracking.relocalise_correlation
     }
@@ -598,7 +613,7 @@ impl Tracking<'_> {
                     at,
                     pyramid,
                     Start::Anywhere(start),
-                    self.config,
+                    &self.config,
                 );
                 if self.relocalised(&again) {
                     return Some((Arc::clone(candidate), again));
@@ -667,7 +682,7 @@ impl Tracking<'_> {
             .filter_map(|old| {
                 let frame_from_keyframe = world_from_frame.inverse() * self.pose_of(old);
                 let score =
-                    predicted_score(&old.reference, pyramid, &frame_from_keyframe, self.config)?;
+                    predicted_score(&old.reference, pyramid, &frame_from_keyframe, &self.config)?;
                 Some((score, old))
             })
             .min_by(|a, b| a.0.total_cmp(&b.0))?;
@@ -679,12 +694,12 @@ impl Tracking<'_> {
             self.pose_of(best),
             pyramid,
             Start::Wide(world_from_frame),
-            self.config,
+            &self.config,
         );
         let decision = self.keyframe_decision(best, &tracked);
         let matches = tracked.result.correlation
             >= self.config.keyframes.reuse_correlation * tracked_current.result.correlation;
-        (tracked.trusted(self.config) && !decision.needed && matches)
+        (tracked.trusted(&self.config) && !decision.needed && matches)
             .then(|| (Arc::clone(best), tracked))
     }
 
@@ -790,6 +805,32 @@ impl Tracking<'_> {
         Ok(())
     }
 
+    /// Switches affine brightness on from frame `index` on (true: it did) when its `result`
+    /// shows an exposure change beyond `tracking.auto_exposure`: the frame correlates with
+    /// the keyframe (`tracker.min_correlation`: the right view, whatever the brightness), but
+    /// its mean intensity at the tracked points over the keyframe's lies outside
+    /// `[1 / (1 + s), 1 + s]`. The change is measured without a brightness model (the mean
+    /// ratio, which a misregistered warp does not bias), also on a frame the change made
+    /// fail. A real camera's auto exposure swings by tens of per cent within a keyframe
+    /// (fr1/rpy), while the renders' stay within a few per cent, so those runs keep the plain
+    /// model (docs/real-data.md).
+    fn watch_exposure(&mut self, index: usize, result: &TrackResult) -> bool {
+        let share = self.config.tracking.auto_exposure;
+        if self.config.tracker.affine_brightness
+            || share <= 0.0
+            || result.correlation < self.config.tracker.min_correlation
+        {
+            return false;
+        }
+        let ratio = result.intensity_ratio;
+        let changed = ratio > 1.0 + share || ratio * (1.0 + share) < 1.0;
+        if changed {
+            self.config.tracker.affine_brightness = true;
+            self.counts.auto_exposure_from = Some(index);
+        }
+        changed
+    }
+
     /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In deterministic
     /// mode the tracker waits for the refined keyframe; otherwise a mapping thread whose queue
     /// is full misses the frame (counted) rather than slowing tracking down.
@@ -811,7 +852,7 @@ impl Tracking<'_> {
             image: level0.image.clone(),
             frame_from_keyframe,
             velocity,
-            brightness,
+            brightness: self.config.tracker.affine_brightness.then_some(brightness),
         };
         if self.deterministic {
             self.channels

@@ -377,6 +377,66 @@ fn with_noise_growing_by(mut seq: Rendered, per_frame: f32) -> Rendered {
     seq
 }
 
+/// `seq` with every frame from `from` on brightened by `gain` (an exposure step, clipped).
+fn with_exposure_step(mut seq: Rendered, from: usize, gain: f32) -> Rendered {
+    let frames: Vec<Frame> = seq
+        .frames
+        .by_ref()
+        .map(|mut f| {
+            if f.index >= from {
+                for c in f.rgb.iter_mut() {
+                    *c = (f32::from(*c) * gain).round().min(255.0) as u8;
+                }
+            }
+            f
+        })
+        .collect();
+    seq.frames = frames.into_iter();
+    seq
+}
+
+/// `tracking.auto_exposure`: a 25 % exposure step at frame 6 loses every frame after it with
+/// the shipped plain brightness model (the plain tracker keeps ±15 % steps of this render and
+/// loses frames from 20 % on); with the switch at 7 % affine brightness comes on at the first
+/// frame that shows the step, whose mean intensity ratio is the step's, and the frames after
+/// it are tracked, with a gain near the step's. The same frames without the step, or with a
+/// 4 % step, never switch it on, and are tracked exactly as with the switch off.
+#[test]
+fn an_exposure_step_switches_affine_brightness_on() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    assert_eq!(config.tracking.auto_exposure, 0.0, "off as shipped");
+    let plain_model = lock_step(with_exposure_step(rendered(12), 6, 1.25), &config);
+    assert!(plain_model.frames[6..].iter().all(|f| f.lost));
+    config.tracking.auto_exposure = 0.07;
+    let stepped = lock_step(with_exposure_step(rendered(12), 6, 1.25), &config);
+    assert_eq!(stepped.tracking.auto_exposure_from, Some(6));
+    let at_step = &stepped.frames[6];
+    assert!(
+        (at_step.intensity_ratio - 1.25).abs() < 0.05,
+        "{}",
+        at_step.intensity_ratio
+    );
+    assert!(stepped.frames.iter().all(|f| !f.lost));
+    for f in stepped.frames.iter().skip(7).filter(|f| f.keyframe == 0) {
+        assert!(
+            (f.brightness_gain - 1.25).abs() < 0.08,
+            "frame {} gain {}",
+            f.index,
+            f.brightness_gain
+        );
+    }
+    let small = lock_step(with_exposure_step(rendered(12), 6, 1.04), &config);
+    assert_eq!(small.tracking.auto_exposure_from, None);
+    let plain = lock_step(rendered(12), &config);
+    assert_eq!(plain.tracking.auto_exposure_from, None);
+    config.tracking.auto_exposure = 0.0;
+    let off = lock_step(rendered(12), &config);
+    let poses = |o: &cnnslam_system::RunOutput| -> Vec<_> {
+        o.frames.iter().map(|f| f.world_from_camera).collect()
+    };
+    assert_eq!(poses(&plain), poses(&off));
+}
+
 /// The keyframe rule on a sequence whose quality falls: with the score never reaching its
 /// threshold, a new keyframe still comes once the inlier ratio falls below `quality_ratio` of
 /// the first frame's; without that rule the first keyframe stays.

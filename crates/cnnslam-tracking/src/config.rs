@@ -77,7 +77,7 @@ impl Default for TrackerConfig {
             min_correlation: 0.5,
             affine_brightness: false,
             brightness_offset: true,
-            brightness_prior: 0.0,
+            brightness_prior: 30.0,
             rolling_shutter: true,
         }
     }

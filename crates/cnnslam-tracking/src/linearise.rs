@@ -31,6 +31,9 @@ pub(crate) struct Linearisation {
     /// Normalised cross-correlation of the keyframe's intensities and the frame's at the
     /// warped points ([`Correlation`]).
     pub correlation: f64,
+    /// The frame's mean intensity over the keyframe's at the same points
+    /// ([`Correlation::mean_ratio`]).
+    pub intensity_ratio: f64,
     /// Points that projected inside the image.
     pub inside: usize,
 }
@@ -71,6 +74,7 @@ impl Linearisation {
             bad,
             inliers,
             correlation: correlation.value(),
+            intensity_ratio: correlation.mean_ratio(),
             inside: count,
         }
     }
@@ -121,6 +125,19 @@ impl Correlation {
             return 0.0;
         }
         cov / (var_a * var_b).sqrt()
+    }
+
+    /// `b̄ / ā`, the frame's mean intensity over the keyframe's (1 when empty): the exposure
+    /// change between them, for gamma-encoded intensities scale with the exposure until they
+    /// clip. Unlike an affine fit of one on the other it is not biased by a misregistered
+    /// warp, which moves intensities between points but keeps their mean (the fit's gain
+    /// shrinks with the correlation, docs/real-data.md).
+    fn mean_ratio(&self) -> f64 {
+        if self.a > 0.0 {
+            self.b / self.a
+        } else {
+            1.0
+        }
     }
 }
 
@@ -588,6 +605,36 @@ mod tests {
         assert!((of(&|x| 0.6 * x + 30.0) - 1.0).abs() < 1e-9);
         assert!((of(&|x| 255.0 - x) + 1.0).abs() < 1e-9);
         assert_eq!(of(&|_| 7.0), 0.0);
+    }
+
+    /// The mean ratio is the exposure gain, and a misregistration (the frame's intensities
+    /// taken two points along, a quarter of the series' period: correlation 0.54) leaves it
+    /// where the affine fit's gain falls with the correlation: for a pure gain of 1.2 both
+    /// give 1.2; shifted, the ratio stays within 0.2 % of it (the series' ends differ) while
+    /// the fit's slope `cov / var_a` drops to about 0.54 · 1.2.
+    #[test]
+    fn mean_ratio_is_the_gain_whatever_the_registration() {
+        let a: Vec<f32> = (0..600)
+            .map(|i| (i as f32 * 0.5).sin() * 40.0 + 100.0)
+            .collect();
+        let sums = |shift: usize| {
+            let mut c = Correlation::default();
+            for i in 0..a.len() - shift {
+                c.add(a[i], 1.2 * a[i + shift]);
+            }
+            c
+        };
+        assert!((sums(0).mean_ratio() - 1.2).abs() < 1e-6);
+        let shifted = sums(2);
+        assert!(
+            (shifted.mean_ratio() - 1.2).abs() < 0.002,
+            "{}",
+            shifted.mean_ratio()
+        );
+        let slope = (shifted.ab - shifted.a * shifted.b / shifted.n)
+            / (shifted.aa - shifted.a * shifted.a / shifted.n);
+        assert!((slope - 0.54 * 1.2).abs() < 0.03, "{slope}");
+        assert_eq!(Correlation::default().mean_ratio(), 1.0);
     }
 
     /// The lane-wise normal equations equal the point-by-point ones (same sums, other order).

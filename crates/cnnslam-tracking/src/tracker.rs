@@ -58,6 +58,9 @@ pub struct TrackResult {
     /// points: high for the right pose whatever the blur or exposure, low for an unrelated
     /// view.
     pub correlation: f64,
+    /// The frame's mean intensity over the keyframe's at the finest level's points in view,
+    /// whatever the brightness model: an exposure change seen without estimating one.
+    pub intensity_ratio: f64,
     /// Mean weighted squared residual at the finest level.
     pub error: f64,
     /// Share of the keyframe's finest-level points that land inside the frame (the "usage" of
@@ -308,6 +311,7 @@ pub fn track(
     let information = last.as_ref().map_or_else(Matrix6::zeros, |(l, _)| {
         pose_information(&l.hessian, free_brightness(config))
     });
+    let intensity_ratio = last.as_ref().map_or(1.0, |(l, _)| l.intensity_ratio);
     let (good, bad, inliers, error, pixels, inside, points, correlation) =
         last.map_or((0, 0, 0, f64::INFINITY, 1, 0, 1, 0.0), |(l, i)| {
             let level = &frame.levels[i].image;
@@ -345,6 +349,7 @@ pub fn track(
         good_share,
         inlier_ratio,
         correlation,
+        intensity_ratio,
         error,
         usage,
         iterations,
@@ -467,6 +472,7 @@ mod tests {
             bad: 0,
             inliers: 1000,
             correlation: 1.0,
+            intensity_ratio: 1.0,
             inside: 1000,
         };
         let start = Brightness { a: 1.0, b: 0.0 };
@@ -519,6 +525,7 @@ mod tests {
             bad: 0,
             inliers: 10,
             correlation: 1.0,
+            intensity_ratio: 1.0,
             inside: 10,
         };
         let config = |offset| TrackerConfig {
