@@ -92,10 +92,11 @@ pub struct TrackingConfig {
     pub relocalise_after: usize,
     pub relocalise_candidates: usize,
     pub relocalise_correlation: f64,
-    /// A camera with auto exposure: once a trusted frame's mean intensity at the tracked points
-    /// differs from its keyframe's by more than this share (either way), the tracker estimates
-    /// an affine brightness change from the next frame on, and stereo matches those frames
-    /// zero-mean at the keyframe's exposure. 0: never (only `tracker.affine_brightness`).
+    /// A camera with auto exposure: once a frame that correlates with its keyframe
+    /// (`tracker.min_correlation`) has a mean intensity at the tracked points more than this
+    /// share off the keyframe's (either way), the tracker estimates an affine brightness change
+    /// from that frame on (tracking it again), and stereo matches those frames zero-mean at the
+    /// keyframe's exposure. 0: never (only `tracker.affine_brightness`).
     pub auto_exposure: f64,
 }
 

@@ -384,22 +384,15 @@ impl Tracking {
                 started.elapsed().as_secs_f64(),
             ));
         };
-        let mut tracked = self.tracker.track_next(
-            &keyframe,
-            self.pose_of(&keyframe),
-            &pyramid,
-            frame.timestamp,
-            &self.config,
-        );
+        let track = |t: &Self| {
+            let at = t.pose_of(&keyframe);
+            t.tracker
+                .track_next(&keyframe, at, &pyramid, frame.timestamp, &t.config)
+        };
+        let mut tracked = track(self);
         if self.watch_exposure(frame.index, &tracked.result) {
             // Its exposure changed: tracked again, now with the brightness change estimated.
-            tracked = self.tracker.track_next(
-                &keyframe,
-                self.pose_of(&keyframe),
-                &pyramid,
-                frame.timestamp,
-                &self.config,
-            );
+            tracked = track(self);
         }
         if tracked.recovered {
             self.counts.recovered += 1;
