@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use burn::module::Module;
-use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::store::{BurnpackStore, KeyRemapper, ModuleSnapshot};
 
 use crate::model::Fcrn;
 
@@ -30,7 +30,7 @@ pub fn load(model: &mut Fcrn, path: &Path) -> Result<(), String> {
     if path.extension().is_some_and(|e| e == "onnx") {
         return load_onnx(model, path);
     }
-    let mut store = BurnpackStore::from_file(path);
+    let mut store = BurnpackStore::from_file(path).remap(resnet_before_encoders()?);
     let loaded = model.load_from(&mut store).map_err(|e| {
         let detail: String = e.to_string().chars().take(240).collect();
         format!(
@@ -41,14 +41,25 @@ pub fn load(model: &mut Fcrn, path: &Path) -> Result<(), String> {
     check_complete(&loaded, path)
 }
 
+/// Checkpoints and graphs from before the encoder became a choice name the ResNet's weights
+/// at the top (`stem.weight`, `stages.3.conv1.weight`); they are now under
+/// `encoder.Resnet.`. Names already there are left alone.
+fn resnet_before_encoders() -> Result<KeyRemapper, String> {
+    KeyRemapper::new()
+        .add_pattern(r"^(stem|stem_norm|stages)\.", "encoder.Resnet.$1.")
+        .map_err(|e| e.to_string())
+}
+
 /// Every weight of the network was found, none left over, every shape right.
 fn check_complete(loaded: &burn::store::ApplyResult, path: &Path) -> Result<(), String> {
     if !(loaded.missing.is_empty() && loaded.unused.is_empty() && loaded.errors.is_empty()) {
         return Err(format!(
-            "{}: not a checkpoint of this network ({} weights missing, {} unused, {} mismatched; was it trained with another --base-channels?)",
+            "{}: not a checkpoint of this network ({} weights missing, e.g. {:?}; {} unused, e.g. {:?}; {} mismatched; was it trained with another --base-channels or --encoder?)",
             path.display(),
             loaded.missing.len(),
+            loaded.missing.first().map(|(name, _)| name),
             loaded.unused.len(),
+            loaded.unused.first(),
             loaded.errors.len()
         ));
     }
@@ -80,7 +91,9 @@ fn load_onnx(model: &mut Fcrn, path: &Path) -> Result<(), String> {
         .ok_or_else(|| format!("{}: the ONNX model has no graph", path.display()))?;
     let mut weights = Vec::new();
     for initializer in graph.initializer {
-        if initializer.data_type != FLOAT {
+        // Weights are named by module path (`decoder.0.conv.weight`), the graph's own
+        // constants by node (ReLU6's 6 is `node_105_scalar`).
+        if initializer.data_type != FLOAT || !initializer.name.contains('.') {
             continue;
         }
         let shape: Vec<usize> = initializer
@@ -121,6 +134,7 @@ fn load_onnx(model: &mut Fcrn, path: &Path) -> Result<(), String> {
             Bytes::from_bytes_vec(raw),
         ));
     }
+    let (weights, _) = resnet_before_encoders()?.remap(weights);
     let loaded = model.apply(weights, None, None, false);
     check_complete(&loaded, path)
 }

@@ -14,8 +14,9 @@ use cnnslam_train::data::{
     View,
 };
 use cnnslam_train::evaluate::score;
-use cnnslam_train::model::{FcrnConfig, TrainedNetwork};
+use cnnslam_train::model::{EncoderKind, FcrnConfig, TrainedNetwork};
 use cnnslam_train::plot::{loss_curves, parse_log, EpochScores, LossLog};
+use cnnslam_train::pretrained::load_imagenet_encoder;
 use cnnslam_train::resume::{self, EpochState};
 use cnnslam_train::train::{Trainer, Weights};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -67,7 +68,7 @@ struct Args {
         value_name = "RUN",
         conflicts_with_all = [
             "data", "holdout", "out", "resume", "batch", "lr", "halve_every", "class_weight",
-            "task", "base_channels", "crop_width", "crop_height", "seed", "real", "real_every",
+            "task", "encoder", "pretrained", "base_channels", "crop_width", "crop_height", "seed", "real", "real_every",
             "class_balance", "camera_effects", "gradient_loss"
         ]
     )]
@@ -94,7 +95,17 @@ struct Args {
     /// `labels`: two separate networks, for the comparison of docs/model.md).
     #[arg(long, value_enum, default_value = "both")]
     task: Task,
-    /// Channels of the first encoder stage (doubling per stage).
+    /// The encoder: a reduced ResNet from random weights (`resnet`, the shipped network's), or
+    /// EfficientNet-Lite0 with skips into the decoder (`efficient-lite0`), which `--pretrained`
+    /// starts from ImageNet weights.
+    #[arg(long, value_enum, default_value = "resnet")]
+    encoder: EncoderKind,
+    /// ImageNet weights for the `efficient-lite0` encoder: the PyTorch file that
+    /// `datasets-scripts/imagenet_weights.sh` fetches (the decoder starts random).
+    #[arg(long, requires = "encoder", conflicts_with = "resume")]
+    pretrained: Option<PathBuf>,
+    /// Channels of the first ResNet stage (doubling per stage); with `efficient-lite0` the
+    /// decoder starts at 16 × this many.
     #[arg(long, default_value_t = 16)]
     base_channels: usize,
     /// Network input (random crops of the halved views), pixels; multiples of 32.
@@ -225,7 +236,9 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         fs::write(out.join(ARGS_FILE), serde_json::to_string(&command)?)
             .with_context(|| format!("cannot write {}", out.join(ARGS_FILE).display()))?;
     }
-    let config = FcrnConfig::new().with_base_channels(args.base_channels);
+    let config = FcrnConfig::new()
+        .with_encoder(args.encoder)
+        .with_base_channels(args.base_channels);
     let Some(first) = views.first() else {
         bail!("no training views");
     };
@@ -252,6 +265,10 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
     let mut model = config.init(&device);
     if let Some(path) = &args.resume {
         checkpoint::load(&mut model, path).map_err(anyhow::Error::msg)?;
+    }
+    // A continued run's weights come from its checkpoint, whatever it started from.
+    if let (Some(path), None) = (&args.pretrained, continuing) {
+        load_imagenet_encoder(&mut model, path).map_err(anyhow::Error::msg)?;
     }
     let weights = match args.task {
         Task::Both => Weights {

@@ -16,7 +16,7 @@ use cnnslam_predict::model_card::ModelCard;
 use cnnslam_train::checkpoint;
 use cnnslam_train::evaluate::inference_forward;
 use cnnslam_train::export::{model_card, onnx_graph};
-use cnnslam_train::model::{Fcrn, FcrnConfig, TrainedNetwork};
+use cnnslam_train::model::{EncoderKind, Fcrn, FcrnConfig, TrainedNetwork};
 use cnnslam_train::train::{Batch, Trainer, Weights};
 
 /// Deterministic pseudo-random values in −2..2.
@@ -73,10 +73,24 @@ fn trained_network(config: &FcrnConfig) -> Fcrn {
     trainer.model.valid()
 }
 
+/// Small networks with each encoder.
+fn configs() -> [FcrnConfig; 2] {
+    [EncoderKind::Resnet, EncoderKind::EfficientLite0].map(|encoder| {
+        FcrnConfig::new()
+            .with_encoder(encoder)
+            .with_base_channels(8)
+    })
+}
+
 #[test]
 fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
+    for config in configs() {
+        tract_runs_as_burn(config);
+    }
+}
+
+fn tract_runs_as_burn(config: FcrnConfig) {
     let (w, h) = (64, 48); // 48 is not a multiple of 32: the graph pads and crops
-    let config = FcrnConfig::new().with_base_channels(8);
     let model = trained_network(&config);
 
     // burn's outputs first: exporting moves the model to the capture device.
@@ -88,7 +102,7 @@ fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
     let (depth, logits) = inference_forward(&model, image);
 
     let trained = TrainedNetwork {
-        network: config,
+        network: config.clone(),
         f_train: 50.0,
         width: w,
         height: h,
@@ -110,7 +124,10 @@ fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0f32, f32::max);
         let scale = burn.iter().map(|v| v.abs()).fold(0.0f32, f32::max);
-        eprintln!("{name}: largest difference {largest:e} (values up to {scale})");
+        eprintln!(
+            "{:?} {name}: largest difference {largest:e} (values up to {scale})",
+            config.encoder
+        );
         assert!(scale > 1e-3, "{name}: the network gives something");
         assert!(
             largest <= 1e-4,
@@ -121,9 +138,14 @@ fn tract_runs_the_exported_graph_as_burn_runs_the_network() {
 
 #[test]
 fn an_exported_graph_gives_its_weights_back_to_training() {
+    for config in configs() {
+        gives_its_weights_back(&config);
+    }
+}
+
+fn gives_its_weights_back(config: &FcrnConfig) {
     let (w, h) = (64, 64);
-    let config = FcrnConfig::new().with_base_channels(8);
-    let model = trained_network(&config);
+    let model = trained_network(config);
     let input = values(3 * w * h, 5);
     let image = || {
         Tensor::<4>::from_data(
@@ -157,9 +179,7 @@ fn an_exported_graph_gives_its_weights_back_to_training() {
     }
 
     // A network of another width is refused, naming the file.
-    let mut wider = FcrnConfig::new()
-        .with_base_channels(16)
-        .init(&Device::flex());
+    let mut wider = config.clone().with_base_channels(16).init(&Device::flex());
     let error = checkpoint::load(&mut wider, &path).expect_err("another width");
     assert!(
         error.contains("net.onnx") && error.contains("not a checkpoint of this network"),
@@ -169,4 +189,17 @@ fn an_exported_graph_gives_its_weights_back_to_training() {
     std::fs::write(&path, b"not protobuf at all").expect("write");
     let error = checkpoint::load(&mut fresh, &path).expect_err("garbage");
     assert!(error.contains("net.onnx"), "{error}");
+}
+
+#[test]
+fn the_shipped_graph_from_before_the_encoder_choice_loads_into_training() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/fcrn-small.onnx");
+    let mut net = FcrnConfig::new().init(&Device::flex());
+    checkpoint::load(&mut net, &path).expect("every weight of the shipped network");
+    let mut lite = FcrnConfig::new()
+        .with_encoder(EncoderKind::EfficientLite0)
+        .init(&Device::flex());
+    let error = checkpoint::load(&mut lite, &path).expect_err("another encoder");
+    assert!(error.contains("fcrn-small.onnx"), "{error}");
 }

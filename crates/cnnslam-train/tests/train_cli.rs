@@ -4,33 +4,9 @@
 use std::path::Path;
 use std::process::Command;
 
-use cnnslam_dataset::{Layout, SequenceWriter};
+mod common;
 
-/// Renders `frames` views of `preset` at 128×96 into `dir` (TUM layout).
-fn render(preset: &str, frames: usize, dir: &Path) {
-    let mut config = cnnslam_synth::preset(preset).expect("preset");
-    config.frames = frames;
-    config.width = Some(128);
-    config.height = Some(96);
-    let synth = cnnslam_synth::Synthesizer::new(config, None).expect("synth");
-    let calibration = cnnslam_core::Calibration::pinhole(synth.intrinsics());
-    let mut writer =
-        SequenceWriter::create(dir, Layout::Tum, preset, "test", calibration).expect("writer");
-    for i in 0..frames {
-        let f = synth.render_frame(i);
-        writer
-            .write_frame(
-                i,
-                synth.timestamp(i),
-                &f.rgb,
-                &f.depth,
-                &f.labels,
-                &synth.poses()[i],
-            )
-            .expect("frame");
-    }
-    writer.finish().expect("finish");
-}
+use common::render;
 
 fn train(args: &[&str]) -> (bool, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_cnnslam-train"))

@@ -51,7 +51,7 @@ fn run(args: &Args) -> Result<()> {
         .parent()
         .unwrap_or_else(|| Path::new("."))
         .join("network.json");
-    let trained = TrainedNetwork::load(&info_path).map_err(|e| {
+    let trained = TrainedNetwork::read(&info_path).map_err(|e| {
         anyhow::anyhow!(
             "{}: cannot read the training run's network.json (written by cnnslam-train beside its checkpoints): {e}",
             info_path.display()
