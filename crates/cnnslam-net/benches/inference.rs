@@ -1,6 +1,7 @@
-//! The shipped network per keyframe (`cargo bench -p cnnslam-net`): the graph alone at its input
-//! size, and the whole prediction of a 640×480 keyframe (resize, normalise, run, metres,
-//! softmax, bilinear upsampling of depth and the four class planes). tract runs on one core.
+//! The shipped network per keyframe (`cargo bench -p cnnslam-net`; another one with `cargo
+//! bench -p cnnslam-net -- NET.onnx`, its card beside it): the graph alone at its input size,
+//! and the whole prediction of a 640×480 keyframe (resize, normalise, run, metres, softmax,
+//! bilinear upsampling of depth and the four class planes). tract runs on one core.
 //! Goal (issue 6): ≤ 60 ms per keyframe at the network's input size.
 
 use std::time::Instant;
@@ -11,7 +12,15 @@ use cnnslam_predict::DepthPredictor;
 use cnnslam_synth::{preset, Synthesizer};
 
 fn main() {
-    let network = OnnxNetwork::shipped().expect("the shipped network loads");
+    // Cargo hands a bench `--bench`; a path is the network to measure.
+    let chosen = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let network = match &chosen {
+        Some(path) => OnnxNetwork::open(std::path::Path::new(path)).unwrap_or_else(|e| {
+            eprintln!("error: {e}");
+            std::process::exit(1)
+        }),
+        None => OnnxNetwork::shipped().expect("the shipped network loads"),
+    };
     let mut config = preset("office0").expect("preset");
     config.frames = 1;
     let synth = Synthesizer::new(config, None).expect("room");
@@ -48,7 +57,10 @@ fn main() {
     });
     let c = &network.card.input;
     println!(
-        "shipped network ({}): graph at {}x{} {graph_ms:.1} ms, whole 640x480 keyframe prediction {predict_ms:.1} ms (median of {rounds})",
-        network.name, c.width, c.height
+        "{} network ({}): graph at {}x{} {graph_ms:.1} ms, whole 640x480 keyframe prediction {predict_ms:.1} ms (median of {rounds})",
+        if chosen.is_some() { "chosen" } else { "shipped" },
+        network.name,
+        c.width,
+        c.height
     );
 }
