@@ -68,7 +68,7 @@ struct Args {
         value_name = "RUN",
         conflicts_with_all = [
             "data", "holdout", "out", "resume", "batch", "lr", "halve_every", "class_weight",
-            "task", "encoder", "pretrained", "base_channels", "crop_width", "crop_height", "seed", "real", "real_every",
+            "task", "encoder", "pretrained", "freeze_encoder", "base_channels", "crop_width", "crop_height", "seed", "real", "real_every",
             "class_balance", "camera_effects", "gradient_loss"
         ]
     )]
@@ -104,6 +104,10 @@ struct Args {
     /// `datasets-scripts/imagenet_weights.sh` fetches (the decoder starts random).
     #[arg(long, requires = "encoder", conflicts_with = "resume")]
     pretrained: Option<PathBuf>,
+    /// Train the decoder and heads only: the encoder (the ImageNet weights of `--pretrained`)
+    /// is run as it is, its batch norm on its own statistics.
+    #[arg(long)]
+    freeze_encoder: bool,
     /// Channels of the first ResNet stage (doubling per stage); with `efficient-lite0` the
     /// decoder starts at 16 × this many.
     #[arg(long, default_value_t = 16)]
@@ -288,6 +292,7 @@ fn train(args: &Args, continuing: Option<&Path>) -> Result<()> {
         },
     };
     let mut trainer = Trainer::new(model, weights);
+    trainer.frozen_encoder = args.freeze_encoder;
     // Where the loop starts: epoch 0 of a new run, or the last complete epoch of the one
     // continued (its weights, Adam state and generator).
     let start = match continuing {

@@ -197,7 +197,7 @@ pub enum Encoder {
 
 impl Encoder {
     /// The feature maps the decoder uses, shallow to deep; the last at 1/32.
-    fn forward(&self, image: Tensor<4>) -> Vec<Tensor<4>> {
+    pub fn forward(&self, image: Tensor<4>) -> Vec<Tensor<4>> {
         match self {
             Self::Resnet(e) => vec![e.forward(image)],
             Self::EfficientLite0(e) => e.forward(image),
@@ -274,7 +274,28 @@ impl Fcrn {
     /// `image`: `[batch, 3, h, w]`, normalised RGB, `h` and `w` multiples of [`STRIDE`].
     #[must_use]
     pub fn forward(&self, image: Tensor<4>) -> FcrnOutput {
-        let mut features = self.encoder.forward(image);
+        let features = self.encoder.forward(image);
+        self.decode(features)
+    }
+
+    /// [`Fcrn::forward`] with the encoder held as it is: run in inference mode (batch norm on
+    /// its running statistics, none updated) outside the gradient graph, so that training
+    /// moves the decoder and heads only. Features learnt on real photographs stay what they
+    /// are, whatever renders they are shown.
+    #[must_use]
+    pub fn forward_frozen_encoder(&self, image: Tensor<4>) -> FcrnOutput {
+        let features = self
+            .encoder
+            .valid()
+            .forward(image.without_autodiff())
+            .into_iter()
+            .map(Tensor::autodiff)
+            .collect();
+        self.decode(features)
+    }
+
+    /// The decoder and heads on the encoder's feature maps (shallow to deep).
+    fn decode(&self, mut features: Vec<Tensor<4>>) -> FcrnOutput {
         let deepest = features
             .pop()
             .expect("the encoder gives its deepest feature map");

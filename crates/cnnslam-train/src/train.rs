@@ -84,6 +84,8 @@ pub struct Trainer {
     pub model: Fcrn,
     optimizer: ModuleOptimizer,
     pub weights: Weights,
+    /// Train the decoder and heads only ([`Fcrn::forward_frozen_encoder`]).
+    pub frozen_encoder: bool,
 }
 
 impl Trainer {
@@ -94,6 +96,7 @@ impl Trainer {
             model,
             optimizer: AdamConfig::new().init(),
             weights,
+            frozen_encoder: false,
         }
     }
 
@@ -115,7 +118,11 @@ impl Trainer {
 
     /// One step at learning rate `lr`; returns the losses before the update.
     pub fn step(&mut self, batch: &Batch, lr: f64) -> Losses {
-        let output = self.model.forward(batch.images.clone());
+        let output = if self.frozen_encoder {
+            self.model.forward_frozen_encoder(batch.images.clone())
+        } else {
+            self.model.forward(batch.images.clone())
+        };
         let l = losses(output, batch, self.weights);
         let grads = GradientsParams::from_grads(l.total.backward(), &self.model);
         let model = self.model.clone();
@@ -190,5 +197,47 @@ mod tests {
         );
         assert!(last.depth < 0.7 * first.depth, "{first:?} → {last:?}");
         assert!(last.classes < 0.7 * first.classes, "{first:?} → {last:?}");
+    }
+
+    /// What the encoder makes of the batch in inference mode: it changes with any of its
+    /// weights or batch-norm statistics.
+    fn encoder_values(model: &Fcrn, batch: &Batch) -> Vec<f32> {
+        let encoder = model.encoder.valid();
+        let images = batch.images.clone().without_autodiff();
+        let mut values = Vec::new();
+        for features in encoder.forward(images) {
+            values.extend(features.into_data().iter::<f32>());
+        }
+        values
+    }
+
+    #[test]
+    fn a_frozen_encoder_stays_as_it_was_while_the_decoder_learns() {
+        let device = Device::flex().autodiff();
+        device.seed(7);
+        let model = FcrnConfig::new().with_base_channels(8).init(&device);
+        let batch = tiny_batch(&device);
+        let encoder_before = encoder_values(&model, &batch);
+        let mut trainer = Trainer::new(
+            model,
+            Weights {
+                depth: 1.0,
+                classes: 1.0,
+                gradient: 0.0,
+            },
+        );
+        trainer.frozen_encoder = true;
+        let first = trainer.step(&batch, 1e-2);
+        let mut last = first.clone();
+        for _ in 0..20 {
+            last = trainer.step(&batch, 1e-2);
+        }
+        assert_eq!(encoder_values(&trainer.model, &batch), encoder_before);
+        assert!(last.depth < 0.9 * first.depth, "{first:?} → {last:?}");
+        // Without the freeze the same steps move the encoder.
+        trainer.frozen_encoder = false;
+        trainer.step(&batch, 1e-2);
+        trainer.step(&batch, 1e-2);
+        assert_ne!(encoder_values(&trainer.model, &batch), encoder_before);
     }
 }
