@@ -49,6 +49,9 @@ fn main() {
         times.sort_by(f64::total_cmp);
         times[rounds / 2]
     };
+    let input_ms = median(&mut || {
+        std::hint::black_box(cnnslam_net::network_input(&network.card, &frame.rgb));
+    });
     let graph_ms = median(&mut || {
         std::hint::black_box(network.run(&input).expect("runs"));
     });
@@ -57,7 +60,7 @@ fn main() {
     });
     let c = &network.card.input;
     println!(
-        "{} network ({}): graph at {}x{} {graph_ms:.1} ms, whole 640x480 keyframe prediction {predict_ms:.1} ms (median of {rounds})",
+        "{} network ({}): input (resize, normalise) {input_ms:.1} ms, graph at {}x{} {graph_ms:.1} ms, whole 640x480 keyframe prediction {predict_ms:.1} ms (median of {rounds})",
         if chosen.is_some() { "chosen" } else { "shipped" },
         network.name,
         c.width,

@@ -26,13 +26,21 @@ pub fn upsample_bilinear(
         return vec![0.0; out_w * out_h];
     }
     let (xs, ys) = (axis(w, out_w), axis(h, out_h));
+    // Separably: every source row interpolated along x once, then each output row blended
+    // from two of them (the same products in the same order as per pixel, so the same bits,
+    // at a fraction of the work).
+    let mut rows = Vec::with_capacity(h * out_w);
+    for row in values.chunks_exact(w).take(h) {
+        rows.extend(
+            xs.iter()
+                .map(|&(x0, x1, fx)| row[x0] * (1.0 - fx) + row[x1] * fx),
+        );
+    }
     let mut out = Vec::with_capacity(out_w * out_h);
     for &(y0, y1, fy) in &ys {
-        for &(x0, x1, fx) in &xs {
-            let top = values[y0 * w + x0] * (1.0 - fx) + values[y0 * w + x1] * fx;
-            let bottom = values[y1 * w + x0] * (1.0 - fx) + values[y1 * w + x1] * fx;
-            out.push(top * (1.0 - fy) + bottom * fy);
-        }
+        let top = &rows[y0 * out_w..(y0 + 1) * out_w];
+        let bottom = &rows[y1 * out_w..(y1 + 1) * out_w];
+        out.extend(top.iter().zip(bottom).map(|(t, b)| t * (1.0 - fy) + b * fy));
     }
     out
 }
@@ -58,6 +66,29 @@ mod tests {
         for (i, v) in up.iter().enumerate() {
             let expected = ((i as f32 + 0.5) / 2.0).clamp(0.5, 3.5);
             assert!((v - expected).abs() < 1e-6, "{i}: {v} vs {expected}");
+        }
+        // A 2-D field against the per-pixel formula, bit for bit.
+        let (w, h, ow, oh) = (5, 3, 13, 8);
+        let field: Vec<f32> = (0..w * h)
+            .map(|i| ((i * 37) % 11) as f32 * 0.3 - 1.0)
+            .collect();
+        let up = upsample_bilinear(&field, w, h, ow, oh);
+        let source = |i: usize, n: usize, out: usize| {
+            let s = ((i as f32 + 0.5) * n as f32 / out as f32 - 0.5).clamp(0.0, (n - 1) as f32);
+            let i0 = s.floor() as usize;
+            (i0, (i0 + 1).min(n - 1), s - i0 as f32)
+        };
+        for y in 0..oh {
+            let (y0, y1, fy) = source(y, h, oh);
+            for x in 0..ow {
+                let (x0, x1, fx) = source(x, w, ow);
+                let top = field[y0 * w + x0] * (1.0 - fx) + field[y0 * w + x1] * fx;
+                let bottom = field[y1 * w + x0] * (1.0 - fx) + field[y1 * w + x1] * fx;
+                assert_eq!(
+                    up[y * ow + x].to_bits(),
+                    (top * (1.0 - fy) + bottom * fy).to_bits()
+                );
+            }
         }
         let flat = upsample_bilinear(&[2.5; 6], 3, 2, 7, 5);
         assert_eq!(flat.len(), 35);

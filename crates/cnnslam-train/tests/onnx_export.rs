@@ -203,3 +203,67 @@ fn the_shipped_graph_from_before_the_encoder_choice_loads_into_training() {
     let error = checkpoint::load(&mut lite, &path).expect_err("another encoder");
     assert!(error.contains("fcrn-small.onnx"), "{error}");
 }
+
+#[test]
+fn cnnslam_export_writes_a_graph_and_card_at_the_size_asked_for() {
+    let folder = tempfile::tempdir().expect("temporary folder");
+    let run = folder.path().join("run");
+    std::fs::create_dir(&run).expect("run folder");
+    let config = FcrnConfig::new().with_base_channels(8);
+    let trained = TrainedNetwork {
+        network: config.clone(),
+        f_train: 50.0,
+        width: 64,
+        height: 48,
+    };
+    trained
+        .save(run.join("network.json"))
+        .expect("network.json");
+    let checkpoint = run.join("model-epoch-001.bpk");
+    checkpoint::save(&config.init(&Device::flex()), &checkpoint).expect("checkpoint");
+    let export = |out: &std::path::Path, size: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_cnnslam-export"))
+            .arg("--checkpoint")
+            .arg(&checkpoint)
+            .arg("--out")
+            .arg(out)
+            .args(size)
+            .output()
+            .expect("runs cnnslam-export");
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    for (name, size, (w, h)) in [
+        ("default.onnx", &[][..], (64, 48)),
+        (
+            "smaller.onnx",
+            &["--width", "32", "--height", "24"][..],
+            (32, 24),
+        ),
+    ] {
+        let out = folder.path().join(name);
+        let (ok, err) = export(&out, size);
+        assert!(ok, "{err}");
+        let network = OnnxNetwork::open(&out).expect("tract opens the export");
+        let card = &network.card;
+        assert_eq!((card.input.width, card.input.height), (w, h));
+        assert_eq!((card.depth.width, card.depth.height), (w / 2, h / 2));
+        assert!(
+            (card.depth.f_train - 50.0).abs() < 1e-9,
+            "f_train stays the training focal"
+        );
+        let outputs = network.run(&values(3 * w * h, 4)).expect("runs");
+        assert_eq!(outputs[0].shape, vec![1, 1, h / 2, w / 2]);
+        // Nothing is overwritten.
+        let (ok, err) = export(&out, size);
+        assert!(!ok && err.contains("exists"), "{err}");
+    }
+    let (ok, err) = export(
+        &folder.path().join("odd.onnx"),
+        &["--width", "33", "--height", "24"],
+    );
+    assert!(!ok && err.contains("even"), "{err}");
+    assert!(!folder.path().join("odd.onnx").exists());
+}

@@ -24,6 +24,14 @@ struct Args {
     /// The ONNX file to write; the card is written beside it as the same name with `.toml`.
     #[arg(long)]
     out: PathBuf,
+    /// The graph's input width, pixels (even); default: the training views' width. A smaller
+    /// input is faster; the card keeps the training focal length (`f_train`, in the pixels the
+    /// network learnt from), so that depth is rescaled for the camera as it sees it (eq. 5.5).
+    #[arg(long, requires = "height")]
+    width: Option<usize>,
+    /// The graph's input height, pixels (even); default: the training views' height.
+    #[arg(long, requires = "width")]
+    height: Option<usize>,
 }
 
 fn main() {
@@ -57,6 +65,14 @@ fn run(args: &Args) -> Result<()> {
             info_path.display()
         )
     })?;
+    let mut trained = trained;
+    if let (Some(width), Some(height)) = (args.width, args.height) {
+        if width < 2 || height < 2 || width % 2 == 1 || height % 2 == 1 {
+            bail!("--width and --height must be even and at least 2 (the depth map is half the input); got {width}x{height}");
+        }
+        trained.width = width;
+        trained.height = height;
+    }
     let device = Device::flex();
     let mut model = trained.network.init(&device);
     checkpoint::load(&mut model, &args.checkpoint)
