@@ -1,7 +1,7 @@
 //! Gauss-Newton / Levenberg-Marquardt photometric alignment on SE(3), coarse to fine.
 
 use cnnslam_core::{se3, Pose};
-use nalgebra::{Matrix2, Matrix6, Vector6};
+use nalgebra::{Matrix2, Matrix3x6, Matrix6, Vector6};
 
 use crate::config::TrackerConfig;
 use crate::linearise::{linearise, Linearisation, Mat8, Vec8};
@@ -178,6 +178,46 @@ fn brightness_prior(
     lin
 }
 
+/// `lin` with a prior that holds the translation `t` of `pose` (`frame_from_keyframe`) near
+/// that of `start`, over the `n` residuals in view, `λ = config.motion_prior`:
+///
+/// ```text
+/// E += λ |t − t₀|²,   J = ∂t/∂ξ = [I | −[t]×]   (pose ← exp(ξ) · pose, ξ = [ρ; ω])
+/// H += n λ JᵀJ,   g += n λ Jᵀ (t − t₀)
+/// ```
+///
+/// Unchanged with a zero weight.
+fn motion_prior(
+    mut lin: Linearisation,
+    pose: &Pose,
+    start: &Pose,
+    config: &TrackerConfig,
+) -> Linearisation {
+    let lambda = config.motion_prior;
+    if lambda <= 0.0 {
+        return lin;
+    }
+    #[expect(clippy::cast_precision_loss)]
+    let n = lin.inside as f64;
+    let t = pose.translation.vector;
+    let d = t - start.translation.vector;
+    let mut jacobian = Matrix3x6::<f64>::zeros();
+    jacobian.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+    jacobian
+        .fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(-t.cross_matrix()));
+    let h = jacobian.transpose() * jacobian * (n * lambda);
+    let g = jacobian.transpose() * d * (n * lambda);
+    for i in 0..6 {
+        lin.gradient[i] += g[i];
+        for j in 0..6 {
+            lin.hessian[(i, j)] += h[(i, j)];
+        }
+    }
+    lin.error += lambda * d.norm_squared();
+    lin
+}
+
 fn apply(step: &Vec8, pose: &Pose, brightness: Brightness) -> (Pose, Brightness) {
     let xi = Vector6::new(step[0], step[1], step[2], step[3], step[4], step[5]);
     #[expect(clippy::cast_possible_truncation)]
@@ -206,6 +246,7 @@ fn align_level(
     frame: &Pyramid,
     level_index: usize,
     start: (Pose, Brightness),
+    prior_pose: Pose,
     max_iterations: usize,
     config: &TrackerConfig,
 ) -> LevelAlignment {
@@ -215,7 +256,8 @@ fn align_level(
     let shutter = frame.shutter.as_ref();
     let evaluate = |pose: &Pose, b: Brightness| {
         let lin = linearise(points, level, pose, (b, shutter), config);
-        brightness_prior(lin, b, start.1, config)
+        let lin = brightness_prior(lin, b, start.1, config);
+        motion_prior(lin, pose, &prior_pose, config)
     };
     let mut lin = evaluate(&pose, brightness);
     let (mut evaluations, mut iterations) = (1, 0);
@@ -296,6 +338,7 @@ pub fn track(
             frame,
             level_index,
             estimate,
+            *initial,
             max_iterations,
             config,
         );
@@ -394,6 +437,7 @@ pub fn track_from_starts(
                 frame,
                 coarsest,
                 (*start, brightness),
+                *start,
                 max_iterations,
                 config,
             )
@@ -435,6 +479,7 @@ pub fn rotated_starts(start: &Pose, angle: f64) -> Vec<Pose> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
 
     /// A frame 1.25× as bright as the keyframe and 8 levels darker, `I_f = 1.25 I_k − 8`,
     /// brought back to the keyframe's exposure; no change gives nothing to undo.
@@ -458,6 +503,62 @@ mod tests {
 
     /// The prior's terms, by hand: 1000 residuals, a gain 0.02 and an offset 3 levels from the
     /// start, `λ_a = 30`.
+    #[test]
+    fn the_motion_prior_pulls_the_translation_back_to_its_start() {
+        let lin = || Linearisation {
+            hessian: Mat8::identity() * 1e-6,
+            gradient: Vec8::zeros(),
+            error: 1.0,
+            good: 1000,
+            bad: 0,
+            inliers: 1000,
+            correlation: 1.0,
+            intensity_ratio: 1.0,
+            inside: 1000,
+        };
+        let start = Pose::from_parts(
+            Translation3::new(0.01, 0.0, -0.02),
+            UnitQuaternion::from_euler_angles(0.02, -0.01, 0.03),
+        );
+        let now = Pose::from_parts(
+            Translation3::new(0.09, -0.03, 0.02),
+            UnitQuaternion::from_euler_angles(0.05, 0.02, -0.01),
+        );
+        let config = TrackerConfig {
+            motion_prior: 100.0,
+            ..TrackerConfig::default()
+        };
+        let held = motion_prior(lin(), &now, &start, &config);
+        let d = now.translation.vector - start.translation.vector;
+        assert!((held.error - (1.0 + 100.0 * d.norm_squared())).abs() < 1e-12);
+        // The gradient is n λ Jᵀ d with J the translation's derivative, checked by differences.
+        let eps = 1e-7;
+        for i in 0..6 {
+            let mut xi = Vector6::zeros();
+            xi[i] = eps;
+            let moved = (se3::exp(&xi) * now).translation.vector;
+            let column = (moved - now.translation.vector) / eps;
+            let expected = 1000.0 * 100.0 * column.dot(&d);
+            assert!(
+                (held.gradient[i] - expected).abs() < 1e-3 * expected.abs().max(1.0),
+                "{i}"
+            );
+        }
+        // The step it alone takes brings the translation back to the start.
+        let step = solve(&held, 0.0, 0).expect("positive definite");
+        let (back, _) = apply(&step, &now, Brightness::default());
+        let left = back.translation.vector - start.translation.vector;
+        assert!(left.norm() < 1e-3 * d.norm(), "{left:?}");
+        // Off without a weight.
+        let off = TrackerConfig {
+            motion_prior: 0.0,
+            ..config
+        };
+        let same = motion_prior(lin(), &now, &start, &off);
+        assert_eq!(same.hessian, lin().hessian);
+        assert!((same.error - 1.0).abs() < 1e-12);
+    }
+
     #[test]
     fn the_brightness_prior_adds_its_terms() {
         // A pose block of its own, so that the system can be solved.
