@@ -206,14 +206,10 @@ fn motion_prior(
     jacobian
         .fixed_view_mut::<3, 3>(0, 3)
         .copy_from(&(-t.cross_matrix()));
-    let h = jacobian.transpose() * jacobian * (n * lambda);
-    let g = jacobian.transpose() * d * (n * lambda);
-    for i in 0..6 {
-        lin.gradient[i] += g[i];
-        for j in 0..6 {
-            lin.hessian[(i, j)] += h[(i, j)];
-        }
-    }
+    let mut pose_hessian = lin.hessian.fixed_view_mut::<6, 6>(0, 0);
+    pose_hessian += jacobian.transpose() * jacobian * (n * lambda);
+    let mut pose_gradient = lin.gradient.fixed_rows_mut::<6>(0);
+    pose_gradient += jacobian.transpose() * d * (n * lambda);
     lin.error += lambda * d.norm_squared();
     lin
 }

@@ -74,7 +74,8 @@ fn norm(channels: usize, device: &Device) -> BatchNorm {
 }
 
 /// `min(max(x, 0), 6)` written with ReLUs only, which the ONNX exporter lowers (it has no clamp).
-fn relu6(x: Tensor<4>) -> Tensor<4> {
+#[must_use]
+pub fn relu6(x: Tensor<4>) -> Tensor<4> {
     let x = burn::tensor::activation::relu(x);
     x.clone() - burn::tensor::activation::relu(x - 6.0)
 }

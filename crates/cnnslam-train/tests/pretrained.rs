@@ -11,6 +11,7 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::store::{KeyRemapper, ModuleSnapshot, PytorchStore};
+use cnnslam_train::efficientnet::relu6;
 use cnnslam_train::model::{Encoder, EncoderKind, Fcrn, FcrnConfig};
 use cnnslam_train::pretrained::load_imagenet_encoder;
 
@@ -52,8 +53,7 @@ impl ImagenetHead {
     /// Class probabilities of the deepest feature map.
     fn classify(&self, features: Tensor<4>) -> Vec<f32> {
         let h = self.bn1.forward(self.conv_head.forward(features));
-        let h = burn::tensor::activation::relu(h);
-        let h = h.clone() - burn::tensor::activation::relu(h - 6.0);
+        let h = relu6(h);
         let pooled = h.mean_dim(3).mean_dim(2).reshape([1, 1280]);
         let probabilities = burn::tensor::activation::softmax(self.fc.forward(pooled), 1);
         probabilities.into_data().try_to_vec().expect("f32")

@@ -59,13 +59,12 @@ fn run(args: &Args) -> Result<()> {
         .parent()
         .unwrap_or_else(|| Path::new("."))
         .join("network.json");
-    let trained = TrainedNetwork::read(&info_path).map_err(|e| {
+    let mut trained = TrainedNetwork::read(&info_path).map_err(|e| {
         anyhow::anyhow!(
             "{}: cannot read the training run's network.json (written by cnnslam-train beside its checkpoints): {e}",
             info_path.display()
         )
     })?;
-    let mut trained = trained;
     if let (Some(width), Some(height)) = (args.width, args.height) {
         if width < 2 || height < 2 || width % 2 == 1 || height % 2 == 1 {
             bail!("--width and --height must be even and at least 2 (the depth map is half the input); got {width}x{height}");
