@@ -50,6 +50,9 @@ pub fn measure(
             &image.pyramid,
             &starts,
             Brightness::default(),
+            // Nothing predicts a keyframe pair's relative pose but the graph's estimate,
+            // which the edge is there to correct: no motion prior.
+            None,
             &config.tracker,
         )
         .filter(|r: &TrackResult| r.ok)
@@ -272,6 +275,12 @@ mod tests {
         let error = m.a_from_b.rigid.inverse() * truth;
         assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
         assert!(error.rotation.angle().to_degrees() < 0.2, "{error:?}");
+        // The motion prior is for frames tracked on from the last: a pair's alignment has no
+        // prediction but the guess that its edge is there to correct, and ignores it.
+        let mut held = config.clone();
+        held.tracker.motion_prior = 1000.0;
+        let same = measure(&held, &a, &b, truth * off, false, false).expect("a true pair");
+        assert_eq!(same.a_from_b.rigid, m.a_from_b.rigid);
         let view_change = (s.poses()[0].inverse() * s.poses()[150]).rotation.angle();
         assert!(
             view_change.to_degrees() > 30.0,

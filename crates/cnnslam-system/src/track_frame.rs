@@ -4,7 +4,7 @@
 
 use cnnslam_core::Pose;
 use cnnslam_tracking::{
-    rotated_starts, track, track_from_starts, Brightness, Pyramid, ShutterMotion, TrackResult,
+    rotated_starts, track_from_starts, track_near, Brightness, Pyramid, ShutterMotion, TrackResult,
 };
 
 use crate::config::SlamConfig;
@@ -132,8 +132,18 @@ impl FrameTracker {
             let world_from_frame = world_from_keyframe * r.pose.inverse();
             (world_from_frame.translation.vector - anchor.translation.vector).norm() <= max_jump
         };
+        // The motion prior holds the camera near the motion model's prediction, for every
+        // start; a pose known otherwise (or a lost camera's) has no prediction to hold to.
+        let prior = (!wide).then_some(&guess);
         let reference = &keyframe.reference;
-        let mut result = track(reference, pyramid, &guess, self.brightness, &config.tracker);
+        let mut result = track_near(
+            reference,
+            pyramid,
+            &guess,
+            self.brightness,
+            prior,
+            &config.tracker,
+        );
         let mut jumped = !plausible(&result);
         let mut recovered = false;
         if wide || !result.ok || jumped {
@@ -145,6 +155,7 @@ impl FrameTracker {
                 pyramid,
                 &starts,
                 self.brightness,
+                prior,
                 &config.tracker,
             ) {
                 if retry.ok

@@ -50,11 +50,11 @@ pub struct TrackerConfig {
     /// the prior on the gain, `λ_a · 10⁻⁴` on the offset ([`crate::track`]'s
     /// `brightness_prior`); 0: none.
     pub brightness_prior: f64,
-    /// How firmly each alignment holds the frame's translation (relative to its keyframe) near
-    /// where it started (the motion model's prediction): the weight `λ_t` per residual in view,
-    /// per square metre, of the prior of [`crate::track`]'s `motion_prior`. A hand-held camera
-    /// does not change its velocity by metres per second within a frame, and depth that is
-    /// wrong lets a translation stand in for a fast rotation; 0: none.
+    /// How firmly [`crate::track_near`] holds the camera's centre (in its keyframe's
+    /// coordinates) near the motion model's prediction: the weight `λ_t` per residual in view,
+    /// per square metre, of its motion prior. A hand-held camera does not change its velocity
+    /// by metres per second within a frame, and depth that is wrong lets a translation stand in
+    /// for a fast rotation; 0: none.
     pub motion_prior: f64,
     /// Warp each point to the pose of the frame row it lands in, and the keyframe's points
     /// from their rows' poses, when the camera has a rolling shutter (its calibration's

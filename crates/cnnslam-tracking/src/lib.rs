@@ -18,4 +18,4 @@ pub use plane::Plane;
 pub use pyramid::{Level, Pyramid};
 pub use reference::{KeyframeReference, ReferencePoint};
 pub use shutter::{row_time, velocity_since, ShutterMotion, Velocity};
-pub use tracker::{rotated_starts, track, track_from_starts, Brightness, TrackResult};
+pub use tracker::{rotated_starts, track, track_from_starts, track_near, Brightness, TrackResult};

@@ -1,7 +1,7 @@
 //! Gauss-Newton / Levenberg-Marquardt photometric alignment on SE(3), coarse to fine.
 
 use cnnslam_core::{se3, Pose};
-use nalgebra::{Matrix2, Matrix3x6, Matrix6, Vector6};
+use nalgebra::{Matrix2, Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::config::TrackerConfig;
 use crate::linearise::{linearise, Linearisation, Mat8, Vec8};
@@ -178,38 +178,41 @@ fn brightness_prior(
     lin
 }
 
-/// `lin` with a prior that holds the translation `t` of `pose` (`frame_from_keyframe`) near
-/// that of `start`, over the `n` residuals in view, `λ = config.motion_prior`:
+/// The camera's centre in its keyframe's coordinates, `c = −Rᵀ t` of `pose`
+/// (`frame_from_keyframe`): where the frame was taken, whichever way it looks.
+fn camera_centre(pose: &Pose) -> Vector3<f64> {
+    -(pose.rotation.inverse() * pose.translation.vector)
+}
+
+/// `lin` with a prior that holds the camera's centre `c` ([`camera_centre`]) near that of
+/// `predicted` (the motion model's prediction), over the `n` residuals in view,
+/// `λ = config.motion_prior`:
 ///
 /// ```text
-/// E += λ |t − t₀|²,   J = ∂t/∂ξ = [I | −[t]×]   (pose ← exp(ξ) · pose, ξ = [ρ; ω])
-/// H += n λ JᵀJ,   g += n λ Jᵀ (t − t₀)
+/// E += λ |c − c₀|²,   J = ∂c/∂ξ = [−Rᵀ | 0]   (pose ← exp(ξ) · pose, ξ = [ρ; ω])
+/// H_ρρ += n λ I,   g_ρ += −n λ R (c − c₀)
 /// ```
 ///
-/// Unchanged with a zero weight.
+/// On the centre and not on `t`, which turns with the rotation (`t = −R c`): a prior on `t`
+/// also held the rotation to the prediction once the camera was far from its keyframe.
+/// Unchanged with a zero weight or without a prediction.
 fn motion_prior(
     mut lin: Linearisation,
     pose: &Pose,
-    start: &Pose,
+    predicted: Option<&Pose>,
     config: &TrackerConfig,
 ) -> Linearisation {
     let lambda = config.motion_prior;
-    if lambda <= 0.0 {
+    let Some(predicted) = predicted.filter(|_| lambda > 0.0) else {
         return lin;
-    }
+    };
     #[expect(clippy::cast_precision_loss)]
     let n = lin.inside as f64;
-    let t = pose.translation.vector;
-    let d = t - start.translation.vector;
-    let mut jacobian = Matrix3x6::<f64>::zeros();
-    jacobian.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
-    jacobian
-        .fixed_view_mut::<3, 3>(0, 3)
-        .copy_from(&(-t.cross_matrix()));
-    let mut pose_hessian = lin.hessian.fixed_view_mut::<6, 6>(0, 0);
-    pose_hessian += jacobian.transpose() * jacobian * (n * lambda);
-    let mut pose_gradient = lin.gradient.fixed_rows_mut::<6>(0);
-    pose_gradient += jacobian.transpose() * d * (n * lambda);
+    let d = camera_centre(pose) - camera_centre(predicted);
+    let mut translation_hessian = lin.hessian.fixed_view_mut::<3, 3>(0, 0);
+    translation_hessian += Matrix3::<f64>::identity() * (n * lambda);
+    let mut translation_gradient = lin.gradient.fixed_rows_mut::<3>(0);
+    translation_gradient -= (pose.rotation * d) * (n * lambda);
     lin.error += lambda * d.norm_squared();
     lin
 }
@@ -242,7 +245,7 @@ fn align_level(
     frame: &Pyramid,
     level_index: usize,
     start: (Pose, Brightness),
-    prior_pose: Pose,
+    prior: Option<&Pose>,
     max_iterations: usize,
     config: &TrackerConfig,
 ) -> LevelAlignment {
@@ -253,7 +256,7 @@ fn align_level(
     let evaluate = |pose: &Pose, b: Brightness| {
         let lin = linearise(points, level, pose, (b, shutter), config);
         let lin = brightness_prior(lin, b, start.1, config);
-        motion_prior(lin, pose, &prior_pose, config)
+        motion_prior(lin, pose, prior, config)
     };
     let mut lin = evaluate(&pose, brightness);
     let (mut evaluations, mut iterations) = (1, 0);
@@ -314,13 +317,30 @@ fn tracked_levels(
 }
 
 /// Tracks `frame` against `reference` starting from `initial` (`frame_from_keyframe`, e.g.
-/// a constant-velocity guess), coarse to fine ([`align_level`] at each level).
+/// a constant-velocity guess), coarse to fine ([`align_level`] at each level), without a
+/// motion prior ([`track_near`]).
 #[must_use]
 pub fn track(
     reference: &KeyframeReference,
     frame: &Pyramid,
     initial: &Pose,
     initial_brightness: Brightness,
+    config: &TrackerConfig,
+) -> TrackResult {
+    track_near(reference, frame, initial, initial_brightness, None, config)
+}
+
+/// [`track`] with `config.motion_prior` holding the camera's centre near that of `predicted`
+/// (`frame_from_keyframe`, the motion model's prediction; [`motion_prior`]) where one is
+/// given: a frame tracked on from the last, not a keyframe pair or a lost camera, where
+/// nothing predicts the pose.
+#[must_use]
+pub fn track_near(
+    reference: &KeyframeReference,
+    frame: &Pyramid,
+    initial: &Pose,
+    initial_brightness: Brightness,
+    predicted: Option<&Pose>,
     config: &TrackerConfig,
 ) -> TrackResult {
     let (finest, coarsest) = tracked_levels(reference, frame, config);
@@ -334,7 +354,7 @@ pub fn track(
             frame,
             level_index,
             estimate,
-            *initial,
+            predicted,
             max_iterations,
             config,
         );
@@ -411,6 +431,7 @@ const MIN_RELATIVE_INSIDE: f64 = 0.7;
 /// each start is aligned at the coarsest level only, the one that ends there with the lowest
 /// mean error (among those that keep most points in view) is tracked coarse to fine from where
 /// it ended. Earlier starts win ties, so list the likelier first. `None` without starts.
+/// `predicted`: as for [`track_near`], one prediction for every start.
 ///
 /// (Tracking the best three to the finest level and taking the lowest error there instead
 /// was measured and not kept: the fr1/rpy clip from five start frames 6.1° rotation ATE
@@ -421,6 +442,7 @@ pub fn track_from_starts(
     frame: &Pyramid,
     starts: &[Pose],
     brightness: Brightness,
+    predicted: Option<&Pose>,
     config: &TrackerConfig,
 ) -> Option<TrackResult> {
     let (finest, coarsest) = tracked_levels(reference, frame, config);
@@ -433,7 +455,7 @@ pub fn track_from_starts(
                 frame,
                 coarsest,
                 (*start, brightness),
-                *start,
+                predicted,
                 max_iterations,
                 config,
             )
@@ -445,7 +467,14 @@ pub fn track_from_starts(
         .iter()
         .filter(|a| a.lin.inside as f64 >= MIN_RELATIVE_INSIDE * most_inside as f64)
         .min_by(|a, b| a.lin.error.total_cmp(&b.lin.error))?;
-    let mut result = track(reference, frame, &best.pose, best.brightness, config);
+    let mut result = track_near(
+        reference,
+        frame,
+        &best.pose,
+        best.brightness,
+        predicted,
+        config,
+    );
     result.iterations += coarse.iter().map(|a| a.iterations).sum::<usize>();
     result.evaluations += coarse.iter().map(|a| a.evaluations).sum::<usize>();
     Some(result)
@@ -512,10 +541,11 @@ mod tests {
         }
     }
 
+    /// The motion prior on a pose 9 cm from the prediction.
     #[test]
-    fn the_motion_prior_pulls_the_translation_back_to_its_start() {
+    fn the_motion_prior_pulls_the_camera_centre_back_to_the_prediction() {
         let lin = || linearisation(Mat8::identity() * 1e-6);
-        let start = Pose::from_parts(
+        let predicted = Pose::from_parts(
             Translation3::new(0.01, 0.0, -0.02),
             UnitQuaternion::from_euler_angles(0.02, -0.01, 0.03),
         );
@@ -527,36 +557,44 @@ mod tests {
             motion_prior: 100.0,
             ..TrackerConfig::default()
         };
-        let held = motion_prior(lin(), &now, &start, &config);
-        let d = now.translation.vector - start.translation.vector;
-        assert!((held.error - (1.0 + 100.0 * d.norm_squared())).abs() < 1e-12);
-        // The gradient is n λ Jᵀ d with J the translation's derivative, checked by differences.
-        let eps = 1e-7;
+        let held = motion_prior(lin(), &now, Some(&predicted), &config);
+        let energy =
+            |pose: &Pose| 100.0 * (camera_centre(pose) - camera_centre(&predicted)).norm_squared();
+        assert!((held.error - (1.0 + energy(&now))).abs() < 1e-12);
+        // The gradient (n/2 times that of the energy, as for the residuals' mean) checked by
+        // central differences: nothing on the rotation, which leaves the centre where it is.
+        let eps = 1e-6;
         for i in 0..6 {
             let mut xi = Vector6::zeros();
             xi[i] = eps;
-            let moved = (se3::exp(&xi) * now).translation.vector;
-            let column = (moved - now.translation.vector) / eps;
-            let expected = 1000.0 * 100.0 * column.dot(&d);
+            let up = energy(&(se3::exp(&xi) * now));
+            let down = energy(&(se3::exp(&-xi) * now));
+            let expected = 1000.0 * 0.5 * (up - down) / (2.0 * eps);
             assert!(
-                (held.gradient[i] - expected).abs() < 1e-3 * expected.abs().max(1.0),
-                "{i}"
+                (held.gradient[i] - expected).abs() < 1e-4 * expected.abs().max(1.0),
+                "{i}: {} against {expected}",
+                held.gradient[i]
             );
         }
-        // The step it alone takes brings the translation back to the start (9 cm off to
-        // under 1 mm: one Gauss-Newton step of a translation that also turns with ω).
+        assert!(held.gradient.fixed_rows::<3>(3).norm() < 1e-12);
+        // The step it alone takes brings the centre back to the prediction (9 cm off to
+        // under 0.1 mm) and leaves the rotation as it was.
+        let d = camera_centre(&now) - camera_centre(&predicted);
         let step = solve(&held, 0.0, 0).expect("positive definite");
         let (back, _) = apply(&step, &now, Brightness::default());
-        let left = back.translation.vector - start.translation.vector;
-        assert!(left.norm() < 1e-2 * d.norm(), "{left:?}");
-        // Off without a weight.
+        let left = camera_centre(&back) - camera_centre(&predicted);
+        assert!(left.norm() < 1e-3 * d.norm(), "{left:?}");
+        assert!(back.rotation.angle_to(&now.rotation) < 1e-9);
+        // Off without a weight or without a prediction.
         let off = TrackerConfig {
             motion_prior: 0.0,
-            ..config
+            ..config.clone()
         };
-        let same = motion_prior(lin(), &now, &start, &off);
-        assert_eq!(same.hessian, lin().hessian);
-        assert!((same.error - 1.0).abs() < 1e-12);
+        for (predicted, config) in [(Some(&predicted), &off), (None, &config)] {
+            let same = motion_prior(lin(), &now, predicted, config);
+            assert_eq!(same.hessian, lin().hessian);
+            assert!((same.error - 1.0).abs() < 1e-12);
+        }
     }
 
     /// The prior's terms, by hand: 1000 residuals, a gain 0.02 and an offset 3 levels from the

@@ -163,6 +163,7 @@ fn the_best_of_rotated_starts_recovers_a_wrong_guess() {
         &p.frame,
         &starts,
         Brightness::default(),
+        None,
         &config,
     )
     .expect("starts");
