@@ -16,6 +16,13 @@ pub struct GraphEdge<G, const D: usize> {
     /// The measurement's information (inverse covariance) in the tangent space (`[ρ; ω]`, and
     /// `σ` in Sim(3)) at the measurement: the Hessian of the alignment that made it.
     pub information: SMatrix<f64, D, D>,
+    /// Whether the robust kernel weighs it: an edge that may be wrong (a candidate found by a
+    /// search, which can join the wrong places). An edge that cannot be (the odometry's own:
+    /// how the tracker placed a keyframe) is least squares, so that it takes its share of a
+    /// loop's error by its covariance; under the kernel most of it went into the least
+    /// confident edge (past the threshold the cost grows linearly, at a slope set by the
+    /// information, so a cycle is cheapest with its error on the weakest edges).
+    pub robust: bool,
 }
 
 /// An SE(3) edge.

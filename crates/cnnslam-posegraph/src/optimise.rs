@@ -66,7 +66,14 @@ pub fn edge_chi2<G: Group<D>, const D: usize>(graph: &Graph<G, D>) -> Vec<f64> {
 fn robust_cost<G: Group<D>, const D: usize>(graph: &Graph<G, D>, threshold: f64) -> f64 {
     edge_chi2(graph)
         .into_iter()
-        .map(|c| huber_cost(c, threshold))
+        .zip(&graph.edges)
+        .map(|(c, e)| {
+            if e.robust {
+                huber_cost(c, threshold)
+            } else {
+                c
+            }
+        })
         .sum()
 }
 
@@ -163,7 +170,11 @@ fn linearise<G: Group<D>, const D: usize>(
         let (ta, tb) = (&graph.poses[e.from], &graph.poses[e.to]);
         let r = edge_residual(ta, tb, &e.from_to);
         let omega_r = e.information * r;
-        let w = huber_weight(r.dot(&omega_r), threshold);
+        let w = if e.robust {
+            huber_weight(r.dot(&omega_r), threshold)
+        } else {
+            1.0
+        };
         let jb = edge_jacobian(tb, &r);
         // ∂r/∂δ_a = −J_b: the a–a and b–b blocks get the same term, the a–b block its negative.
         let m = w * jb.transpose() * e.information * jb;

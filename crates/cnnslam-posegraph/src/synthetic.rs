@@ -76,6 +76,7 @@ pub fn synthetic_graph(spec: &SyntheticGraph) -> (Vec<Pose>, PoseGraph) {
                 to,
                 from_to: truth[from].inverse() * truth[to] * se3::exp(&noise),
                 information,
+                robust: true,
             }
         })
         .collect();

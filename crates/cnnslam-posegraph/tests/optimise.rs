@@ -95,6 +95,7 @@ fn one_wrong_edge_is_down_weighted() {
             * truth[90]
             * se3::exp(&Vector6::new(1.0, 0.0, 0.0, 0.0, 0.3, 0.0)),
         information: 10.0 * graph.edges()[0].information,
+        robust: true,
     };
     let index = graph.add_edge(wrong).expect("edge");
     let mut least_squares = graph.clone();
@@ -145,6 +146,7 @@ fn bad_edges_are_refused_with_the_reason() {
         to,
         from_to: Pose::identity(),
         information,
+        robust: true,
     };
     assert_eq!(
         g.add_edge(edge(0, 2, Matrix6::identity())),
@@ -215,6 +217,7 @@ fn sim3_edges_recover_scale_drift() {
                 to: e.to,
                 from_to: truth[e.from].inverse() * truth[e.to] * sim3::exp(&noise),
                 information,
+                robust: true,
             }
         })
         .collect();
@@ -262,5 +265,72 @@ fn sim3_edges_recover_scale_drift() {
     assert!(
         optimised_scale < 0.03 && optimised_scale < 0.25 * odometry_scale,
         "{odometry_scale} -> {optimised_scale}"
+    );
+}
+
+/// A ring of odometry edges that each drifted the same small amount (a few standard
+/// deviations), with informations that differ by up to four times as the tracker's Hessians
+/// do, closed by one exact loop edge: the loop's error must be shared along the ring (least
+/// squares on the odometry edges, each taking a part by its covariance), not dumped on the
+/// least confident edge, which is where the Huber kernel puts it (past the threshold its cost
+/// grows linearly, at a slope set by the information, so the cheapest cycle has its error on
+/// the weakest edges). The loop edge, found by a search, stays robust.
+#[test]
+fn a_loops_error_is_shared_by_the_odometry_edges() {
+    let nodes = 24;
+    let truth: Vec<Pose> = (0..nodes)
+        .map(|i| {
+            let angle = std::f64::consts::TAU * i as f64 / nodes as f64;
+            let (x, y) = (2.0 * angle.cos(), 2.0 * angle.sin());
+            se3::exp(&Vector6::new(x, y, 0.0, 0.0, 0.0, angle))
+        })
+        .collect();
+    let drift = se3::exp(&Vector6::new(0.02, 0.01, 0.0, 0.0, 0.0, 0.01));
+    let information =
+        |i: usize| Matrix6::identity() * 5e4 * (1.0 + 3.0 * ((7 * i) % 23) as f64 / 22.0);
+    let optimised = |odometry_robust: bool| {
+        let mut graph = PoseGraph::new();
+        let mut pose = truth[0];
+        for i in 0..nodes {
+            if i > 0 {
+                pose = pose * truth[i - 1].inverse() * truth[i] * drift;
+            }
+            graph.add_node(pose);
+        }
+        graph.fix(0);
+        for i in 1..nodes {
+            let edge = Edge {
+                from: i - 1,
+                to: i,
+                from_to: truth[i - 1].inverse() * truth[i] * drift,
+                information: information(i),
+                robust: odometry_robust,
+            };
+            graph.add_edge(edge).expect("odometry edge");
+        }
+        let closing = Edge {
+            from: nodes - 1,
+            to: 0,
+            from_to: truth[nodes - 1].inverse() * truth[0],
+            information: information(0),
+            robust: true,
+        };
+        graph.add_edge(closing).expect("loop edge");
+        optimise(&mut graph, &OptimiserConfig::default());
+        let mut chi2 = edge_chi2(&graph);
+        chi2.pop(); // the loop edge's
+        let largest = chi2.iter().copied().fold(0.0, f64::max);
+        largest / chi2.iter().sum::<f64>()
+    };
+    // With the kernel on the odometry too, 0.45 of their error was on one of the 23 edges.
+    let shared = optimised(false);
+    assert!(
+        shared < 0.2,
+        "least squares: one edge has {shared} of the error"
+    );
+    let concentrated = optimised(true);
+    assert!(
+        concentrated > 0.3,
+        "Huber: one edge has {concentrated} of the error"
     );
 }

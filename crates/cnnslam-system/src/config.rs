@@ -115,8 +115,9 @@ pub struct GraphConfig {
     /// estimate is searched around with the recovery's rotated starts).
     pub loop_min_separation: usize,
     /// Besides, up to `appearance_candidates` such old keyframes whose thumbnail correlates
-    /// with the new keyframe's at least `appearance_similarity` are tried as loop candidates
-    /// from the same pose (for drift too large for the search by pose).
+    /// with the new keyframe's at least `appearance_similarity` (at the best shift) are tried
+    /// as loop candidates from the same place, turned as the shift says (for drift too large
+    /// for the search by pose).
     pub appearance_candidates: usize,
     pub appearance_similarity: f64,
     /// The two alignments of a pair (each keyframe's image against the other's depth) must

@@ -107,19 +107,27 @@ impl Nodes {
         }
     }
 
-    fn add_edge(&mut self, from: usize, to: usize, m: Measured) -> Result<usize, GraphError> {
+    fn add_edge(
+        &mut self,
+        from: usize,
+        to: usize,
+        m: Measured,
+        robust: bool,
+    ) -> Result<usize, GraphError> {
         match self {
             Self::Rigid(g) => g.add_edge(Edge {
                 from,
                 to,
                 from_to: m.a_from_b.rigid,
                 information: m.information.fixed_view::<6, 6>(0, 0).into_owned(),
+                robust,
             }),
             Self::Similar(g) => g.add_edge(SimEdge {
                 from,
                 to,
                 from_to: m.a_from_b,
                 information: m.information,
+                robust,
             }),
         }
     }
@@ -272,9 +280,10 @@ impl Graph<'_> {
             }
         }
         // Drift may have moved a revisited place out of reach of the search by pose: old
-        // keyframes that look alike are tried as if seen from the same pose.
-        for candidate in self.look_alikes(id, &near) {
-            match self.measure(candidate, id, Pose::identity(), true) {
+        // keyframes that look alike are tried as if seen from the same place, turned as the
+        // thumbnails' best shift says.
+        for (candidate, guess) in self.look_alikes(id, &near) {
+            match self.measure(candidate, id, guess, true) {
                 Some(m) => edges.extend(self.add(candidate, id, m, EdgeKind::Loop)),
                 None => rejected += 1,
             }
@@ -283,9 +292,10 @@ impl Graph<'_> {
     }
 
     /// Keyframes more than `loop_min_separation` older than `id`, not among `near`, whose
-    /// thumbnails correlate with its own at least `appearance_similarity`: the best
-    /// `appearance_candidates`, most alike first.
-    fn look_alikes(&self, id: usize, near: &[usize]) -> Vec<usize> {
+    /// thumbnails correlate with its own at least `appearance_similarity` (at their best
+    /// shift): the best `appearance_candidates`, most alike first, each with the guess of
+    /// `candidate_from_id` the shift gives (a rotation about the camera centre).
+    fn look_alikes(&self, id: usize, near: &[usize]) -> Vec<(usize, Pose)> {
         let settings = self.settings();
         let Some(own) = self
             .database
@@ -301,9 +311,12 @@ impl Graph<'_> {
             .filter(|k| k.id + settings.loop_min_separation < id && !near.contains(&k.id));
         most_alike(own, old)
             .into_iter()
-            .filter(|&(similarity, _)| f64::from(similarity) >= settings.appearance_similarity)
+            .filter(|(m, _)| f64::from(m.similarity) >= settings.appearance_similarity)
             .take(settings.appearance_candidates)
-            .map(|(_, id)| id)
+            .map(|(m, candidate)| {
+                let turned = Pose::from_parts(Default::default(), own.rotation_for(m.shift));
+                (candidate, turned)
+            })
             .collect()
     }
 
@@ -349,7 +362,10 @@ impl Graph<'_> {
 
     fn add(&mut self, from: usize, to: usize, m: Measured, kind: EdgeKind) -> Option<EdgeRecord> {
         let (a, b) = (*self.node_of.get(&from)?, *self.node_of.get(&to)?);
-        self.graph.add_edge(a, b, m).ok()?;
+        // A keyframe's edge to its parent is how the tracker placed it; the others were found
+        // by a search and may join the wrong places.
+        let robust = !matches!(kind, EdgeKind::Parent | EdgeKind::Tracked);
+        self.graph.add_edge(a, b, m, robust).ok()?;
         let stamp = |id| self.database.get(id).map_or(0.0, |s| s.keyframe.timestamp);
         Some(EdgeRecord {
             from,

@@ -198,6 +198,45 @@ mod tests {
         }
     }
 
+    /// A place seen again turned by 14.6° (the `rotation` preset, a camera turning about its
+    /// centre): the thumbnails match at a shift whose rotation is within 3° of the truth, and
+    /// the pair is measured from it; from the unturned pose (with the rotated starts) it is
+    /// not.
+    #[test]
+    fn a_place_seen_again_turned_is_measured_from_the_thumbnails_shift() {
+        let config = SlamConfig::defaults().expect("defaults");
+        let mut synth = preset("rotation").expect("preset");
+        synth.frames = 300;
+        synth.width = Some(320);
+        synth.height = Some(240);
+        let s = Synthesizer::new(synth, None).expect("synth");
+        let (a, b) = (stored(&s, 0, &config), stored(&s, 13, &config));
+        let truth = s.poses()[0].inverse() * s.poses()[13];
+        let turned = truth.rotation.angle().to_degrees();
+        assert!((13.0..17.0).contains(&turned), "{turned}");
+        let thumbnail =
+            |k: &StoredKeyframe| cnnslam_map::Thumbnail::of(&k.pyramid).expect("thumbnail");
+        let (ta, tb) = (thumbnail(&a), thumbnail(&b));
+        let m = ta.best_match(&tb);
+        assert!(m.similarity > ta.similarity(&tb) + 0.1, "{m:?}");
+        let guess = Pose::from_parts(nalgebra::Translation3::identity(), ta.rotation_for(m.shift));
+        let off = (guess.rotation.inverse() * truth.rotation)
+            .angle()
+            .to_degrees();
+        assert!(off < 3.0, "the shift's rotation is {off}° off");
+        let measured = measure(&config, &a, &b, guess, true, false).expect("from the shift");
+        let error = measured.a_from_b.rigid.inverse() * truth;
+        assert!(error.rotation.angle().to_degrees() < 0.3, "{error:?}");
+        assert!(error.translation.vector.norm() < 5e-3, "{error:?}");
+        let unturned = measure(&config, &a, &b, Pose::identity(), true, false);
+        assert!(
+            unturned
+                .is_none_or(|m| (m.a_from_b.rigid.inverse() * truth).rotation.angle()
+                    > 0.3_f64.to_radians()),
+            "measured without the shift's guess too"
+        );
+    }
+
     /// Sim(3): the second keyframe's depth in units 1.2 times the first's. The edge measures
     /// the scale (1.2 within 1 %) and the relative pose in the first's units; the two-way
     /// check compares the backward alignment (in the second's units) in the first's. A wrong

@@ -583,16 +583,24 @@ impl Tracking {
 
     /// A lost track found again: the frame tried against the current keyframe, the newest
     /// ones and those most alike by appearance (up to `relocalise_candidates`), each from the
-    /// motion model's prediction and from the keyframe's own pose with the wide set of starts,
-    /// wherever the result lands (no bound on the jump from before the loss); the first that
-    /// passes the checks and correlates at least `relocalise_correlation`.
+    /// motion model's prediction, from the keyframe's own pose and from that pose turned as
+    /// the thumbnails' best shift says, with the wide set of starts, wherever the result lands
+    /// (no bound on the jump from before the loss); the first that passes the checks and
+    /// correlates at least `relocalise_correlation`.
     fn relocalise(&self, pyramid: &Pyramid, timestamp: f64) -> Option<(Arc<Keyframe>, Tracked)> {
         let t = &self.config.tracking;
         let mut order: Vec<usize> = self.current.iter().map(|k| k.id).collect();
         order.extend(self.store.keys().rev().take(2));
+        // keyframe_from_frame as each keyframe's thumbnail matches the frame's best.
+        let mut turned = BTreeMap::new();
         if let Some(thumbnail) = Thumbnail::of(pyramid) {
             let alike = most_alike(&thumbnail, self.store.values().map(AsRef::as_ref));
-            order.extend(alike.into_iter().map(|(_, id)| id));
+            for (m, id) in alike {
+                if m.shift != (0, 0) {
+                    turned.insert(id, thumbnail.rotation_for(m.shift));
+                }
+                order.push(id);
+            }
         }
         let mut seen = BTreeSet::new();
         order.retain(|id| seen.insert(*id));
@@ -600,7 +608,10 @@ impl Tracking {
         for id in order.into_iter().take(t.relocalise_candidates) {
             let candidate = self.store.get(&id)?;
             let at = self.pose_of(candidate);
-            for start in predicted.into_iter().chain([at]) {
+            let at_turned = turned
+                .get(&id)
+                .map(|r| at * Pose::from_parts(nalgebra::Translation3::identity(), *r));
+            for start in predicted.into_iter().chain([at]).chain(at_turned) {
                 let again = self.tracker.track_from(
                     candidate,
                     at,
