@@ -261,8 +261,8 @@ impl Graph<'_> {
             };
             edges.extend(kind);
         }
-        let near = self.candidates(id, pose);
-        for candidate in near.iter().copied() {
+        let mut joined = Vec::new();
+        for candidate in self.candidates(id, pose) {
             let Some(at) = self.database.pose(candidate) else {
                 continue;
             };
@@ -275,14 +275,18 @@ impl Graph<'_> {
             // A loop's estimate carries the drift since: search around it.
             let guess = (at.inverse() * pose).rigid;
             match self.measure(candidate, id, guess, kind == EdgeKind::Loop) {
-                Some(m) => edges.extend(self.add(candidate, id, m, kind)),
+                Some(m) => {
+                    edges.extend(self.add(candidate, id, m, kind));
+                    joined.push(candidate);
+                }
                 None => rejected += 1,
             }
         }
         // Drift may have moved a revisited place out of reach of the search by pose: old
         // keyframes that look alike are tried as if seen from the same place, turned as the
-        // thumbnails' best shift says.
-        for (candidate, guess) in self.look_alikes(id, &near) {
+        // thumbnails' best shift says. A candidate the search by pose tried and refused is
+        // tried again so: the estimate it started from is what drift has spoilt.
+        for (candidate, guess) in self.look_alikes(id, &joined) {
             match self.measure(candidate, id, guess, true) {
                 Some(m) => edges.extend(self.add(candidate, id, m, EdgeKind::Loop)),
                 None => rejected += 1,
@@ -291,11 +295,11 @@ impl Graph<'_> {
         (edges, rejected)
     }
 
-    /// Keyframes more than `loop_min_separation` older than `id`, not among `near`, whose
+    /// Keyframes more than `loop_min_separation` older than `id`, not yet `joined` to it, whose
     /// thumbnails correlate with its own at least `appearance_similarity` (at their best
     /// shift): the best `appearance_candidates`, most alike first, each with the guess of
     /// `candidate_from_id` the shift gives (a rotation about the camera centre).
-    fn look_alikes(&self, id: usize, near: &[usize]) -> Vec<(usize, Pose)> {
+    fn look_alikes(&self, id: usize, joined: &[usize]) -> Vec<(usize, Pose)> {
         let settings = self.settings();
         let Some(own) = self
             .database
@@ -308,7 +312,7 @@ impl Graph<'_> {
             .database
             .iter()
             .map(|(s, _)| s.keyframe.as_ref())
-            .filter(|k| k.id + settings.loop_min_separation < id && !near.contains(&k.id));
+            .filter(|k| k.id + settings.loop_min_separation < id && !joined.contains(&k.id));
         most_alike(own, old)
             .into_iter()
             .filter(|(m, _)| f64::from(m.similarity) >= settings.appearance_similarity)
