@@ -6,8 +6,9 @@
 //! place seen again turned by up to about 15° still matches, and the shift is the rotation's
 //! first guess.
 
+use cnnslam_core::Pose;
 use cnnslam_tracking::{Plane, Pyramid};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
 use crate::keyframe::Keyframe;
 
@@ -97,7 +98,7 @@ impl Thumbnail {
             shift: (0, 0),
         };
         for dy in -ry..=ry {
-            for dx in -rx..=rx {
+            for dx in (-rx..=rx).filter(|&dx| (dx, dy) != (0, 0)) {
                 let similarity = self.correlation_at(other, (dx, dy));
                 if similarity > best.similarity {
                     best = ThumbnailMatch {
@@ -112,13 +113,14 @@ impl Thumbnail {
 
     /// The rotation `self_from_other` that a match's `shift` stands for: the direction `other`
     /// sees at its centre is where `self` sees its centre moved by the shift (the smallest
-    /// such rotation, no roll about the axis).
+    /// such rotation, no roll about the axis), as a pose turned about the camera centre.
     #[must_use]
-    pub fn rotation_for(&self, shift: (i32, i32)) -> UnitQuaternion<f64> {
+    pub fn rotation_for(&self, shift: (i32, i32)) -> Pose {
         let (fx, fy) = self.focal;
         let seen = Vector3::new(f64::from(shift.0) / fx, f64::from(shift.1) / fy, 1.0);
-        UnitQuaternion::rotation_between(&Vector3::z(), &seen)
-            .unwrap_or_else(UnitQuaternion::identity)
+        let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &seen)
+            .unwrap_or_else(UnitQuaternion::identity);
+        Pose::from_parts(Translation3::identity(), rotation)
     }
 
     /// The normalised cross-correlation of `self(x + shift)` with `other(x)` over the pixels
@@ -289,7 +291,8 @@ mod tests {
         let expected = ((3.0_f64 / F.0).powi(2) + (2.0_f64 / F.1).powi(2))
             .sqrt()
             .atan();
-        assert!((r.angle() - expected).abs() < 1e-9);
-        assert_eq!(a.rotation_for((0, 0)), UnitQuaternion::identity());
+        assert!((r.rotation.angle() - expected).abs() < 1e-9);
+        assert_eq!(r.translation.vector, Vector3::zeros());
+        assert_eq!(a.rotation_for((0, 0)), Pose::identity());
     }
 }

@@ -11,7 +11,7 @@ use faer::{Mat, Side};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-use crate::graph::Graph;
+use crate::graph::{Graph, GraphEdge};
 use crate::group::Group;
 use crate::residual::{edge_jacobian, edge_residual, huber_cost, huber_weight};
 
@@ -63,17 +63,21 @@ pub fn edge_chi2<G: Group<D>, const D: usize>(graph: &Graph<G, D>) -> Vec<f64> {
         .collect()
 }
 
+/// The Huber threshold for edge `e`: `threshold` where the kernel weighs it, none (least
+/// squares: Huber's cost and weight with an infinite threshold) where it does not.
+fn kernel_threshold<G, const D: usize>(e: &GraphEdge<G, D>, threshold: f64) -> f64 {
+    if e.robust {
+        threshold
+    } else {
+        f64::INFINITY
+    }
+}
+
 fn robust_cost<G: Group<D>, const D: usize>(graph: &Graph<G, D>, threshold: f64) -> f64 {
     edge_chi2(graph)
         .into_iter()
         .zip(&graph.edges)
-        .map(|(c, e)| {
-            if e.robust {
-                huber_cost(c, threshold)
-            } else {
-                c
-            }
-        })
+        .map(|(c, e)| huber_cost(c, kernel_threshold(e, threshold)))
         .sum()
 }
 
@@ -170,11 +174,7 @@ fn linearise<G: Group<D>, const D: usize>(
         let (ta, tb) = (&graph.poses[e.from], &graph.poses[e.to]);
         let r = edge_residual(ta, tb, &e.from_to);
         let omega_r = e.information * r;
-        let w = if e.robust {
-            huber_weight(r.dot(&omega_r), threshold)
-        } else {
-            1.0
-        };
+        let w = huber_weight(r.dot(&omega_r), kernel_threshold(e, threshold));
         let jb = edge_jacobian(tb, &r);
         // ∂r/∂δ_a = −J_b: the a–a and b–b blocks get the same term, the a–b block its negative.
         let m = w * jb.transpose() * e.information * jb;

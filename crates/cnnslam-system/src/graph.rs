@@ -317,10 +317,7 @@ impl Graph<'_> {
             .into_iter()
             .filter(|(m, _)| f64::from(m.similarity) >= settings.appearance_similarity)
             .take(settings.appearance_candidates)
-            .map(|(m, candidate)| {
-                let turned = Pose::from_parts(Default::default(), own.rotation_for(m.shift));
-                (candidate, turned)
-            })
+            .map(|(m, candidate)| (candidate, own.rotation_for(m.shift)))
             .collect()
     }
 

@@ -219,7 +219,7 @@ mod tests {
         let (ta, tb) = (thumbnail(&a), thumbnail(&b));
         let m = ta.best_match(&tb);
         assert!(m.similarity > ta.similarity(&tb) + 0.1, "{m:?}");
-        let guess = Pose::from_parts(nalgebra::Translation3::identity(), ta.rotation_for(m.shift));
+        let guess = ta.rotation_for(m.shift);
         let off = (guess.rotation.inverse() * truth.rotation)
             .angle()
             .to_degrees();

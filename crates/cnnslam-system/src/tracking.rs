@@ -608,9 +608,7 @@ impl Tracking {
         for id in order.into_iter().take(t.relocalise_candidates) {
             let candidate = self.store.get(&id)?;
             let at = self.pose_of(candidate);
-            let at_turned = turned
-                .get(&id)
-                .map(|r| at * Pose::from_parts(nalgebra::Translation3::identity(), *r));
+            let at_turned = turned.get(&id).map(|turn| at * turn);
             for start in predicted.into_iter().chain([at]).chain(at_turned) {
                 let again = self.tracker.track_from(
                     candidate,
