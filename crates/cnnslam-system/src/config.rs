@@ -36,6 +36,9 @@ pub struct KeyframeConfig {
     /// … and the frame's intensities correlate with the old keyframe's at least this share of
     /// how well they correlate with the current keyframe's.
     pub reuse_correlation: f64,
+    /// At the end of the input the last trusted frame becomes a keyframe if its score is at
+    /// least this share of the threshold (0: never).
+    pub final_ratio: f64,
 }
 
 /// Ground-truth depth as the keyframe depth source (`--depth gt`).
@@ -125,6 +128,10 @@ pub struct GraphConfig {
     /// what they disagree by is added to the edge's covariance.
     pub max_disagreement_deg: f64,
     pub max_disagreement_ratio: f64,
+    /// Along the measured translation they may also differ by this share of its length: each
+    /// keyframe's depth has a scale error of its own, and each direction's translation is in
+    /// the scale of the depth it was aligned against.
+    pub max_scale_disagreement: f64,
     /// The alignment's Hessian times this is an edge's information: neighbouring pixels'
     /// errors are not independent, so the Hessian alone is overconfident.
     pub information_scale: f64,
@@ -253,6 +260,7 @@ impl SlamConfig {
                 "keyframes.reuse_correlation",
                 self.keyframes.reuse_correlation,
             ),
+            ("keyframes.final_ratio", self.keyframes.final_ratio),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(format!(

@@ -64,6 +64,7 @@ mod tests {
             reuse: true,
             reuse_ratio: 0.5,
             reuse_correlation: 0.94,
+            final_ratio: 0.5,
         };
         let at = |x: f64| {
             Pose::from_parts(

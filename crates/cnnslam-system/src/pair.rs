@@ -22,7 +22,8 @@ pub struct Measured {
 /// The pose of keyframe `b` relative to keyframe `a`, `T_a⁻¹ T_b`, by aligning `b`'s image
 /// against `a`'s depth and `a`'s against `b`'s, from `a_from_b_guess` (and, with `wide`, the
 /// best of the rotated starts around it): `None` unless both alignments pass the tracker's
-/// checks and agree within `max_disagreement_*`. The information is the forward
+/// checks and agree ([`directions_agree`]). The pose is halfway between the two directions'
+/// ([`midpoint`]); the information is the forward
 /// alignment's, scaled by `information_scale`, with the two directions' disagreement added to
 /// its covariance ([`with_disagreement`]).
 ///
@@ -80,12 +81,10 @@ pub fn measure(
     }
     let loop_error = forward.pose * in_b_units(backward.pose, scale);
     let depth = 1.0 / ka.keyframe.reference.mean_inverse_depth.max(1e-6);
-    let agree = loop_error.rotation.angle().to_degrees() <= settings.max_disagreement_deg
-        && loop_error.translation.vector.norm() <= settings.max_disagreement_ratio * depth;
-    agree.then(|| {
+    directions_agree(settings, &loop_error, &forward.pose, depth).then(|| {
         let rigid = forward.information * settings.information_scale;
         Measured {
-            a_from_b: Sim3::new(forward.pose.inverse(), scale),
+            a_from_b: Sim3::new(midpoint(&forward.pose.inverse(), &loop_error), scale),
             information: similarity_information(
                 with_disagreement(&rigid, &loop_error),
                 scale,
@@ -93,6 +92,45 @@ pub fn measure(
             ),
         }
     })
+}
+
+/// The relative pose halfway between the two directions' estimates: `a_from_b` as the forward
+/// alignment measured it, moved by half of `loop_error` (the backward estimate as a right
+/// perturbation of it, [`with_disagreement`]). Each direction measures the translation in the
+/// scale of the depth it aligns against; halfway, in the mean of the two keyframes' scales,
+/// so a keyframe whose depth is further off pulls its edges less off.
+fn midpoint(a_from_b: &Pose, loop_error: &Pose) -> Pose {
+    use cnnslam_core::se3::{exp, log};
+    *a_from_b * exp(&(log(loop_error) * 0.5))
+}
+
+/// Whether a pair's two alignments agree: their `loop_error` (`b_from_a · a_from_b`) within
+/// `max_disagreement_deg` of rotation, and its translation within `max_disagreement_ratio` of
+/// the mean `depth` across the measured translation (`b_from_a`'s) and that plus
+/// `max_scale_disagreement` of the translation's length along it. Each keyframe's depth has
+/// its own scale error (a network's prediction is a few per cent off, each one differently),
+/// and each direction measures the translation in the scale of the depth it aligns against,
+/// so a true pair's directions differ along the translation by the difference of the two
+/// scales times its length; a wrong pair's differ across it and in rotation.
+fn directions_agree(
+    settings: &crate::config::GraphConfig,
+    loop_error: &Pose,
+    b_from_a: &Pose,
+    depth: f64,
+) -> bool {
+    let error = loop_error.translation.vector;
+    let translation = b_from_a.translation.vector;
+    let length = translation.norm();
+    let along = if length > 0.0 {
+        error.dot(&translation) / length
+    } else {
+        0.0
+    };
+    let across = (error.norm_squared() - along * along).max(0.0).sqrt();
+    let bar = settings.max_disagreement_ratio * depth;
+    loop_error.rotation.angle().to_degrees() <= settings.max_disagreement_deg
+        && across <= bar
+        && along.abs() <= bar + settings.max_scale_disagreement * length
 }
 
 /// The information of a two-way measurement whose directions disagree by `loop_error`
@@ -156,6 +194,15 @@ mod tests {
     use cnnslam_tracking::{KeyframeReference, Plane, Pyramid};
     use std::sync::Arc;
 
+    /// The 300-frame path of `name` at 320×240.
+    fn render(name: &str) -> Synthesizer {
+        let mut synth = preset(name).expect("preset");
+        synth.frames = 300;
+        synth.width = Some(320);
+        synth.height = Some(240);
+        Synthesizer::new(synth, None).expect("synth")
+    }
+
     /// Frame `i` of the render as a finished keyframe with exact depth.
     fn stored(s: &Synthesizer, i: usize, config: &SlamConfig) -> StoredKeyframe {
         stored_in_units(s, i, config, 1.0)
@@ -205,11 +252,7 @@ mod tests {
     #[test]
     fn a_place_seen_again_turned_is_measured_from_the_thumbnails_shift() {
         let config = SlamConfig::defaults().expect("defaults");
-        let mut synth = preset("rotation").expect("preset");
-        synth.frames = 300;
-        synth.width = Some(320);
-        synth.height = Some(240);
-        let s = Synthesizer::new(synth, None).expect("synth");
+        let s = render("rotation");
         let (a, b) = (stored(&s, 0, &config), stored(&s, 13, &config));
         let truth = s.poses()[0].inverse() * s.poses()[13];
         let turned = truth.rotation.angle().to_degrees();
@@ -245,11 +288,7 @@ mod tests {
     fn similarity_edges_measure_the_scale_between_keyframes() {
         let mut config = SlamConfig::defaults().expect("defaults");
         config.mapping.cnn = false;
-        let mut synth = preset("loop").expect("preset");
-        synth.frames = 300;
-        synth.width = Some(320);
-        synth.height = Some(240);
-        let s = Synthesizer::new(synth, None).expect("synth");
+        let s = render("loop");
         let a = stored(&s, 0, &config);
         let b = stored_in_units(&s, 8, &config, 1.2);
         let far = stored_in_units(&s, 150, &config, 1.2);
@@ -267,6 +306,50 @@ mod tests {
         for wide in [false, true] {
             assert!(measure(&config, &a, &far, Pose::identity(), wide, true).is_none());
         }
+    }
+
+    /// A true pair 1 m apart (the `loop` preset's start and frame 255, where the lap comes
+    /// back), the second keyframe's depth 8 % too near (each prediction has its own scale
+    /// error): the two directions differ along the translation by about that share of it, and
+    /// the pair is accepted, its direction right and its length halfway between the two
+    /// depths' scales (1 and 1 / 1.08); without the allowance for scale it is refused, as
+    /// `loop`'s true loop pair was with degraded-gt seed 8.
+    #[test]
+    fn a_true_pair_whose_depths_differ_in_scale_is_accepted() {
+        let mut config = SlamConfig::defaults().expect("defaults");
+        let s = render("loop");
+        let a = stored(&s, 0, &config);
+        let b = stored_in_units(&s, 255, &config, 1.08);
+        let truth = s.poses()[0].inverse() * s.poses()[255];
+        let length = truth.translation.vector.norm();
+        assert!(length > 0.8, "{length}");
+        let m = measure(&config, &a, &b, truth, true, false).expect("a true pair");
+        let t = m.a_from_b.rigid.translation.vector;
+        let turned = t.angle(&truth.translation.vector).to_degrees();
+        assert!(turned < 1.0, "{turned}°");
+        let halfway = (1.0 + 1.0 / 1.08) / 2.0;
+        assert!(
+            (t.norm() / length / halfway - 1.0).abs() < 0.01,
+            "{} m",
+            t.norm()
+        );
+        config.graph.max_scale_disagreement = 0.0;
+        assert!(measure(&config, &a, &b, truth, true, false).is_none());
+    }
+
+    /// The bar itself: 9 cm of disagreement along a 1 m translation at 2.7 m depth passes (2 %
+    /// of the depth plus 10 % of the length); across it, or with no allowance for scale, not.
+    #[test]
+    fn directions_may_differ_along_the_translation_by_its_scale() {
+        let mut settings = SlamConfig::defaults().expect("defaults").graph;
+        let b_from_a = Pose::translation(0.0, 0.0, 1.0);
+        let along = Pose::translation(0.0, 0.0, 0.09);
+        let across = Pose::translation(0.09, 0.0, 0.0);
+        assert!(directions_agree(&settings, &along, &b_from_a, 2.7));
+        assert!(!directions_agree(&settings, &across, &b_from_a, 2.7));
+        assert!(!directions_agree(&settings, &along, &Pose::identity(), 2.7));
+        settings.max_scale_disagreement = 0.0;
+        assert!(!directions_agree(&settings, &along, &b_from_a, 2.7));
     }
 
     /// No disagreement leaves the information as it is; a disagreement of 1 cm along x (where
@@ -298,11 +381,7 @@ mod tests {
     #[test]
     fn two_way_alignment_measures_true_pairs_and_refuses_wrong_ones() {
         let config = SlamConfig::defaults().expect("defaults");
-        let mut synth = preset("loop").expect("preset");
-        synth.frames = 300;
-        synth.width = Some(320);
-        synth.height = Some(240);
-        let s = Synthesizer::new(synth, None).expect("synth");
+        let s = render("loop");
         let (a, b, far) = (
             stored(&s, 0, &config),
             stored(&s, 8, &config),

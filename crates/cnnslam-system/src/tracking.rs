@@ -51,6 +51,9 @@ pub struct TrackingCounts {
     pub recovered_by_fallback: usize,
     /// Times an old keyframe was taken up again instead of making a new one.
     pub reused_keyframes: usize,
+    /// 1 when the last trusted frame became a keyframe at the end of the input
+    /// (`keyframes.final_ratio`), else 0.
+    pub final_keyframes: usize,
     /// Frames without a depth image where the keyframe depth needs one (`gt`, `degraded-gt`):
     /// they never become keyframes, and those before the first keyframe are not tracked.
     pub frames_without_depth: usize,
@@ -89,6 +92,8 @@ struct TrustedFrame {
     world_from_frame: Pose,
     /// How it was tracked against its keyframe.
     parent: ParentEdge,
+    /// Its keyframe score over the keyframe's threshold.
+    score_ratio: f64,
 }
 
 /// A frame trusted while the pending keyframe was being made (outside lock-step), kept to
@@ -184,6 +189,8 @@ pub fn run(
         t.receive_pending()?;
         t.refine_with_waiting()?;
     }
+    t.receive_pending()?;
+    t.make_final_keyframe()?;
     Ok(t.counts)
 }
 
@@ -290,9 +297,43 @@ impl Tracking {
         Ok(())
     }
 
+    /// At the end of the input, the last trusted frame becomes a keyframe if it has moved
+    /// at least `keyframes.final_ratio` of the way to the next keyframe: what the camera saw
+    /// since the last keyframe then joins the map and the pose graph, so a recording that ends
+    /// where it began closes its loop. (On `revisit` the loop keyframe is made at the last
+    /// frames or not at all: with the network's depth and seed 6001 a change of a fraction of
+    /// a millimetre in the poses left the last frame at 0.96 of the threshold, no loop edge,
+    /// and 333 mm ATE against 165 mm with it.)
+    ///
+    /// Only a frame tracked against the current keyframe: outside lock-step the last frames
+    /// may have been tracked against the one before while the current one was being made.
+    fn make_final_keyframe(&mut self) -> Result<(), SystemError> {
+        let ratio = self.config.keyframes.final_ratio;
+        let current = self.current.as_ref().map(|k| k.id);
+        let Some(last) = self
+            .last_trusted
+            .take_if(|l| ratio > 0.0 && l.score_ratio >= ratio && Some(l.parent.parent) == current)
+        else {
+            return Ok(());
+        };
+        self.counts.final_keyframes += 1;
+        self.request_keyframe_from(last)?;
+        self.receive_pending()
+    }
+
     /// Whether `frame` may become a keyframe (it has depth, where keyframe depth needs it).
     fn can_be_keyframe(&self, frame: &Frame) -> bool {
         !self.keyframes_need_depth || frame.depth.is_some()
+    }
+
+    /// Asks for the trusted frame `last` to become a keyframe, placed where it was tracked.
+    fn request_keyframe_from(&mut self, last: TrustedFrame) -> Result<(), SystemError> {
+        self.request_keyframe(
+            last.frame,
+            last.pyramid,
+            last.world_from_frame,
+            Some(last.parent),
+        )
     }
 
     /// Asks for `frame` to become a keyframe, placed relative to its `parent` (none: the
@@ -515,6 +556,7 @@ impl Tracking {
                 pyramid,
                 world_from_frame,
                 parent: placed,
+                score_ratio: decision.score / self.threshold(&keyframe),
             });
         }
         Ok(())
@@ -561,12 +603,7 @@ impl Tracking {
             return Ok(None);
         };
         self.counts.fallback_keyframes += 1;
-        self.request_keyframe(
-            last.frame,
-            last.pyramid,
-            last.world_from_frame,
-            Some(last.parent),
-        )?;
+        self.request_keyframe_from(last)?;
         let again = self.against_pending(keyframe, pyramid, timestamp)?;
         if again.as_ref().is_some_and(|(_, t)| t.trusted(&self.config)) {
             self.counts.recovered_by_fallback += 1;

@@ -849,3 +849,54 @@ fn frames_tracked_while_a_keyframe_is_made_refine_it() {
     );
     assert_eq!(out.timings.refinements, refinements.len());
 }
+
+/// At the end of the input the last trusted frame becomes a keyframe when it has come at
+/// least `keyframes.final_ratio` of the way to the next one: with the ratio under the last
+/// frame's score it is made (one keyframe more, from the last frame, its parent the keyframe
+/// that frame was tracked against, in the graph too); with the ratio above it, or 0, not.
+/// Free-running, where the last frames may still wait for a keyframe, the run ends cleanly.
+#[test]
+fn the_last_frame_becomes_a_keyframe_at_the_end() {
+    let config = SlamConfig::defaults().expect("defaults");
+    let run_with = |ratio: f64, mode: Mode| {
+        let mut c = config.clone();
+        c.keyframes.final_ratio = ratio;
+        let out = run(
+            Box::new(rendered(20)),
+            depth(),
+            &c,
+            RunOptions::new(mode),
+            |_| {},
+        )
+        .expect("run");
+        assert!(out.stopped_by.is_none(), "{:?}", out.stopped_by);
+        out
+    };
+    let without = run_with(0.0, Mode::Deterministic);
+    assert_eq!(without.tracking.final_keyframes, 0);
+    let last = without.frames.last().expect("frames");
+    let ratio = last.keyframe_score / config.keyframes.exact_depth_threshold;
+    assert!(
+        (0.05..0.6).contains(&ratio),
+        "the last frame's score ratio {ratio}"
+    );
+    let with = run_with(ratio / 2.0, Mode::Deterministic);
+    assert_eq!(with.tracking.final_keyframes, 1);
+    assert_eq!(with.frames.len(), without.frames.len());
+    assert_eq!(with.keyframes.len(), without.keyframes.len() + 1);
+    let made = with.keyframes.last().expect("keyframes");
+    assert_eq!(made.frame_index, last.index);
+    assert_eq!(made.parent, Some(last.keyframe));
+    assert_eq!(
+        with.graph.as_ref().expect("graph").keyframes,
+        with.keyframes.len()
+    );
+    let above = run_with((ratio * 1.5).min(1.0), Mode::Deterministic);
+    assert_eq!(above.tracking.final_keyframes, 0);
+    assert_eq!(above.keyframes.len(), without.keyframes.len());
+    let free = run_with(ratio / 2.0, Mode::FreeRunning);
+    assert!(free.tracking.final_keyframes <= 1);
+    for (i, k) in free.keyframes.iter().enumerate() {
+        assert_eq!(k.id, i);
+    }
+}
