@@ -107,12 +107,20 @@ struct WaitingFrame {
     frame_from_pending: Pose,
     /// The camera's velocity then ([`TrackedFrame::velocity`]).
     velocity: Option<Vector6<f64>>,
+    /// The id of the keyframe it waits for.
+    keyframe: usize,
 }
 
 /// At most this many frames wait for the pending keyframe (an image pyramid each, 1.6 MB at
 /// 640×480; the shipped network and the fusion take ~8–11 frames' time on a loaded 2-core
 /// machine); later ones are counted as skipped refinements.
 const WAITING_AT_MOST: usize = 16;
+
+/// Once their keyframe has arrived, at most this many waiting frames are tracked against it
+/// per frame processed: the work its arrival brings is spread over the frames after it. All at
+/// once, the frame it arrived with took 40–60 ms in realtime mode (one frame in a keyframe's
+/// ~17, so the 99th percentile of tracking's time per frame), against ~3 ms per frame.
+const WAITING_PER_FRAME: usize = 2;
 
 struct Tracking {
     /// The run's settings; `tracker.affine_brightness` switches on when the camera shows
@@ -185,11 +193,8 @@ pub fn run(
         t.process(item?)?;
     }
     // The last frames waited for a keyframe that is still being made.
-    if !t.waiting.is_empty() {
-        t.receive_pending()?;
-        t.refine_with_waiting()?;
-    }
     t.receive_pending()?;
+    t.refine_with_waiting(usize::MAX)?;
     t.make_final_keyframe()?;
     Ok(t.counts)
 }
@@ -405,7 +410,7 @@ impl Tracking {
         } else {
             self.receive(false)?;
         }
-        self.refine_with_waiting()?;
+        self.refine_with_waiting(WAITING_PER_FRAME)?;
         let Some(mut keyframe) = self.current.clone() else {
             if !has_depth {
                 // Nothing to track against, and this frame cannot start the map.
@@ -545,6 +550,7 @@ impl Tracking {
                     pyramid: pyramid.clone(),
                     frame_from_pending,
                     velocity: self.tracker.motion.velocity(),
+                    keyframe: self.pending.unwrap_or(keyframe.id),
                 });
             }
             Refines::Pending(_) => self.counts.skipped_refinements += 1,
@@ -574,7 +580,7 @@ impl Tracking {
         timestamp: f64,
     ) -> Result<Option<(Arc<Keyframe>, Tracked)>, SystemError> {
         self.receive_pending()?;
-        self.refine_with_waiting()?;
+        self.refine_with_waiting(WAITING_PER_FRAME)?;
         let Some(fresh) = self.current.clone().filter(|k| k.id != keyframe.id) else {
             return Ok(None);
         };
@@ -806,7 +812,8 @@ impl Tracking {
     }
 
     /// Once the keyframe they waited for is current, the frames trusted while it was being
-    /// made are tracked against it (from where the world poses place them: a few iterations),
+    /// made are tracked against it, `at_most` of them per call, oldest first (from where the
+    /// world poses place them: a few iterations),
     /// and those that track well refine it, as in lock-step. Stereo with a pose from the
     /// keyframe before, over a wider baseline, would write its errors into the new depth with a
     /// stereo match's confidence (on living2 under load the inlier ratio fell from 0.87 to 0.83
@@ -814,14 +821,27 @@ impl Tracking {
     /// before, already refined, rather than the new one before any refinement (on the real
     /// clip frames given the second pose jittered 2.1× as much as the others, those keeping
     /// the first 1.3×).
-    fn refine_with_waiting(&mut self) -> Result<(), SystemError> {
-        if self.pending.is_some() || self.waiting.is_empty() {
-            return Ok(());
-        }
+    fn refine_with_waiting(&mut self, at_most: usize) -> Result<(), SystemError> {
         let Some(keyframe) = self.current.clone() else {
             return Ok(());
         };
-        for w in std::mem::take(&mut self.waiting) {
+        let mut tracked = 0;
+        while tracked < at_most {
+            let Some(w) = self.waiting.first() else {
+                break;
+            };
+            if Some(w.keyframe) == self.pending {
+                // Its keyframe is still being made.
+                break;
+            }
+            let w = self.waiting.remove(0);
+            if w.keyframe != keyframe.id {
+                // Its keyframe was replaced before the frame's turn came (an old one taken up
+                // again, or relocalisation).
+                self.counts.skipped_refinements += 1;
+                continue;
+            }
+            tracked += 1;
             let result = cnnslam_tracking::track(
                 &keyframe.reference,
                 &w.pyramid,

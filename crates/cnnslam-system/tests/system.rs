@@ -803,14 +803,11 @@ impl cnnslam_predict::DepthPredictor for Slow {
     }
 }
 
-/// Outside lock-step the tracker goes on against the keyframe before while a new one is being
-/// predicted (here 150 ms, ~5 frames at the camera's pace); those frames refine the new keyframe
-/// once it is made, tracked against it, as they would have in lock-step, instead of refining
-/// nothing.
-#[test]
-fn frames_tracked_while_a_keyframe_is_made_refine_it() {
-    let mut config = SlamConfig::defaults().expect("defaults");
-    config.keyframes.threshold = 0.02;
+/// 40 frames in realtime, each keyframe's depth 150 ms in coming: the run and its refinements
+/// in the order mapping made them.
+fn realtime_with_slow_keyframes(
+    config: &SlamConfig,
+) -> (cnnslam_system::RunOutput, Vec<cnnslam_system::Refinement>) {
     let predictor = Box::new(Slow {
         delay: std::time::Duration::from_millis(150),
         calls: 0.into(),
@@ -819,7 +816,7 @@ fn frames_tracked_while_a_keyframe_is_made_refine_it() {
     let out = run(
         Box::new(rendered(40)),
         predictor,
-        &config,
+        config,
         RunOptions::new(Mode::Realtime),
         |e| {
             if let Event::Refinement(r) = e {
@@ -829,6 +826,18 @@ fn frames_tracked_while_a_keyframe_is_made_refine_it() {
     )
     .expect("run");
     assert!(out.stopped_by.is_none());
+    (out, refinements)
+}
+
+/// Outside lock-step the tracker goes on against the keyframe before while a new one is being
+/// predicted (here 150 ms, ~5 frames at the camera's pace); those frames refine the new keyframe
+/// once it is made, tracked against it, as they would have in lock-step, instead of refining
+/// nothing.
+#[test]
+fn frames_tracked_while_a_keyframe_is_made_refine_it() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.02;
+    let (out, refinements) = realtime_with_slow_keyframes(&config);
     assert!(out.keyframes.len() >= 2, "{}", out.keyframes.len());
     let made_at: std::collections::BTreeMap<usize, usize> = out
         .keyframes
@@ -899,4 +908,27 @@ fn the_last_frame_becomes_a_keyframe_at_the_end() {
     for (i, k) in free.keyframes.iter().enumerate() {
         assert_eq!(k.id, i);
     }
+}
+
+/// The frames that waited for a keyframe are tracked against it two per frame processed once
+/// it has arrived, so the frame it arrives with does not take all of that work: some of them
+/// refine it after newer frames have (a keyframe threshold at which frames after a new
+/// keyframe refine it instead of asking for the next at once).
+#[test]
+fn waiting_frames_are_tracked_two_per_frame() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.3;
+    let (out, refinements) = realtime_with_slow_keyframes(&config);
+    let order: Vec<(usize, usize, usize)> = refinements
+        .iter()
+        .map(|r| {
+            (
+                r.frame_index,
+                r.keyframe,
+                out.frames[r.frame_index].keyframe,
+            )
+        })
+        .collect();
+    let spread = order.windows(2).any(|p| p[1].2 < p[1].1 && p[1].0 < p[0].0);
+    assert!(spread, "the waiting frames all refined at once: {order:?}");
 }
