@@ -103,6 +103,18 @@ fn spawn<T: Send + 'static>(
         .map_err(|_| SystemError::Thread("spawn"))
 }
 
+/// Outside lock-step a thread behind tracking (prediction, mapping, the pose graph) lowers its
+/// own priority to the least, so that on a machine with fewer cores than busy threads a frame's
+/// tracking is not preempted by them: `--mode realtime` on `loop`, five runs of each on 2 cores,
+/// tracking's 99th percentile per frame 35.3 → 25.5 ms, no refinement skipped either way
+/// (docs/reliability.md). Lock-step waits for them anyway. A platform where it cannot be
+/// lowered costs only latency, so a failure is ignored.
+fn behind_tracking(mode: Mode) {
+    if mode != Mode::Deterministic {
+        let _ = thread_priority::set_current_thread_priority(thread_priority::ThreadPriority::Min);
+    }
+}
+
 /// Runs the system over `sequence`, keyframe depth from `predictor`, scheduled by
 /// `options.mode` ([`Mode::Deterministic`]: the tracker waits for each keyframe it asks for and
 /// for each refinement). `on_event` sees every frame and keyframe as it is reported (progress display,
@@ -172,6 +184,7 @@ pub fn run(
         )
     })?;
     let predicting = spawn("predictor", move || {
+        behind_tracking(mode);
         let started = Instant::now();
         crate::predictor::run(predictor.as_ref(), &intrinsics, &request_rx, &prediction_tx);
         started.elapsed().as_secs_f64()
@@ -181,6 +194,7 @@ pub fn run(
     let grapher = graph_on
         .then(|| {
             spawn("graph", move || {
+                behind_tracking(mode);
                 let channels = GraphChannels {
                     finished: finished_rx,
                     updates: poses_tx,
@@ -192,6 +206,7 @@ pub fn run(
         .transpose()?;
     let mapping_config = config.clone();
     let mapper = spawn("mapping", move || {
+        behind_tracking(mode);
         let channels = MappingChannels {
             predictions: prediction_rx,
             frames: tracked_rx,
@@ -315,4 +330,41 @@ fn quantile(frames: &[FrameResult], q: f64) -> f64 {
     )]
     let rank = ((q * secs.len() as f64).ceil() as usize).clamp(1, secs.len().max(1));
     secs.get(rank - 1).copied().unwrap_or(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The calling thread's nice value (`/proc/thread-self/stat`, field 19).
+    #[cfg(target_os = "linux")]
+    fn nice() -> i32 {
+        let stat = std::fs::read_to_string("/proc/thread-self/stat").expect("stat");
+        let after_name = &stat[stat.rfind(')').expect("name") + 2..];
+        after_name
+            .split_whitespace()
+            .nth(16)
+            .and_then(|n| n.parse().ok())
+            .expect("nice")
+    }
+
+    /// Outside lock-step a thread behind tracking ends at the lowest priority (nice 19); in
+    /// lock-step it keeps its creator's.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn threads_behind_tracking_yield_to_it_outside_lock_step() {
+        let creator = nice();
+        let after = |mode: Mode| {
+            spawn("behind", move || {
+                behind_tracking(mode);
+                nice()
+            })
+            .expect("spawn")
+            .join()
+            .expect("thread")
+        };
+        assert_eq!(after(Mode::Deterministic), creator);
+        assert_eq!(after(Mode::Realtime), 19);
+        assert_eq!(after(Mode::FreeRunning), 19);
+    }
 }
