@@ -268,11 +268,18 @@ impl SlamConfig {
                 ));
             }
         }
-        let auto = self.tracking.auto_exposure;
-        if !(auto.is_finite() && auto >= 0.0) {
-            return Err(format!(
-                "tracking.auto_exposure must be 0 (off) or a positive share, got {auto}"
-            ));
+        for (name, share) in [
+            ("tracking.auto_exposure", self.tracking.auto_exposure),
+            (
+                "graph.max_scale_disagreement",
+                self.graph.max_scale_disagreement,
+            ),
+        ] {
+            if !(share.is_finite() && share >= 0.0) {
+                return Err(format!(
+                    "{name} must be 0 (off) or a positive share, got {share}"
+                ));
+            }
         }
         if self.read_ahead == 0 {
             return Err("read_ahead must be at least 1".into());
@@ -325,10 +332,15 @@ mod tests {
         let e = SlamConfig::from_toml("[tracker]\nhuber = 1\n", "mine.toml", &d)
             .expect_err("unknown key");
         assert!(e.to_string().contains("huber"), "{e}");
-        for bad in ["-0.1", "nan", "inf"] {
-            let e = SlamConfig::from_toml(&format!("[tracking]\nauto_exposure = {bad}\n"), "c", &d)
-                .expect_err("bad share");
-            assert!(e.to_string().contains("tracking.auto_exposure"), "{e}");
+        for (table, key) in [
+            ("tracking", "auto_exposure"),
+            ("graph", "max_scale_disagreement"),
+        ] {
+            for bad in ["-0.1", "nan", "inf"] {
+                let e = SlamConfig::from_toml(&format!("[{table}]\n{key} = {bad}\n"), "c", &d)
+                    .expect_err("bad share");
+                assert!(e.to_string().contains(&format!("{table}.{key}")), "{e}");
+            }
         }
     }
 }
