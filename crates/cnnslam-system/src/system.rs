@@ -106,13 +106,25 @@ fn spawn<T: Send + 'static>(
 /// Outside lock-step a thread behind tracking (prediction, mapping, the pose graph) lowers its
 /// own priority to the least, so that on a machine with fewer cores than busy threads a frame's
 /// tracking is not preempted by them: `--mode realtime` on `loop`, five runs of each on 2 cores,
-/// tracking's 99th percentile per frame 35.3 → 25.5 ms, no refinement skipped either way
-/// (docs/reliability.md). Lock-step waits for them anyway. A platform where it cannot be
-/// lowered costs only latency, so a failure is ignored.
+/// tracking's 99th percentile per frame 29.5 → 23.6 ms with the graph, 25.2 → 22.2 ms without,
+/// no refinement skipped either way (docs/reliability.md). Lock-step waits for them anyway. A
+/// platform where it cannot be lowered costs only latency, so a failure is ignored.
 fn behind_tracking(mode: Mode) {
     if mode != Mode::Deterministic {
         let _ = thread_priority::set_current_thread_priority(thread_priority::ThreadPriority::Min);
     }
+}
+
+/// [`spawn`] for a thread behind tracking ([`behind_tracking`]).
+fn spawn_behind_tracking<T: Send + 'static>(
+    name: &str,
+    mode: Mode,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<thread::JoinHandle<T>, SystemError> {
+    spawn(name, move || {
+        behind_tracking(mode);
+        f()
+    })
 }
 
 /// Runs the system over `sequence`, keyframe depth from `predictor`, scheduled by
@@ -183,8 +195,7 @@ pub fn run(
             channels,
         )
     })?;
-    let predicting = spawn("predictor", move || {
-        behind_tracking(mode);
+    let predicting = spawn_behind_tracking("predictor", mode, move || {
         let started = Instant::now();
         crate::predictor::run(predictor.as_ref(), &intrinsics, &request_rx, &prediction_tx);
         started.elapsed().as_secs_f64()
@@ -193,8 +204,7 @@ pub fn run(
     let graph_events = event_tx.clone();
     let grapher = graph_on
         .then(|| {
-            spawn("graph", move || {
-                behind_tracking(mode);
+            spawn_behind_tracking("graph", mode, move || {
                 let channels = GraphChannels {
                     finished: finished_rx,
                     updates: poses_tx,
@@ -205,8 +215,7 @@ pub fn run(
         })
         .transpose()?;
     let mapping_config = config.clone();
-    let mapper = spawn("mapping", move || {
-        behind_tracking(mode);
+    let mapper = spawn_behind_tracking("mapping", mode, move || {
         let channels = MappingChannels {
             predictions: prediction_rx,
             frames: tracked_rx,
@@ -355,13 +364,10 @@ mod tests {
     fn threads_behind_tracking_yield_to_it_outside_lock_step() {
         let creator = nice();
         let after = |mode: Mode| {
-            spawn("behind", move || {
-                behind_tracking(mode);
-                nice()
-            })
-            .expect("spawn")
-            .join()
-            .expect("thread")
+            spawn_behind_tracking("behind", mode, nice)
+                .expect("spawn")
+                .join()
+                .expect("thread")
         };
         assert_eq!(after(Mode::Deterministic), creator);
         assert_eq!(after(Mode::Realtime), 19);
