@@ -135,6 +135,9 @@ pub struct GraphConfig {
     /// The alignment's Hessian times this is an edge's information: neighbouring pixels'
     /// errors are not independent, so the Hessian alone is overconfident.
     pub information_scale: f64,
+    /// The relative error of the keyframes' depth that an edge's covariance allows for in
+    /// proportion to its baseline (`pair::baseline_covariance`); 0 leaves the Hessian's.
+    pub baseline_error: f64,
     /// Where depth has no metric scale (`--no-cnn`) the nodes are Sim(3), as in LSD-SLAM.
     pub similarity: SimilarityConfig,
     pub optimiser: OptimiserConfig,
@@ -274,6 +277,7 @@ impl SlamConfig {
                 "graph.max_scale_disagreement",
                 self.graph.max_scale_disagreement,
             ),
+            ("graph.baseline_error", self.graph.baseline_error),
         ] {
             if !(share.is_finite() && share >= 0.0) {
                 return Err(format!(
@@ -335,6 +339,7 @@ mod tests {
         for (table, key) in [
             ("tracking", "auto_exposure"),
             ("graph", "max_scale_disagreement"),
+            ("graph", "baseline_error"),
         ] {
             for bad in ["-0.1", "nan", "inf"] {
                 let e = SlamConfig::from_toml(&format!("[{table}]\n{key} = {bad}\n"), "c", &d)

@@ -31,7 +31,10 @@ use crate::error::SystemError;
 use crate::events::{EdgeKind, EdgeRecord, Event, GraphReport};
 use crate::keyframe::predicted_score;
 use crate::messages::PoseUpdate;
-use crate::pair::{depth_scale, measure, similarity_information, Measured};
+use crate::pair::{
+    baseline_covariance, depth_scale, mean_depth, measure, similarity_information, with_covariance,
+    Measured,
+};
 
 /// The channels of the graph thread.
 pub struct GraphChannels {
@@ -329,7 +332,8 @@ impl Graph<'_> {
     }
 
     /// The edge from a parent to its child as the tracker placed it (when aligning the pair
-    /// again failed): the tracker's information, and in Sim(3) the scale measured at that pose
+    /// again failed): the tracker's information with the baseline's covariance added
+    /// (`pair::baseline_covariance`), and in Sim(3) the scale measured at that pose
     /// (or 1, the propagated depth's, with `unmeasured_sigma`).
     fn as_tracked(
         &self,
@@ -351,10 +355,12 @@ impl Graph<'_> {
         let (s, log_information) = scale.map_or((1.0, sigma.powi(-2)), |m| {
             (m.scale, settings.information_scale / m.log_variance)
         });
+        let depth = self.database.get(parent).map_or(1.0, |k| mean_depth(k));
+        let added = baseline_covariance(&parent_from_child, depth, settings.baseline_error);
         Measured {
             a_from_b: Sim3::new(parent_from_child, s),
             information: similarity_information(
-                information * settings.information_scale,
+                with_covariance(&(information * settings.information_scale), &added),
                 s,
                 log_information,
             ),

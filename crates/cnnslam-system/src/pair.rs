@@ -7,7 +7,7 @@ use cnnslam_core::sim3::Matrix7;
 use cnnslam_core::{Pose, Sim3};
 use cnnslam_map::{relative_scale, ScaleMeasurement, StoredKeyframe};
 use cnnslam_tracking::{rotated_starts, track_from_starts, Brightness, TrackResult};
-use nalgebra::Matrix6;
+use nalgebra::{Matrix6, Vector6};
 
 use crate::config::SlamConfig;
 
@@ -24,8 +24,9 @@ pub struct Measured {
 /// best of the rotated starts around it): `None` unless both alignments pass the tracker's
 /// checks and agree ([`directions_agree`]). The pose is halfway between the two directions'
 /// ([`midpoint`]); the information is the forward
-/// alignment's, scaled by `information_scale`, with the two directions' disagreement added to
-/// its covariance ([`with_disagreement`]).
+/// alignment's, scaled by `information_scale`, with the two directions' disagreement
+/// ([`disagreement_covariance`]) and what the depth's error gives a pose over this baseline
+/// ([`baseline_covariance`]) added to its covariance.
 ///
 /// With `similarity` (Sim(3) nodes) the edge also carries the scale of `b`'s depth units in
 /// `a`'s, measured at both alignments ([`relative_scale`]); the backward alignment, made in
@@ -80,13 +81,16 @@ pub fn measure(
         }
     }
     let loop_error = forward.pose * in_b_units(backward.pose, scale);
-    let depth = 1.0 / ka.keyframe.reference.mean_inverse_depth.max(1e-6);
+    let depth = mean_depth(ka);
     directions_agree(settings, &loop_error, &forward.pose, depth).then(|| {
         let rigid = forward.information * settings.information_scale;
+        let a_from_b = midpoint(&forward.pose.inverse(), &loop_error);
+        let added = disagreement_covariance(&loop_error)
+            + baseline_covariance(&a_from_b, depth, settings.baseline_error);
         Measured {
-            a_from_b: Sim3::new(midpoint(&forward.pose.inverse(), &loop_error), scale),
+            a_from_b: Sim3::new(a_from_b, scale),
             information: similarity_information(
-                with_disagreement(&rigid, &loop_error),
+                with_covariance(&rigid, &added),
                 scale,
                 log_information,
             ),
@@ -94,9 +98,14 @@ pub fn measure(
     })
 }
 
+/// The mean depth of a keyframe's tracking points (the inverse of their mean inverse depth).
+pub fn mean_depth(keyframe: &StoredKeyframe) -> f64 {
+    1.0 / keyframe.keyframe.reference.mean_inverse_depth.max(1e-6)
+}
+
 /// The relative pose halfway between the two directions' estimates: `a_from_b` as the forward
 /// alignment measured it, moved by half of `loop_error` (the backward estimate as a right
-/// perturbation of it, [`with_disagreement`]). Each direction measures the translation in the
+/// perturbation of it, [`disagreement_covariance`]). Each direction measures the translation in the
 /// scale of the depth it aligns against; halfway, in the mean of the two keyframes' scales,
 /// so a keyframe whose depth is further off pulls its edges less off.
 fn midpoint(a_from_b: &Pose, loop_error: &Pose) -> Pose {
@@ -133,16 +142,41 @@ fn directions_agree(
         && along.abs() <= bar + settings.max_scale_disagreement * length
 }
 
-/// The information of a two-way measurement whose directions disagree by `loop_error`
+/// The covariance of a two-way measurement whose directions disagree by `loop_error`
 /// (`b_from_a · a_from_b`, the backward estimate as a right perturbation `exp(δ)` of the
-/// forward one): the disagreement's components squared are added to the Hessian's covariance,
-/// `Ω = (Ω_H⁻¹ + diag(δ²))⁻¹`, so an edge the two alignments do not pin down pulls less.
-fn with_disagreement(information: &Matrix6<f64>, loop_error: &Pose) -> Matrix6<f64> {
+/// forward one): the disagreement's components squared, `diag(δ²)`, to be added to the
+/// Hessian's, so an edge the two alignments do not pin down pulls less.
+fn disagreement_covariance(loop_error: &Pose) -> Vector6<f64> {
     let delta = cnnslam_core::se3::log(loop_error);
+    delta.component_mul(&delta)
+}
+
+/// The covariance that an error of `share` in the keyframes' depth gives a relative pose
+/// `a_from_b` seen at mean `depth`: `(share |t|)²` on each translation component and
+/// `(share |t| / depth)²` on each rotation component (radians). An alignment against depth
+/// that is off by a smooth field of relative error ε trades translation for rotation in
+/// proportion to the baseline (a point at depth `d` moves by `|t| ε / d` of the view more
+/// or less than the depth says), which the Hessian, computed as if the depth were exact, does
+/// not see: without this a long edge across a bare wall, wrong by degrees, held as firmly as
+/// a short one, and a loop's correction went into the short ones. Odometry's error grows
+/// with the distance travelled in the same way.
+pub fn baseline_covariance(a_from_b: &Pose, depth: f64, share: f64) -> Vector6<f64> {
+    let translation = share * a_from_b.translation.vector.norm();
+    let rotation = translation / depth.max(1e-6);
+    let (t2, r2) = (translation * translation, rotation * rotation);
+    Vector6::new(t2, t2, t2, r2, r2, r2)
+}
+
+/// The information `Ω = (Ω_H⁻¹ + diag(added))⁻¹`: `added` (in the tangent space `[ρ; ω]`)
+/// joined to the covariance of the alignment's information.
+pub fn with_covariance(information: &Matrix6<f64>, added: &Vector6<f64>) -> Matrix6<f64> {
+    if added.iter().all(|&a| a == 0.0) {
+        return *information;
+    }
     let Some(covariance) = information.try_inverse() else {
         return *information;
     };
-    let inflated = covariance + Matrix6::from_diagonal(&delta.component_mul(&delta));
+    let inflated = covariance + Matrix6::from_diagonal(added);
     let symmetric = (inflated + inflated.transpose()) * 0.5;
     symmetric
         .try_inverse()
@@ -357,20 +391,48 @@ mod tests {
     /// the others nearly unchanged.
     #[test]
     fn disagreement_widens_an_edges_covariance_where_the_directions_differ() {
-        let information =
-            Matrix6::from_diagonal(&nalgebra::Vector6::new(1e6, 1e6, 1e6, 1e8, 1e8, 1e8));
-        assert_eq!(
-            with_disagreement(&information, &Pose::identity()),
-            information
-        );
+        let information = Matrix6::from_diagonal(&Vector6::new(1e6, 1e6, 1e6, 1e8, 1e8, 1e8));
+        let widen =
+            |loop_error: &Pose| with_covariance(&information, &disagreement_covariance(loop_error));
+        assert_eq!(widen(&Pose::identity()), information);
         let off = Pose::translation(0.01, 0.0, 0.0);
-        let widened = with_disagreement(&information, &off);
+        let widened = widen(&off);
         assert!(
             (1.0 / widened[(0, 0)] - (1e-6 + 1e-4)).abs() < 1e-9,
             "{widened}"
         );
         assert!((widened[(1, 1)] / 1e6 - 1.0).abs() < 1e-9);
         assert!((widened[(3, 3)] / 1e8 - 1.0).abs() < 1e-9);
+    }
+
+    /// The depth's error widens an edge in proportion to its baseline: none for a pair at the
+    /// same place, `(ε |t|)²` in translation and `(ε |t| / d)²` in rotation otherwise, so a
+    /// long edge holds less than a short one of the same Hessian.
+    #[test]
+    fn a_longer_baseline_gives_an_edge_a_wider_covariance() {
+        assert_eq!(
+            baseline_covariance(&Pose::identity(), 2.0, 0.05),
+            Vector6::zeros()
+        );
+        let long = baseline_covariance(&Pose::translation(0.3, 0.0, 0.4), 2.0, 0.05);
+        for k in 0..3 {
+            assert!((long[k] - 0.025f64.powi(2)).abs() < 1e-12, "{long}");
+            assert!((long[k + 3] - 0.0125f64.powi(2)).abs() < 1e-12, "{long}");
+        }
+        let information = Matrix6::from_diagonal(&Vector6::new(1e6, 1e6, 1e6, 1e8, 1e8, 1e8));
+        let short = baseline_covariance(&Pose::translation(0.05, 0.0, 0.0), 2.0, 0.05);
+        let (held_long, held_short) = (
+            with_covariance(&information, &long),
+            with_covariance(&information, &short),
+        );
+        for k in 0..6 {
+            assert!(held_long[(k, k)] < held_short[(k, k)]);
+            assert!(held_short[(k, k)] < information[(k, k)]);
+        }
+        assert_eq!(
+            baseline_covariance(&Pose::translation(0.3, 0.0, 0.4), 2.0, 0.0),
+            Vector6::zeros()
+        );
     }
 
     /// Two keyframes of the same view, from a guess 5 cm and 3° off and from the same pose (as a
