@@ -138,6 +138,9 @@ pub struct GraphConfig {
     /// The relative error of the keyframes' depth that an edge's covariance allows for in
     /// proportion to its baseline (`pair::baseline_covariance`); 0 leaves the Hessian's.
     pub baseline_error: f64,
+    /// The tilt of the keyframes' depth (relative error per unit of normalised image
+    /// coordinate) by which each edge's alignment is probed (`pair::tilt_covariance`); 0 off.
+    pub depth_tilt: f64,
     /// Where depth has no metric scale (`--no-cnn`) the nodes are Sim(3), as in LSD-SLAM.
     pub similarity: SimilarityConfig,
     pub optimiser: OptimiserConfig,
@@ -278,6 +281,7 @@ impl SlamConfig {
                 self.graph.max_scale_disagreement,
             ),
             ("graph.baseline_error", self.graph.baseline_error),
+            ("graph.depth_tilt", self.graph.depth_tilt),
         ] {
             if !(share.is_finite() && share >= 0.0) {
                 return Err(format!(
@@ -340,6 +344,7 @@ mod tests {
             ("tracking", "auto_exposure"),
             ("graph", "max_scale_disagreement"),
             ("graph", "baseline_error"),
+            ("graph", "depth_tilt"),
         ] {
             for bad in ["-0.1", "nan", "inf"] {
                 let e = SlamConfig::from_toml(&format!("[{table}]\n{key} = {bad}\n"), "c", &d)

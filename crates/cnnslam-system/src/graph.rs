@@ -32,8 +32,8 @@ use crate::events::{EdgeKind, EdgeRecord, Event, GraphReport};
 use crate::keyframe::predicted_score;
 use crate::messages::PoseUpdate;
 use crate::pair::{
-    baseline_covariance, depth_scale, mean_depth, measure, similarity_information, with_covariance,
-    Measured,
+    baseline_covariance, depth_scale, mean_depth, measure, similarity_information, tilt_covariance,
+    with_covariance, Measured,
 };
 
 /// The channels of the graph thread.
@@ -355,8 +355,16 @@ impl Graph<'_> {
         let (s, log_information) = scale.map_or((1.0, sigma.powi(-2)), |m| {
             (m.scale, settings.information_scale / m.log_variance)
         });
-        let depth = self.database.get(parent).map_or(1.0, |k| mean_depth(k));
-        let added = baseline_covariance(&parent_from_child, depth, settings.baseline_error);
+        let (ka, kb) = (self.database.get(parent), self.database.get(child));
+        let depth = ka.map_or(1.0, |k| mean_depth(k));
+        let mut added = Matrix6::from_diagonal(&baseline_covariance(
+            &parent_from_child,
+            depth,
+            settings.baseline_error,
+        ));
+        if let (Some(ka), Some(kb)) = (ka, kb) {
+            added += tilt_covariance(self.config, ka, kb, &parent_from_child.inverse());
+        }
         Measured {
             a_from_b: Sim3::new(parent_from_child, s),
             information: similarity_information(

@@ -82,20 +82,63 @@ pub fn measure(
     }
     let loop_error = forward.pose * in_b_units(backward.pose, scale);
     let depth = mean_depth(ka);
-    directions_agree(settings, &loop_error, &forward.pose, depth).then(|| {
-        let rigid = forward.information * settings.information_scale;
-        let a_from_b = midpoint(&forward.pose.inverse(), &loop_error);
-        let added = disagreement_covariance(&loop_error)
-            + baseline_covariance(&a_from_b, depth, settings.baseline_error);
-        Measured {
-            a_from_b: Sim3::new(a_from_b, scale),
-            information: similarity_information(
-                with_covariance(&rigid, &added),
-                scale,
-                log_information,
-            ),
-        }
+    if !directions_agree(settings, &loop_error, &forward.pose, depth) {
+        return None;
+    }
+    let rigid = forward.information * settings.information_scale;
+    let a_from_b = midpoint(&forward.pose.inverse(), &loop_error);
+    let added = Matrix6::from_diagonal(
+        &(disagreement_covariance(&loop_error)
+            + baseline_covariance(&a_from_b, depth, settings.baseline_error)),
+    ) + tilt_covariance(config, ka, kb, &forward.pose);
+    Some(Measured {
+        a_from_b: Sim3::new(a_from_b, scale),
+        information: similarity_information(
+            with_covariance(&rigid, &added),
+            scale,
+            log_information,
+        ),
     })
+}
+
+/// How far the alignment of `b`'s image against `a`'s depth moves when that depth is tilted
+/// by `[graph] depth_tilt` per unit of normalised image coordinate, left-right and up-down
+/// (`d ← d (1 + τ x/z)`, then `y/z`), as a covariance: `Σ_k δ_k δ_kᵀ` with `δ_k` the moved
+/// pose as a left perturbation of `b_from_a` (the tangent space of the tracker's
+/// information). A network's depth errs by such smooth fields; where the scene cannot tell a
+/// turn from a sideways step (a bare wall) the tilt moves the pose along exactly that
+/// direction, which the Hessian, computed as if the depth were exact, does not see.
+pub fn tilt_covariance(
+    config: &SlamConfig,
+    ka: &StoredKeyframe,
+    kb: &StoredKeyframe,
+    b_from_a: &Pose,
+) -> Matrix6<f64> {
+    #[expect(clippy::cast_possible_truncation)]
+    let tilt = config.graph.depth_tilt as f32;
+    let mut covariance = Matrix6::zeros();
+    if tilt == 0.0 {
+        return covariance;
+    }
+    for axis in 0..2 {
+        let tilted = ka.keyframe.reference.with_depth_scaled(|x, y| {
+            let along = if axis == 0 { x } else { y };
+            (1.0 + tilt * along).max(0.1)
+        });
+        let moved = track_from_starts(
+            &tilted,
+            &kb.pyramid,
+            &[*b_from_a],
+            Brightness::default(),
+            None,
+            &config.tracker,
+        );
+        if let Some(m) = moved {
+            let delta = cnnslam_core::se3::log(&(m.pose * b_from_a.inverse()));
+            covariance += delta * delta.transpose();
+        }
+    }
+    covariance
 }
 
 /// The mean depth of a keyframe's tracking points (the inverse of their mean inverse depth).
@@ -167,16 +210,16 @@ pub fn baseline_covariance(a_from_b: &Pose, depth: f64, share: f64) -> Vector6<f
     Vector6::new(t2, t2, t2, r2, r2, r2)
 }
 
-/// The information `Ω = (Ω_H⁻¹ + diag(added))⁻¹`: `added` (in the tangent space `[ρ; ω]`)
+/// The information `Ω = (Ω_H⁻¹ + added)⁻¹`: `added` (in the tangent space `[ρ; ω]`)
 /// joined to the covariance of the alignment's information.
-pub fn with_covariance(information: &Matrix6<f64>, added: &Vector6<f64>) -> Matrix6<f64> {
+pub fn with_covariance(information: &Matrix6<f64>, added: &Matrix6<f64>) -> Matrix6<f64> {
     if added.iter().all(|&a| a == 0.0) {
         return *information;
     }
     let Some(covariance) = information.try_inverse() else {
         return *information;
     };
-    let inflated = covariance + Matrix6::from_diagonal(added);
+    let inflated = covariance + added;
     let symmetric = (inflated + inflated.transpose()) * 0.5;
     symmetric
         .try_inverse()
@@ -371,6 +414,34 @@ mod tests {
         assert!(measure(&config, &a, &b, truth, true, false).is_none());
     }
 
+    /// Tilting the depth moves an alignment in proportion to its baseline: a keyframe against
+    /// itself does not move (no parallax), one 0.3 m away does, and most along the
+    /// translation and the turn about the axis across it; with `depth_tilt = 0` nothing.
+    #[test]
+    fn a_tilted_depth_moves_a_pair_with_a_baseline() {
+        let mut config = SlamConfig::defaults().expect("defaults");
+        config.graph.depth_tilt = 0.1;
+        let s = render("loop");
+        let a = stored(&s, 0, &config);
+        let (near, far) = (stored(&s, 1, &config), stored(&s, 30, &config));
+        let pose = |i: usize| s.poses()[i].inverse() * s.poses()[0];
+        let length = pose(30).translation.vector.norm();
+        assert!(length > 0.2, "{length}");
+        let same = tilt_covariance(&config, &a, &a, &Pose::identity());
+        let short = tilt_covariance(&config, &a, &near, &pose(1));
+        let long = tilt_covariance(&config, &a, &far, &pose(30));
+        assert!(same.trace() < 1e-8, "{same}");
+        assert!(long.trace() > 1e-5, "{long}");
+        assert!(long.trace() > 10.0 * short.trace(), "{short} {long}");
+        let sideways = long.fixed_view::<3, 3>(0, 0).trace();
+        assert!(sideways > 0.2 * length * length * 1e-4, "{long}");
+        config.graph.depth_tilt = 0.0;
+        assert_eq!(
+            tilt_covariance(&config, &a, &far, &pose(30)),
+            Matrix6::zeros()
+        );
+    }
+
     /// The bar itself: 9 cm of disagreement along a 1 m translation at 2.7 m depth passes (2 %
     /// of the depth plus 10 % of the length); across it, or with no allowance for scale, not.
     #[test]
@@ -392,8 +463,12 @@ mod tests {
     #[test]
     fn disagreement_widens_an_edges_covariance_where_the_directions_differ() {
         let information = Matrix6::from_diagonal(&Vector6::new(1e6, 1e6, 1e6, 1e8, 1e8, 1e8));
-        let widen =
-            |loop_error: &Pose| with_covariance(&information, &disagreement_covariance(loop_error));
+        let widen = |loop_error: &Pose| {
+            with_covariance(
+                &information,
+                &Matrix6::from_diagonal(&disagreement_covariance(loop_error)),
+            )
+        };
         assert_eq!(widen(&Pose::identity()), information);
         let off = Pose::translation(0.01, 0.0, 0.0);
         let widened = widen(&off);
@@ -422,8 +497,8 @@ mod tests {
         let information = Matrix6::from_diagonal(&Vector6::new(1e6, 1e6, 1e6, 1e8, 1e8, 1e8));
         let short = baseline_covariance(&Pose::translation(0.05, 0.0, 0.0), 2.0, 0.05);
         let (held_long, held_short) = (
-            with_covariance(&information, &long),
-            with_covariance(&information, &short),
+            with_covariance(&information, &Matrix6::from_diagonal(&long)),
+            with_covariance(&information, &Matrix6::from_diagonal(&short)),
         );
         for k in 0..6 {
             assert!(held_long[(k, k)] < held_short[(k, k)]);

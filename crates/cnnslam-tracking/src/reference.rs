@@ -158,6 +158,37 @@ impl KeyframeReference {
         self
     }
 
+    /// A copy with each point's depth multiplied by `factor(x/z, y/z)` of its normalised
+    /// image coordinates (its inverse depth and that's variance changed to match): depth off
+    /// by a smooth field, to see how an alignment against it moves.
+    #[must_use]
+    pub fn with_depth_scaled(&self, factor: impl Fn(f32, f32) -> f32) -> Self {
+        let levels: Vec<Vec<ReferencePoint>> = self
+            .levels
+            .iter()
+            .map(|points| {
+                points
+                    .iter()
+                    .map(|p| {
+                        let [x, y, z] = p.point;
+                        let f = factor(x / z, y / z);
+                        ReferencePoint {
+                            point: [x * f, y * f, z * f],
+                            inverse_depth: p.inverse_depth / f,
+                            inverse_depth_variance: p.inverse_depth_variance / (f * f),
+                            intensity: p.intensity,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        Self {
+            chunks: levels.iter().map(|l| chunked(l)).collect(),
+            levels,
+            mean_inverse_depth: self.mean_inverse_depth,
+        }
+    }
+
     /// The share of this keyframe's points at `level` that a camera at `frame_from_keyframe`
     /// would see (in front of it and inside its image at that level's intrinsics `k`): the
     /// "usage" of LSD-SLAM's keyframe criterion, predicted without tracking.
