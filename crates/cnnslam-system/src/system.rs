@@ -103,26 +103,29 @@ fn spawn<T: Send + 'static>(
         .map_err(|_| SystemError::Thread("spawn"))
 }
 
-/// Outside lock-step a thread behind tracking (prediction, mapping, the pose graph) lowers its
-/// own priority to the least, so that on a machine with fewer cores than busy threads a frame's
-/// tracking is not preempted by them: `--mode realtime` on `loop`, five runs of each on 2 cores,
-/// tracking's 99th percentile per frame 29.5 → 23.6 ms with the graph, 25.2 → 22.2 ms without,
-/// no refinement skipped either way (docs/reliability.md). Lock-step waits for them anyway. A
-/// platform where it cannot be lowered costs only latency, so a failure is ignored.
-fn behind_tracking(mode: Mode) {
+/// Outside lock-step the pose graph's thread lowers its own priority to the least, so that on a
+/// machine with fewer cores than busy threads its alignments do not preempt a frame's tracking
+/// (`--mode realtime` on `loop`, 2 cores: tracking's 99th percentile per frame with the graph
+/// within 6 % of `--no-graph`, 17 % above it without; docs/reliability.md). Only the graph's: its
+/// answers are welcome whenever they come, while prediction and mapping must keep up with the
+/// camera, and at the lowest priority another process's load starved them (office0 under two
+/// busy loops: predictions 44 → 995 ms, 42 of 300 frames refined, ATE 5 × lock-step's).
+/// Lock-step waits for it anyway. A platform where it cannot be lowered costs only latency, so
+/// a failure is ignored.
+fn at_lowest_priority(mode: Mode) {
     if mode != Mode::Deterministic {
         let _ = thread_priority::set_current_thread_priority(thread_priority::ThreadPriority::Min);
     }
 }
 
-/// [`spawn`] for a thread behind tracking ([`behind_tracking`]).
-fn spawn_behind_tracking<T: Send + 'static>(
+/// [`spawn`] for a thread at the lowest priority outside lock-step ([`at_lowest_priority`]).
+fn spawn_at_lowest_priority<T: Send + 'static>(
     name: &str,
     mode: Mode,
     f: impl FnOnce() -> T + Send + 'static,
 ) -> Result<thread::JoinHandle<T>, SystemError> {
     spawn(name, move || {
-        behind_tracking(mode);
+        at_lowest_priority(mode);
         f()
     })
 }
@@ -195,7 +198,7 @@ pub fn run(
             channels,
         )
     })?;
-    let predicting = spawn_behind_tracking("predictor", mode, move || {
+    let predicting = spawn("predictor", move || {
         let started = Instant::now();
         crate::predictor::run(predictor.as_ref(), &intrinsics, &request_rx, &prediction_tx);
         started.elapsed().as_secs_f64()
@@ -204,7 +207,7 @@ pub fn run(
     let graph_events = event_tx.clone();
     let grapher = graph_on
         .then(|| {
-            spawn_behind_tracking("graph", mode, move || {
+            spawn_at_lowest_priority("graph", mode, move || {
                 let channels = GraphChannels {
                     finished: finished_rx,
                     updates: poses_tx,
@@ -215,7 +218,7 @@ pub fn run(
         })
         .transpose()?;
     let mapping_config = config.clone();
-    let mapper = spawn_behind_tracking("mapping", mode, move || {
+    let mapper = spawn("mapping", move || {
         let channels = MappingChannels {
             predictions: prediction_rx,
             frames: tracked_rx,
@@ -357,14 +360,14 @@ mod tests {
             .expect("nice")
     }
 
-    /// Outside lock-step a thread behind tracking ends at the lowest priority (nice 19); in
+    /// Outside lock-step the graph's thread ends at the lowest priority (nice 19); in
     /// lock-step it keeps its creator's.
     #[cfg(target_os = "linux")]
     #[test]
-    fn threads_behind_tracking_yield_to_it_outside_lock_step() {
+    fn the_graph_yields_to_tracking_outside_lock_step() {
         let creator = nice();
         let after = |mode: Mode| {
-            spawn_behind_tracking("behind", mode, nice)
+            spawn_at_lowest_priority("graph", mode, nice)
                 .expect("spawn")
                 .join()
                 .expect("thread")
