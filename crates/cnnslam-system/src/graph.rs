@@ -23,7 +23,7 @@ use cnnslam_posegraph::{
     optimise, Edge, GraphError, OptimiserConfig, PoseGraph, Report, SimEdge, SimGraph,
 };
 use crossbeam_channel::{Receiver, Sender};
-use nalgebra::Matrix6;
+use nalgebra::{Matrix6, Vector6};
 use serde::Serialize;
 
 use crate::config::{GraphConfig, SlamConfig};
@@ -32,8 +32,7 @@ use crate::events::{EdgeKind, EdgeRecord, Event, GraphReport};
 use crate::keyframe::predicted_score;
 use crate::messages::PoseUpdate;
 use crate::pair::{
-    baseline_covariance, depth_scale, mean_depth, measure, similarity_information, tilt_covariance,
-    with_covariance, Measured,
+    depth_scale, edge_covariance, measure, similarity_information, with_covariance, Measured,
 };
 
 /// The channels of the graph thread.
@@ -258,8 +257,8 @@ impl Graph<'_> {
                 Some(m) => self.add(parent.parent, id, m, EdgeKind::Parent),
                 None => {
                     rejected += 1;
-                    let tracked = self.as_tracked(parent.parent, id, guess, &parent.information);
-                    self.add(parent.parent, id, tracked, EdgeKind::Tracked)
+                    self.as_tracked(parent.parent, id, guess, &parent.information)
+                        .and_then(|tracked| self.add(parent.parent, id, tracked, EdgeKind::Tracked))
                 }
             };
             edges.extend(kind);
@@ -332,47 +331,45 @@ impl Graph<'_> {
     }
 
     /// The edge from a parent to its child as the tracker placed it (when aligning the pair
-    /// again failed): the tracker's information with the baseline's covariance added
-    /// (`pair::baseline_covariance`), and in Sim(3) the scale measured at that pose
-    /// (or 1, the propagated depth's, with `unmeasured_sigma`).
+    /// again failed): the tracker's information with the depth's error added to its
+    /// covariance (`pair::edge_covariance`, no disagreement to add), and in Sim(3) the scale
+    /// measured at that pose (or 1, the propagated depth's, with `unmeasured_sigma`). `None`
+    /// when either keyframe is not in the database.
     fn as_tracked(
         &self,
         parent: usize,
         child: usize,
         parent_from_child: Pose,
         information: &Matrix6<f64>,
-    ) -> Measured {
+    ) -> Option<Measured> {
         let settings = self.settings();
+        let (ka, kb) = (self.database.get(parent)?, self.database.get(child)?);
+        let child_from_parent = parent_from_child.inverse();
         let scale = self
             .graph
             .is_similarity()
-            .then(|| {
-                let (ka, kb) = (self.database.get(parent)?, self.database.get(child)?);
-                depth_scale(self.config, ka, kb, &parent_from_child.inverse())
-            })
+            .then(|| depth_scale(self.config, ka, kb, &child_from_parent))
             .flatten();
         let sigma = settings.similarity.unmeasured_sigma;
         let (s, log_information) = scale.map_or((1.0, sigma.powi(-2)), |m| {
             (m.scale, settings.information_scale / m.log_variance)
         });
-        let (ka, kb) = (self.database.get(parent), self.database.get(child));
-        let depth = ka.map_or(1.0, |k| mean_depth(k));
-        let mut added = Matrix6::from_diagonal(&baseline_covariance(
+        let added = edge_covariance(
+            self.config,
+            ka,
+            kb,
             &parent_from_child,
-            depth,
-            settings.baseline_error,
-        ));
-        if let (Some(ka), Some(kb)) = (ka, kb) {
-            added += tilt_covariance(self.config, ka, kb, &parent_from_child.inverse());
-        }
-        Measured {
+            &child_from_parent,
+            &Vector6::zeros(),
+        );
+        Some(Measured {
             a_from_b: Sim3::new(parent_from_child, s),
             information: similarity_information(
                 with_covariance(&(information * settings.information_scale), &added),
                 s,
                 log_information,
             ),
-        }
+        })
     }
 
     fn add(&mut self, from: usize, to: usize, m: Measured, kind: EdgeKind) -> Option<EdgeRecord> {

@@ -24,9 +24,9 @@ pub struct Measured {
 /// best of the rotated starts around it): `None` unless both alignments pass the tracker's
 /// checks and agree ([`directions_agree`]). The pose is halfway between the two directions'
 /// ([`midpoint`]); the information is the forward
-/// alignment's, scaled by `information_scale`, with the two directions' disagreement
-/// ([`disagreement_covariance`]) and what the depth's error gives a pose over this baseline
-/// ([`baseline_covariance`]) added to its covariance.
+/// alignment's, scaled by `information_scale`, with the two directions' disagreement and
+/// the depth's error over this baseline and under a tilt added to its covariance
+/// ([`edge_covariance`]).
 ///
 /// With `similarity` (Sim(3) nodes) the edge also carries the scale of `b`'s depth units in
 /// `a`'s, measured at both alignments ([`relative_scale`]); the backward alignment, made in
@@ -87,10 +87,14 @@ pub fn measure(
     }
     let rigid = forward.information * settings.information_scale;
     let a_from_b = midpoint(&forward.pose.inverse(), &loop_error);
-    let added = Matrix6::from_diagonal(
-        &(disagreement_covariance(&loop_error)
-            + baseline_covariance(&a_from_b, depth, settings.baseline_error)),
-    ) + tilt_covariance(config, ka, kb, &forward.pose);
+    let added = edge_covariance(
+        config,
+        ka,
+        kb,
+        &a_from_b,
+        &forward.pose,
+        &disagreement_covariance(&loop_error),
+    );
     Some(Measured {
         a_from_b: Sim3::new(a_from_b, scale),
         information: similarity_information(
@@ -101,6 +105,23 @@ pub fn measure(
     })
 }
 
+/// What an edge from `ka` to `kb` adds to the covariance of its alignment's Hessian: the
+/// `disagreement` of its two directions along the diagonal (zeros for an edge the tracker
+/// placed alone), what the depth's error gives a pose over the baseline of `a_from_b`
+/// ([`baseline_covariance`]), and how far the alignment from `b_from_a` moves against a
+/// tilted depth ([`tilt_covariance`]).
+pub fn edge_covariance(
+    config: &SlamConfig,
+    ka: &StoredKeyframe,
+    kb: &StoredKeyframe,
+    a_from_b: &Pose,
+    b_from_a: &Pose,
+    disagreement: &Vector6<f64>,
+) -> Matrix6<f64> {
+    let baseline = baseline_covariance(a_from_b, mean_depth(ka), config.graph.baseline_error);
+    Matrix6::from_diagonal(&(disagreement + baseline)) + tilt_covariance(config, ka, kb, b_from_a)
+}
+
 /// How far the alignment of `b`'s image against `a`'s depth moves when that depth is tilted
 /// by `[graph] depth_tilt` per unit of normalised image coordinate, left-right and up-down
 /// (`d ← d (1 + τ x/z)`, then `y/z`), as a covariance: `Σ_k δ_k δ_kᵀ` with `δ_k` the moved
@@ -108,7 +129,7 @@ pub fn measure(
 /// information). A network's depth errs by such smooth fields; where the scene cannot tell a
 /// turn from a sideways step (a bare wall) the tilt moves the pose along exactly that
 /// direction, which the Hessian, computed as if the depth were exact, does not see.
-pub fn tilt_covariance(
+fn tilt_covariance(
     config: &SlamConfig,
     ka: &StoredKeyframe,
     kb: &StoredKeyframe,
@@ -142,7 +163,7 @@ pub fn tilt_covariance(
 }
 
 /// The mean depth of a keyframe's tracking points (the inverse of their mean inverse depth).
-pub fn mean_depth(keyframe: &StoredKeyframe) -> f64 {
+fn mean_depth(keyframe: &StoredKeyframe) -> f64 {
     1.0 / keyframe.keyframe.reference.mean_inverse_depth.max(1e-6)
 }
 
@@ -203,7 +224,7 @@ fn disagreement_covariance(loop_error: &Pose) -> Vector6<f64> {
 /// not see: without this a long edge across a bare wall, wrong by degrees, held as firmly as
 /// a short one, and a loop's correction went into the short ones. Odometry's error grows
 /// with the distance travelled in the same way.
-pub fn baseline_covariance(a_from_b: &Pose, depth: f64, share: f64) -> Vector6<f64> {
+fn baseline_covariance(a_from_b: &Pose, depth: f64, share: f64) -> Vector6<f64> {
     let translation = share * a_from_b.translation.vector.norm();
     let rotation = translation / depth.max(1e-6);
     let (t2, r2) = (translation * translation, rotation * rotation);
