@@ -334,12 +334,19 @@ fn realtime_under_load_loses_no_pose_and_keeps_the_accuracy() {
             let frames = report["frames"].as_u64().expect("frames");
             let lost = report["tracking"]["lost_frames"].as_u64().expect("lost");
             let skipped = report["skipped_frames"].as_array().map_or(0, Vec::len) as u64;
+            let dropped = report["dropped_frames"].as_array().map_or(0, Vec::len) as u64;
             assert_eq!(frames, 300, "{preset} {mode}: every frame read");
             assert_eq!(
-                trajectory_poses(&out) as u64 + lost + skipped,
+                trajectory_poses(&out) as u64 + lost + skipped + dropped,
                 frames,
                 "{preset} {mode}: every frame has a pose or is counted"
             );
+            if loaded {
+                eprintln!(
+                    "{preset} {}: {dropped} frames dropped, {} refinements skipped",
+                    source.0, report["timings"]["skipped_refinements"]
+                );
+            }
             report["ate_se3_rmse_m"].as_f64().expect("ate")
         };
         let mut preset_sums = [0.0; 2];

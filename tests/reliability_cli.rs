@@ -402,7 +402,7 @@ fn force_replaces_what_the_command_wrote_and_nothing_else() {
 }
 
 /// `--mode realtime` with both cores busy with another process: the run ends (no deadlock
-/// between its threads) and every frame has a pose or is counted lost. (The ATE against
+/// between its threads) and every frame has a pose or is counted lost or dropped. (The ATE against
 /// lock-step on the ICL-like presets: `tests/long_run.rs`.)
 #[test]
 fn realtime_under_load_ends_with_every_frame_accounted_for() {
@@ -434,5 +434,10 @@ fn realtime_under_load_ends_with_every_frame_accounted_for() {
     let report = json(&run.join("run.json"));
     assert_eq!(report["frames"].as_u64(), Some(60));
     let lost = report["tracking"]["lost_frames"].as_u64().expect("lost");
-    assert_eq!(common::trajectory_poses(&run) as u64 + lost, 60, "{report}");
+    let dropped = report["dropped_frames"].as_array().expect("dropped").len() as u64;
+    assert_eq!(
+        common::trajectory_poses(&run) as u64 + lost + dropped,
+        60,
+        "{report}"
+    );
 }

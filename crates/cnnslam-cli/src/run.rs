@@ -72,8 +72,8 @@ pub struct RunArgs {
     pub config: Option<PathBuf>,
     /// How tracking and mapping share the frames: `lock-step` (every frame refines the
     /// keyframe; identical input gives byte-identical output), `realtime` (frames at their
-    /// timestamps, as a live camera gives them: mapping skips the frames it has no time for,
-    /// tracking waits for a prediction only to retry a frame that failed) or `free-running`
+    /// timestamps, as a live camera gives them: a machine that cannot keep up drops the
+    /// camera's oldest unread frames rather than refinements) or `free-running`
     /// (frames as fast as they can be read, tracking not waiting for mapping: measures
     /// throughput, not accuracy).
     #[arg(long, value_enum, default_value = "lock-step")]
@@ -150,6 +150,7 @@ impl RunArgs {
 struct RunReport<'a> {
     dataset: String,
     format: &'static str,
+    /// Frames the run took in: tracked (a pose, or lost) or dropped.
     frames: usize,
     depth_source: &'static str,
     /// `lock-step`, `realtime` or `free-running` (`--mode`).
@@ -180,6 +181,9 @@ struct RunReport<'a> {
     last_frame: Option<usize>,
     /// Frames that could not be read, skipped with `--skip-bad-frames`.
     skipped_frames: &'a [crate::feed::SkippedFrame],
+    /// Frames dropped unread in `--mode realtime` (indices): tracking was `read_ahead` frames
+    /// behind the camera.
+    dropped_frames: &'a [usize],
 }
 
 /// `run.json`'s `graph`: sizes, edges by kind, the loop closures with both keyframes' stamps.
@@ -495,7 +499,7 @@ as first estimated, before the pose graph moved any keyframe"
     let report = RunReport {
         dataset: info.root.display().to_string(),
         format: info.format.name(),
-        frames: output.frames.len(),
+        frames: output.frames.len() + output.dropped_frames.len(),
         depth_source: args.depth_name(),
         mode: args.mode.name(),
         config: &config,
@@ -515,6 +519,7 @@ as first estimated, before the pose graph moved any keyframe"
         stopped_by: stopped_by.clone(),
         last_frame: output.frames.last().map(|f| f.index),
         skipped_frames: &end.skipped,
+        dropped_frames: &output.dropped_frames,
     };
     write_atomic(
         &args.out.join("run.json"),
@@ -525,6 +530,13 @@ as first estimated, before the pose graph moved any keyframe"
             &args.out.join("timings.json"),
             serde_json::to_string_pretty(&output.timings)?.as_bytes(),
         )?;
+    }
+    if !output.dropped_frames.is_empty() {
+        crate::say!(
+            "dropped {} camera frames that came while tracking was {} frames behind (run.json: dropped_frames)",
+            output.dropped_frames.len(),
+            config.read_ahead
+        );
     }
     crate::say!(
         "tracked {} frames, {} keyframes, {} tracking failures, mean quality {:.3}; {:.1} frames/s (tracking {:.2} ms/frame)",

@@ -1,11 +1,12 @@
 //! The facade: starts the reader, tracking and mapping threads, collects what they report.
 
+use std::sync::Arc;
 use std::thread;
 use std::time::Instant;
 
 use cnnslam_core::Frame;
 use cnnslam_dataset::Sequence;
-use crossbeam_channel::bounded;
+use crossbeam_channel::{bounded, TrySendError};
 use serde::Serialize;
 
 use cnnslam_predict::DepthPredictor;
@@ -15,7 +16,7 @@ use crate::error::SystemError;
 use crate::events::{Event, FrameResult, KeyframeDepthRecord, KeyframeRecord};
 use crate::graph::{GraphChannels, GraphSummary};
 use crate::mapping::{MappingChannels, MappingTimes};
-use crate::tracking::{self, TrackingChannels, TrackingCounts};
+use crate::tracking::{self, Pacing, TrackingChannels, TrackingCounts};
 
 /// How [`run`] schedules its threads and what it reports beyond the results.
 #[derive(Clone, Copy, Debug)]
@@ -41,8 +42,9 @@ impl RunOptions {
 pub enum Mode {
     /// Frames as fast as they can be read; a busy mapping thread misses frames for refinement.
     FreeRunning,
-    /// Frames released at their timestamps, as a live camera delivers them (a busy mapping
-    /// thread still misses frames, but only when it cannot keep up with the camera).
+    /// Frames released at their timestamps, as a live camera delivers them; a machine that
+    /// cannot keep up drops the camera's oldest unread frames ([`RunOutput::dropped_frames`])
+    /// while tracking waits for mapping.
     Realtime,
     /// Tracking and mapping in lock-step: identical input gives identical output.
     Deterministic,
@@ -82,6 +84,9 @@ pub struct RunOutput {
     /// The pose graph at the end (none with it off).
     pub graph: Option<GraphSummary>,
     pub timings: Timings,
+    /// The frames (indices) dropped unread in `--mode realtime` because tracking was a whole
+    /// queue (`read_ahead`) behind the camera ([`release`]).
+    pub dropped_frames: Vec<usize>,
     /// Why the run ended before the sequence did (a frame that could not be read, a keyframe
     /// the depth source could not predict, a thread that failed); everything above is what
     /// was done until then.
@@ -92,6 +97,15 @@ pub struct RunOutput {
 /// queue drops the newest: mapping is further behind than the regularisation it shares between
 /// them can make up). Each holds a grey image at input resolution (1.2 MB at 640×480).
 const REFINEMENT_QUEUE: usize = 8;
+
+/// Finished keyframes waiting for the graph thread, which yields to every other thread
+/// ([`at_lowest_priority`]): mapping waits for it only this far behind. With room for two, a
+/// graph starved by another process's load held up mapping, then the predictor and
+/// tracking's keyframe requests (fr1/rpy realtime under two busy loops: 65.6 s for the 10 s
+/// clip, 6.5 s per frame at the 99th percentile). The queued keyframes are those the graph's
+/// database is about to hold; lock-step waits for the graph after each keyframe, so there the
+/// queue holds one.
+const GRAPH_BACKLOG: usize = 32;
 
 fn spawn<T: Send + 'static>(
     name: &str,
@@ -156,12 +170,19 @@ pub fn run(
     let (tracked_tx, tracked_rx) = bounded(REFINEMENT_QUEUE);
     let (keyframe_tx, keyframe_rx) = bounded(4);
     let graph_on = config.graph.enabled;
-    let (finished_tx, finished_rx) = bounded(2);
+    let (finished_tx, finished_rx) = bounded(GRAPH_BACKLOG);
     let (poses_tx, poses_rx) = bounded(4);
     let (event_tx, event_rx) = bounded::<Event>(256);
 
+    // In realtime the reader holds the queue's other end too, to drop the oldest frame when
+    // it is full; that keeps the channel open after tracking ends, which the tracker's token
+    // tells instead.
+    let unread = (mode == Mode::Realtime).then(|| frame_rx.clone());
+    let tracking_token = Arc::new(());
+    let tracking_alive = Arc::clone(&tracking_token);
     let reader = spawn("reader", move || {
         let mut clock: Option<(Instant, f64)> = None;
+        let mut dropped = Vec::new();
         while let Some(frame) = sequence.next_frame() {
             if let (Mode::Realtime, Ok(f)) = (mode, &frame) {
                 // Release each frame at its timestamp after the first one's.
@@ -172,16 +193,24 @@ pub fn run(
                 }
             }
             let failed = frame.is_err();
-            if frame_tx.send(frame.map_err(SystemError::from)).is_err() || failed {
+            let message = frame.map_err(SystemError::from);
+            let sent = match &unread {
+                Some(queue) => release(&frame_tx, queue, message, &tracking_alive, &mut dropped),
+                None => frame_tx.send(message).is_ok(),
+            };
+            if !sent || failed {
                 break;
             }
         }
+        dropped
     })?;
     let tracking_config = config.clone();
     // The stereo-only baseline fixes its scale from the first keyframe's ground truth.
     let keyframes_need_depth = predictor.needs_depth() || !config.mapping.cnn;
     let tracking_events = event_tx.clone();
     let tracker = spawn("tracking", move || {
+        // Dropped when tracking ends, however it ends (release).
+        let _alive = tracking_token;
         let channels = TrackingChannels {
             frames: frame_rx,
             requests: request_tx,
@@ -193,7 +222,11 @@ pub fn run(
         tracking::run(
             &tracking_config,
             &calibration,
-            mode == Mode::Deterministic,
+            match mode {
+                Mode::Deterministic => Pacing::LockStep,
+                Mode::Realtime => Pacing::Mapping,
+                Mode::FreeRunning => Pacing::Nothing,
+            },
             keyframes_need_depth,
             channels,
         )
@@ -259,9 +292,10 @@ pub fn run(
     if predicting.join().is_err() {
         errors.push(SystemError::Thread("predictor"));
     }
-    if reader.join().is_err() {
+    let dropped_frames = reader.join().unwrap_or_else(|_| {
         errors.push(SystemError::Thread("reader"));
-    }
+        Vec::new()
+    });
     let times = mapped.unwrap_or_else(|e| {
         errors.push(e);
         MappingTimes::default()
@@ -306,8 +340,39 @@ pub fn run(
         tracking,
         graph,
         timings,
+        dropped_frames,
         stopped_by,
     })
+}
+
+/// Hands `message` to tracking as a camera's buffer takes a frame (`--mode realtime`): when
+/// tracking is a whole queue behind, the oldest frame in the queue is dropped (its index into
+/// `dropped`), so the frames it would reach latest go first and its latency stays within the
+/// queue's length. False once tracking has ended (`tracking`: its token, which only the reader
+/// holds then). A read error is the reader's last message, so what is dropped is a frame.
+fn release(
+    queue: &crossbeam_channel::Sender<Result<Frame, SystemError>>,
+    unread: &crossbeam_channel::Receiver<Result<Frame, SystemError>>,
+    message: Result<Frame, SystemError>,
+    tracking: &Arc<()>,
+    dropped: &mut Vec<usize>,
+) -> bool {
+    let mut message = message;
+    loop {
+        match queue.try_send(message) {
+            Ok(()) => return true,
+            Err(TrySendError::Disconnected(_)) => return false,
+            Err(TrySendError::Full(m)) => {
+                if Arc::strong_count(tracking) == 1 {
+                    return false;
+                }
+                message = m;
+                if let Ok(Ok(frame)) = unread.try_recv() {
+                    dropped.push(frame.index);
+                }
+            }
+        }
+    }
 }
 
 /// Every keyframe at its final pose, and every frame at its keyframe's final pose composed with

@@ -25,6 +25,20 @@ use crate::motion::{tracking_shutter, MotionModel};
 use crate::track_frame::{FrameTracker, Start, Tracked};
 use cnnslam_map::{most_alike, Keyframe, ParentEdge, Thumbnail};
 
+/// What tracking waits for (the run's `--mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    /// Every keyframe it asks for, every refinement and the pose graph after each keyframe:
+    /// identical input gives identical output.
+    LockStep,
+    /// Mapping, when its queue of tracked frames is full: a camera's frames are dropped at the
+    /// input then (the reader), rather than refinements, so every tracked frame refines its
+    /// keyframe as in lock-step, at the frame rate the machine keeps up with.
+    Mapping,
+    /// Nothing: a busy mapping thread misses the frames it has no room for (throughput).
+    Nothing,
+}
+
 /// The channels of the tracking thread.
 pub struct TrackingChannels {
     pub frames: Receiver<Result<Frame, SystemError>>,
@@ -122,6 +136,9 @@ const WAITING_AT_MOST: usize = 16;
 /// ~17, so the 99th percentile of tracking's time per frame), against ~3 ms per frame.
 const WAITING_PER_FRAME: usize = 2;
 
+/// How often tracking, waiting for room in mapping's queue, takes what was sent to it.
+const ROOM_POLL: std::time::Duration = std::time::Duration::from_millis(2);
+
 struct Tracking {
     /// The run's settings; `tracker.affine_brightness` switches on when the camera shows
     /// auto exposure ([`Tracking::watch_exposure`]).
@@ -132,6 +149,8 @@ struct Tracking {
     /// The last keyframe a frame was sent to mapping for (which settles its velocity).
     settled_velocity: Option<usize>,
     deterministic: bool,
+    /// Waits for mapping when its queue is full ([`Pacing::Mapping`]).
+    waits_for_mapping: bool,
     /// A frame can become a keyframe only with a depth image (ground-truth depth sources).
     keyframes_need_depth: bool,
     channels: TrackingChannels,
@@ -164,7 +183,7 @@ struct Tracking {
 pub fn run(
     config: &SlamConfig,
     calibration: &Calibration,
-    deterministic: bool,
+    pacing: Pacing,
     keyframes_need_depth: bool,
     channels: TrackingChannels,
 ) -> Result<TrackingCounts, SystemError> {
@@ -173,7 +192,8 @@ pub fn run(
         intrinsics: calibration.intrinsics,
         readout_secs: calibration.rolling_shutter_secs,
         settled_velocity: None,
-        deterministic,
+        deterministic: pacing == Pacing::LockStep,
+        waits_for_mapping: pacing == Pacing::Mapping,
         keyframes_need_depth,
         channels,
         current: None,
@@ -207,6 +227,11 @@ impl Tracking {
         if !self.deterministic {
             self.take_pose_updates(false)?;
         }
+        self.receive_keyframes(block)
+    }
+
+    /// [`Tracking::receive`] without the pose graph's updates.
+    fn receive_keyframes(&mut self, block: bool) -> Result<(), SystemError> {
         let mut wait = block;
         loop {
             let received = if wait {
@@ -350,6 +375,12 @@ impl Tracking {
         world_from_frame: Pose,
         parent: Option<ParentEdge>,
     ) -> Result<(), SystemError> {
+        if self.waits_for_mapping {
+            // Pacing on mapping: the frames still waiting for the current keyframe refine it
+            // before the next one replaces it (spread over the frames, a keyframe soon after
+            // the last one left some unrefined).
+            self.refine_with_waiting(usize::MAX)?;
+        }
         let id = self.next_id;
         let world_from_newest = id.checked_sub(1).and_then(|n| self.poses.get(&n).copied());
         self.poses.insert(id, world_from_frame);
@@ -543,14 +574,21 @@ impl Tracking {
                     result.brightness,
                 )?;
             }
-            Refines::Pending(frame_from_pending) if self.waiting.len() < WAITING_AT_MOST => {
+            Refines::Pending(frame_from_pending)
+                if self.waiting.len() < WAITING_AT_MOST || self.waits_for_mapping =>
+            {
+                let pending = self.pending.unwrap_or(keyframe.id);
+                if self.waiting.len() >= WAITING_AT_MOST {
+                    // Pacing on mapping: no further ahead of the keyframe being made.
+                    self.receive_pending()?;
+                }
                 self.waiting.push(WaitingFrame {
                     frame_index: frame.index,
                     timestamp: frame.timestamp,
                     pyramid: pyramid.clone(),
                     frame_from_pending,
                     velocity: self.tracker.motion.velocity(),
-                    keyframe: self.pending.unwrap_or(keyframe.id),
+                    keyframe: pending,
                 });
             }
             Refines::Pending(_) => self.counts.skipped_refinements += 1,
@@ -890,9 +928,10 @@ impl Tracking {
         changed
     }
 
-    /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In deterministic
-    /// mode the tracker waits for the refined keyframe; otherwise a mapping thread whose queue
-    /// is full misses the frame (counted) rather than slowing tracking down.
+    /// Hands a tracked frame to mapping for stereo refinement of its keyframe. In lock-step the
+    /// tracker waits for the refined keyframe; pacing on mapping ([`Pacing::Mapping`]) it waits
+    /// only while mapping's queue is full ([`Tracking::wait_for_room`]); otherwise a full queue
+    /// misses the frame (counted) rather than slowing tracking down.
     fn send_for_refinement(
         &mut self,
         (frame_index, timestamp): (usize, f64),
@@ -919,11 +958,33 @@ impl Tracking {
                 .send(tracked)
                 .map_err(|_| SystemError::Thread("mapping"))?;
             self.receive(true)?;
+        } else if self.waits_for_mapping {
+            self.wait_for_room(tracked)?;
         } else if let Err(crossbeam_channel::TrySendError::Full(_)) =
             self.channels.tracked.try_send(tracked)
         {
             self.counts.skipped_refinements += 1;
         }
         Ok(())
+    }
+
+    /// Sends `tracked` to mapping, waiting while its queue is full and taking the keyframes
+    /// mapping sends meanwhile (mapping may itself be waiting for room in their channel). The
+    /// graph's updates wait: they would move the world poses of the frame being processed.
+    fn wait_for_room(&mut self, tracked: TrackedFrame) -> Result<(), SystemError> {
+        use crossbeam_channel::SendTimeoutError;
+        let mut tracked = tracked;
+        loop {
+            match self.channels.tracked.send_timeout(tracked, ROOM_POLL) {
+                Ok(()) => return Ok(()),
+                Err(SendTimeoutError::Timeout(t)) => {
+                    tracked = t;
+                    self.receive_keyframes(false)?;
+                }
+                Err(SendTimeoutError::Disconnected(_)) => {
+                    return Err(SystemError::Thread("mapping"))
+                }
+            }
+        }
     }
 }

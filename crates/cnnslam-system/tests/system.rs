@@ -211,6 +211,38 @@ fn a_failed_prediction_keeps_the_frames_before_it() {
     }
 }
 
+/// In realtime too a failed prediction ends the run with what was done: the reader, which
+/// holds the frame queue to drop the oldest frame, stops once tracking has (the run ends within
+/// a minute, not never).
+#[test]
+fn a_failed_prediction_ends_a_realtime_run() {
+    let (done_tx, done) = crossbeam_channel::bounded(1);
+    let runner = std::thread::Builder::new()
+        .name("run".into())
+        .spawn(move || {
+            let mut config = SlamConfig::defaults().expect("defaults");
+            config.keyframes.exact_depth_threshold = 0.02;
+            let out = run(
+                Box::new(rendered(30)),
+                Box::new(FailsAfter {
+                    good: 2,
+                    calls: 0.into(),
+                }),
+                &config,
+                RunOptions::new(Mode::Realtime),
+                |_| {},
+            )
+            .expect("the threads started");
+            let _ = done_tx.send(out.stopped_by.map(|e| e.to_string()));
+        });
+    assert!(runner.is_ok(), "thread");
+    let cause = done
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the realtime run ended")
+        .expect("stopped early");
+    assert!(cause.contains("a NaN at pixel (3, 4)"), "{cause}");
+}
+
 #[test]
 fn lock_step_runs_repeat_exactly() {
     let mut config = SlamConfig::defaults().expect("defaults");
@@ -803,13 +835,14 @@ impl cnnslam_predict::DepthPredictor for Slow {
     }
 }
 
-/// 40 frames in realtime, each keyframe's depth 150 ms in coming: the run and its refinements
-/// in the order mapping made them.
+/// 40 frames in realtime, each keyframe's depth `delay` in coming: the run and its
+/// refinements in the order mapping made them.
 fn realtime_with_slow_keyframes(
     config: &SlamConfig,
+    delay: std::time::Duration,
 ) -> (cnnslam_system::RunOutput, Vec<cnnslam_system::Refinement>) {
     let predictor = Box::new(Slow {
-        delay: std::time::Duration::from_millis(150),
+        delay,
         calls: 0.into(),
     });
     let mut refinements = Vec::new();
@@ -837,7 +870,8 @@ fn realtime_with_slow_keyframes(
 fn frames_tracked_while_a_keyframe_is_made_refine_it() {
     let mut config = SlamConfig::defaults().expect("defaults");
     config.keyframes.threshold = 0.02;
-    let (out, refinements) = realtime_with_slow_keyframes(&config);
+    let (out, refinements) =
+        realtime_with_slow_keyframes(&config, std::time::Duration::from_millis(150));
     assert!(out.keyframes.len() >= 2, "{}", out.keyframes.len());
     let made_at: std::collections::BTreeMap<usize, usize> = out
         .keyframes
@@ -857,6 +891,27 @@ fn frames_tracked_while_a_keyframe_is_made_refine_it() {
         refinements.len()
     );
     assert_eq!(out.timings.refinements, refinements.len());
+}
+
+/// In realtime a keyframe that takes a second to predict (30 frames of the camera) holds
+/// tracking back once as many frames wait for it as the tracker keeps (16), instead of their
+/// refinements being skipped; the camera's frames that meanwhile find the reader's queue full
+/// are dropped, oldest first, and listed. Every frame is tracked or dropped, never both.
+#[test]
+fn realtime_drops_camera_frames_rather_than_refinements() {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.threshold = 0.02;
+    let (out, refinements) =
+        realtime_with_slow_keyframes(&config, std::time::Duration::from_secs(1));
+    assert!(out.keyframes.len() >= 2, "{}", out.keyframes.len());
+    assert_eq!(out.timings.skipped_refinements, 0);
+    assert!(!out.dropped_frames.is_empty(), "no frame dropped");
+    let tracked: std::collections::BTreeSet<usize> = out.frames.iter().map(|f| f.index).collect();
+    let dropped: std::collections::BTreeSet<usize> = out.dropped_frames.iter().copied().collect();
+    assert_eq!(dropped.len(), out.dropped_frames.len(), "dropped twice");
+    assert!(tracked.is_disjoint(&dropped), "{dropped:?}");
+    assert_eq!(tracked.len() + dropped.len(), 40);
+    assert!(!refinements.is_empty());
 }
 
 /// At the end of the input the last trusted frame becomes a keyframe when it has come at
@@ -918,7 +973,8 @@ fn the_last_frame_becomes_a_keyframe_at_the_end() {
 fn waiting_frames_are_tracked_two_per_frame() {
     let mut config = SlamConfig::defaults().expect("defaults");
     config.keyframes.threshold = 0.3;
-    let (out, refinements) = realtime_with_slow_keyframes(&config);
+    let (out, refinements) =
+        realtime_with_slow_keyframes(&config, std::time::Duration::from_millis(150));
     let order: Vec<(usize, usize, usize)> = refinements
         .iter()
         .map(|r| {
