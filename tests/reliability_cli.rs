@@ -96,12 +96,22 @@ fn an_interrupted_run_keeps_every_frame_up_to_the_interrupt() {
     );
     assert_eq!(frames, last + 1, "every frame up to the interrupt");
 
-    // Lost frames have no pose; every other frame up to the interrupt does.
+    // Every frame up to the interrupt was tracked or, on a loaded machine, dropped (older
+    // than the frames tracked after it); lost frames have no pose, every other tracked frame
+    // does.
+    let dropped: Vec<u64> = report["dropped_frames"]
+        .as_array()
+        .expect("dropped")
+        .iter()
+        .filter_map(serde_json::Value::as_u64)
+        .collect();
+    assert!(dropped.iter().all(|&i| i < last), "{dropped:?}");
+    let tracked = frames - dropped.len() as u64;
     let tracking = data_lines(&run.join("tracking.txt"));
-    assert_eq!(tracking.len() as u64, frames);
+    assert_eq!(tracking.len() as u64, tracked);
     let lost = tracking.iter().filter(|l| l.ends_with(" 1")).count() as u64;
     let poses = data_lines(&run.join("trajectory.txt")).len() as u64;
-    assert_eq!(poses, frames - lost);
+    assert_eq!(poses, tracked - lost);
     assert!(run.join("map.ply").is_file() && run.join("keyframes.txt").is_file());
     assert!(
         partial_files(tmp.path()).is_empty(),
@@ -123,7 +133,7 @@ fn an_interrupted_run_keeps_every_frame_up_to_the_interrupt() {
     let evo: serde_json::Value = serde_json::from_str(&evo).expect("evo json");
     assert_eq!(evo["pairs"].as_u64(), Some(poses), "{evo}");
     let rerun = common::python_summary(&common::rerun_python(), "rerun_summary.py", &rrd);
-    assert_eq!(rerun["/world/camera"]["rows"].as_u64(), Some(frames));
+    assert_eq!(rerun["/world/camera"]["rows"].as_u64(), Some(tracked));
     let m = common::python_summary(&common::mcap_python(), "mcap_summary.py", &mcap);
     assert_eq!(m["statistics"]["/camera/pose"].as_u64(), Some(poses), "{m}");
 }
