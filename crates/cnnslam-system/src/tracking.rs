@@ -148,9 +148,8 @@ struct Tracking {
     readout_secs: f64,
     /// The last keyframe a frame was sent to mapping for (which settles its velocity).
     settled_velocity: Option<usize>,
-    deterministic: bool,
-    /// Waits for mapping when its queue is full ([`Pacing::Mapping`]).
-    waits_for_mapping: bool,
+    /// What tracking waits for (lock-step, mapping, nothing).
+    pacing: Pacing,
     /// A frame can become a keyframe only with a depth image (ground-truth depth sources).
     keyframes_need_depth: bool,
     channels: TrackingChannels,
@@ -192,8 +191,7 @@ pub fn run(
         intrinsics: calibration.intrinsics,
         readout_secs: calibration.rolling_shutter_secs,
         settled_velocity: None,
-        deterministic: pacing == Pacing::LockStep,
-        waits_for_mapping: pacing == Pacing::Mapping,
+        pacing,
         keyframes_need_depth,
         channels,
         current: None,
@@ -220,11 +218,21 @@ pub fn run(
 }
 
 impl Tracking {
+    /// Tracking waits for every keyframe, refinement and graph update ([`Pacing::LockStep`]).
+    fn lock_step(&self) -> bool {
+        self.pacing == Pacing::LockStep
+    }
+
+    /// Tracking waits for mapping when its queue is full ([`Pacing::Mapping`]).
+    fn waits_for_mapping(&self) -> bool {
+        self.pacing == Pacing::Mapping
+    }
+
     /// Takes what mapping sent: a refined version of the current keyframe replaces it, the
     /// pending new keyframe becomes current. `block` waits for one message; otherwise only
     /// what has arrived is taken.
     fn receive(&mut self, block: bool) -> Result<(), SystemError> {
-        if !self.deterministic {
+        if !self.lock_step() {
             self.take_pose_updates(false)?;
         }
         self.receive_keyframes(block)
@@ -258,7 +266,7 @@ impl Tracking {
                 // A new keyframe starts with its own brightness reference.
                 self.tracker.brightness = Brightness::default();
                 // Making it finished the keyframe before: in lock-step, wait for the graph.
-                if self.deterministic && finished_one {
+                if self.lock_step() && finished_one {
                     self.take_pose_updates(true)?;
                 }
             } else if self.current.as_ref().is_some_and(|c| c.id == keyframe.id) {
@@ -375,7 +383,7 @@ impl Tracking {
         world_from_frame: Pose,
         parent: Option<ParentEdge>,
     ) -> Result<(), SystemError> {
-        if self.waits_for_mapping {
+        if self.waits_for_mapping() {
             // Pacing on mapping: the frames still waiting for the current keyframe refine it
             // before the next one replaces it (spread over the frames, a keyframe soon after
             // the last one left some unrefined).
@@ -404,7 +412,7 @@ impl Tracking {
             .requests
             .send(request)
             .map_err(|_| SystemError::Thread("predictor"))?;
-        if self.deterministic {
+        if self.lock_step() {
             self.receive_pending()?;
         }
         Ok(())
@@ -436,7 +444,7 @@ impl Tracking {
         if !has_depth {
             self.counts.frames_without_depth += 1;
         }
-        if self.deterministic {
+        if self.lock_step() {
             self.receive_pending()?;
         } else {
             self.receive(false)?;
@@ -575,7 +583,7 @@ impl Tracking {
                 )?;
             }
             Refines::Pending(frame_from_pending)
-                if self.waiting.len() < WAITING_AT_MOST || self.waits_for_mapping =>
+                if self.waiting.len() < WAITING_AT_MOST || self.waits_for_mapping() =>
             {
                 let pending = self.pending.unwrap_or(keyframe.id);
                 if self.waiting.len() >= WAITING_AT_MOST {
@@ -952,13 +960,13 @@ impl Tracking {
             velocity,
             brightness: self.config.tracker.affine_brightness.then_some(brightness),
         };
-        if self.deterministic {
+        if self.lock_step() {
             self.channels
                 .tracked
                 .send(tracked)
                 .map_err(|_| SystemError::Thread("mapping"))?;
             self.receive(true)?;
-        } else if self.waits_for_mapping {
+        } else if self.waits_for_mapping() {
             self.wait_for_room(tracked)?;
         } else if let Err(crossbeam_channel::TrySendError::Full(_)) =
             self.channels.tracked.try_send(tracked)

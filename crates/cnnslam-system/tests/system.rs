@@ -185,19 +185,7 @@ impl cnnslam_predict::DepthPredictor for FailsAfter {
 /// it is kept: the frames tracked, the keyframes made.
 #[test]
 fn a_failed_prediction_keeps_the_frames_before_it() {
-    let mut config = SlamConfig::defaults().expect("defaults");
-    config.keyframes.exact_depth_threshold = 0.02;
-    let out = run(
-        Box::new(rendered(30)),
-        Box::new(FailsAfter {
-            good: 2,
-            calls: 0.into(),
-        }),
-        &config,
-        RunOptions::new(Mode::Deterministic),
-        |_| {},
-    )
-    .expect("the threads started");
+    let out = run_until_the_third_keyframe_fails(Mode::Deterministic);
     let cause = out.stopped_by.as_ref().expect("stopped early").to_string();
     assert!(cause.contains("a NaN at pixel (3, 4)"), "{cause}");
     assert_eq!(out.keyframes.len(), 2, "the keyframes before the failure");
@@ -211,6 +199,23 @@ fn a_failed_prediction_keeps_the_frames_before_it() {
     }
 }
 
+/// 30 frames, a keyframe every few frames, the depth source failing at the third keyframe.
+fn run_until_the_third_keyframe_fails(mode: Mode) -> cnnslam_system::RunOutput {
+    let mut config = SlamConfig::defaults().expect("defaults");
+    config.keyframes.exact_depth_threshold = 0.02;
+    run(
+        Box::new(rendered(30)),
+        Box::new(FailsAfter {
+            good: 2,
+            calls: 0.into(),
+        }),
+        &config,
+        RunOptions::new(mode),
+        |_| {},
+    )
+    .expect("the threads started")
+}
+
 /// In realtime too a failed prediction ends the run with what was done: the reader, which
 /// holds the frame queue to drop the oldest frame, stops once tracking has (the run ends within
 /// a minute, not never).
@@ -220,19 +225,7 @@ fn a_failed_prediction_ends_a_realtime_run() {
     let runner = std::thread::Builder::new()
         .name("run".into())
         .spawn(move || {
-            let mut config = SlamConfig::defaults().expect("defaults");
-            config.keyframes.exact_depth_threshold = 0.02;
-            let out = run(
-                Box::new(rendered(30)),
-                Box::new(FailsAfter {
-                    good: 2,
-                    calls: 0.into(),
-                }),
-                &config,
-                RunOptions::new(Mode::Realtime),
-                |_| {},
-            )
-            .expect("the threads started");
+            let out = run_until_the_third_keyframe_fails(Mode::Realtime);
             let _ = done_tx.send(out.stopped_by.map(|e| e.to_string()));
         });
     assert!(runner.is_ok(), "thread");
